@@ -1,0 +1,58 @@
+#pragma once
+// Cube-map and equirect direction maths, shared by the baker and both renderers.
+//
+// Convention (OpenGL / the usual cube-map layout): y is up. Faces are px nx py ny pz nz. Within a
+// face, image row 0 is at the top; u = 2(x+0.5)/N - 1 grows to the right, v = 2(y+0.5)/N - 1 grows
+// downwards, and a face samples direction:
+//   px ( 1,-v,-u)  nx (-1,-v, u)  py ( u, 1, v)  ny ( u,-1,-v)  pz ( u,-v, 1)  nz (-u,-v,-1)
+// Equirect: u in [0,1] is the azimuth phi = 2 pi (u - 0.5) measured from -z towards +x, v in [0,1]
+// is the polar angle theta = pi v from +y. So the image centre looks down -z.
+#include <array>
+#include <filesystem>
+#include <string>
+
+#include <glm/vec2.hpp>
+#include <glm/vec3.hpp>
+
+#include "image.h"
+
+namespace envmap {
+
+enum CubeFace { kPX = 0, kNX, kPY, kNY, kPZ, kNZ };
+constexpr std::array<const char*, 6> kFaceNames = {"px", "nx", "py", "ny", "pz", "nz"};
+
+// u, v in [-1, 1] on `face` -> unnormalised direction.
+glm::vec3 cube_direction(int face, float u, float v);
+// Direction (any length > 0) -> face and u, v in [-1, 1].
+void cube_face_uv(const glm::vec3& dir, int& face, float& u, float& v);
+// Direction of the centre of texel (x, y) on a face of size n, normalised.
+glm::vec3 cube_texel_direction(int face, int x, int y, int n);
+// Exact solid angle subtended by texel (x, y) of an n x n face.
+double cube_texel_solid_angle(int x, int y, int n);
+
+glm::vec3 equirect_direction(float u, float v);
+glm::vec2 equirect_uv(const glm::vec3& dir);
+// Solid angle of a pixel in row y of a w x h equirect image.
+double equirect_pixel_solid_angle(int y, int w, int h);
+
+// Six square faces of one size, linear RGB.
+struct CubeMap {
+  int size = 0;
+  std::array<Image, 6> faces;
+
+  // Bilinear within the face the direction lands on.
+  glm::vec3 sample(const glm::vec3& dir) const;
+  glm::vec3 texel(int face, int x, int y) const { return faces[face].rgb(x, y); }
+};
+
+// Loads px.exr ... nz.exr (or .png) from a folder. Errors name the missing or mismatched face.
+CubeMap load_cubemap(const std::filesystem::path& dir);
+void save_cubemap(const std::filesystem::path& dir, const CubeMap& cube, bool half = true);
+// Resamples an equirect image into a cube (bilinear; supersampled 2x2 per texel).
+CubeMap cubemap_from_equirect(const Image& equirect, int size);
+Image equirect_from_cubemap(const CubeMap& cube, int width);
+CubeMap constant_cubemap(const glm::vec3& radiance, int size);
+// The horizontal cross layout (4n x 3n) for previews.
+Image cube_cross(const CubeMap& cube);
+
+}  // namespace envmap

@@ -1,0 +1,187 @@
+#include "image.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <fstream>
+#include <system_error>
+
+#include <unistd.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include "color.h"
+#include "error.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+
+glm::vec3 Image::rgb(int x, int y) const {
+  const float* p = &pixels[index(x, y)];
+  if (channels >= 3) return {p[0], p[1], p[2]};
+  return glm::vec3(p[0]);
+}
+
+void Image::set_rgb(int x, int y, const glm::vec3& v) {
+  float* p = &pixels[index(x, y)];
+  for (int c = 0; c < std::min(channels, 3); ++c) p[c] = v[c];
+}
+
+glm::vec3 Image::bilinear_rgb(float fx, float fy) const {
+  fx = std::clamp(fx - 0.5f, 0.0f, float(width - 1));
+  fy = std::clamp(fy - 0.5f, 0.0f, float(height - 1));
+  int x0 = int(fx), y0 = int(fy);
+  int x1 = std::min(x0 + 1, width - 1), y1 = std::min(y0 + 1, height - 1);
+  float tx = fx - x0, ty = fy - y0;
+  glm::vec3 a = rgb(x0, y0) * (1 - tx) + rgb(x1, y0) * tx;
+  glm::vec3 b = rgb(x0, y1) * (1 - tx) + rgb(x1, y1) * tx;
+  return a * (1 - ty) + b * ty;
+}
+
+static bool is_integer_format(const OIIO::TypeDesc& t) {
+  return t.basetype != OIIO::TypeDesc::FLOAT && t.basetype != OIIO::TypeDesc::HALF &&
+         t.basetype != OIIO::TypeDesc::DOUBLE;
+}
+
+Image read_image(const fs::path& path, const ReadOptions& options) {
+  const std::string name = path.string();
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw Error(name, "no such file");
+  if (fs::is_directory(path, ec)) throw Error(name, "is a directory, expected an image file");
+  if (fs::file_size(path, ec) == 0) throw Error(name, "empty file (0 bytes)");
+
+  auto in = OIIO::ImageInput::open(name);
+  if (!in) {
+    std::string msg = OIIO::geterror();
+    if (msg.empty()) msg = "not a readable image";
+    std::replace(msg.begin(), msg.end(), '\n', ' ');
+    throw Error(name, "cannot open image: " + msg);
+  }
+  const OIIO::ImageSpec& spec = in->spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
+    throw Error(name, "image has no pixels");
+  if (spec.width > kMaxImageSide || spec.height > kMaxImageSide ||
+      (long long)spec.width * spec.height > kMaxImagePixels)
+    throw Error(name, "image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+                          ", larger than the supported " + std::to_string(kMaxImageSide) + " per side");
+  if (spec.depth > 1) throw Error(name, "volume images are not supported");
+
+  Image img(spec.width, spec.height, spec.nchannels);
+  for (int c = 0; c < spec.nchannels; ++c) img.channel_names.push_back(spec.channel_name(c));
+  if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, img.pixels.data())) {
+    std::string msg = in->geterror();
+    std::replace(msg.begin(), msg.end(), '\n', ' ');
+    throw Error(name, "corrupt or truncated image: " + (msg.empty() ? std::string("read failed") : msg));
+  }
+  in->close();
+  // OIIO fills truncated files with zeros on some formats and only warns; reject non-finite data.
+  for (float v : img.pixels)
+    if (!std::isfinite(v)) throw Error(name, "image contains NaN or infinite values");
+
+  if (options.decode_srgb && is_integer_format(spec.format)) {
+    int colour = std::min(img.channels, 3);
+    if (img.channels == 2) colour = 1;  // grey + alpha
+    for (size_t i = 0; i < img.pixels.size(); ++i)
+      if (int(i % img.channels) < colour) img.pixels[i] = srgb_to_linear(img.pixels[i]);
+  }
+  if (options.channels > 0 && options.channels != img.channels) {
+    Image out(img.width, img.height, options.channels);
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x)
+        for (int c = 0; c < options.channels; ++c) {
+          float v;
+          if (c < img.channels) v = img.at(x, y, c);
+          else if (c == 3) v = 1.0f;                       // missing alpha is opaque
+          else v = img.at(x, y, 0);                        // grey replicated to RGB
+          out.at(x, y, c) = v;
+        }
+    return out;
+  }
+  return img;
+}
+
+fs::path temp_path_for(const fs::path& path) {
+  static std::atomic<int> counter{0};
+  fs::path dir = path.parent_path();
+  std::string tmp = "." + path.stem().string() + ".tmp" + std::to_string(getpid()) + "_" +
+                    std::to_string(counter++) + path.extension().string();
+  return dir.empty() ? fs::path(tmp) : dir / tmp;
+}
+
+void require_writable_parent(const fs::path& path) {
+  fs::path dir = path.parent_path();
+  if (dir.empty()) dir = ".";
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw Error(path.string(), "output folder " + dir.string() + " does not exist");
+  if (access(dir.c_str(), W_OK) != 0) throw Error(path.string(), "output folder " + dir.string() + " is not writable");
+  if (fs::is_directory(path, ec)) throw Error(path.string(), "is a directory, expected a file name");
+}
+
+static void commit_temp(const fs::path& tmp, const fs::path& path) {
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw Error(path.string(), "cannot write: " + ec.message());
+  }
+}
+
+void write_image(const fs::path& path, const Image& image, const WriteOptions& options) {
+  const std::string name = path.string();
+  if (image.empty()) throw Error(name, "refusing to write an empty image");
+  require_writable_parent(path);
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  const bool hdr = ext == ".exr" || ext == ".hdr";
+  if (!hdr && ext != ".png" && ext != ".jpg" && ext != ".jpeg")
+    throw Error(name, "unsupported image extension '" + ext + "' (use .exr or .png)");
+
+  fs::path tmp = temp_path_for(path);
+  auto out = OIIO::ImageOutput::create(tmp.string());
+  if (!out) throw Error(name, "no image writer for this extension");
+
+  OIIO::TypeDesc type = hdr ? (options.half ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT) : OIIO::TypeDesc::UINT8;
+  OIIO::ImageSpec spec(image.width, image.height, image.channels, type);
+  if (!image.channel_names.empty()) spec.channelnames = image.channel_names;
+  if (hdr) spec.attribute("compression", "zip");
+
+  std::vector<float> encoded;
+  const float* data = image.pixels.data();
+  if (!hdr) {
+    encoded = image.pixels;
+    int colour = image.channels == 2 ? 1 : std::min(image.channels, 3);
+    for (size_t i = 0; i < encoded.size(); ++i) {
+      float v = encoded[i];
+      if (!std::isfinite(v)) v = 0.0f;
+      encoded[i] = int(i % image.channels) < colour ? linear_to_srgb(v) : std::clamp(v, 0.0f, 1.0f);
+    }
+    data = encoded.data();
+  }
+  bool ok = out->open(tmp.string(), spec) && out->write_image(OIIO::TypeDesc::FLOAT, data) && out->close();
+  if (!ok) {
+    std::string msg = out->geterror();
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw Error(name, "cannot write image: " + msg);
+  }
+  commit_temp(tmp, path);
+}
+
+void write_text_file(const fs::path& path, const std::string& text) {
+  require_writable_parent(path);
+  fs::path tmp = temp_path_for(path);
+  {
+    std::ofstream f(tmp, std::ios::binary);
+    f << text;
+    f.flush();
+    if (!f) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw Error(path.string(), "cannot write file");
+    }
+  }
+  commit_temp(tmp, path);
+}
+
+}  // namespace envmap

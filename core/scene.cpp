@@ -1,0 +1,202 @@
+#include "scene.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "error.h"
+#include "json_reader.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+
+glm::mat4 MeshDesc::transform() const {
+  glm::mat4 m = glm::translate(glm::mat4(1.0f), translate);
+  m = glm::rotate(m, glm::radians(rotate_deg.z), {0, 0, 1});
+  m = glm::rotate(m, glm::radians(rotate_deg.y), {0, 1, 0});
+  m = glm::rotate(m, glm::radians(rotate_deg.x), {1, 0, 0});
+  return glm::scale(m, glm::vec3(scale));
+}
+
+glm::vec3 Scene::light_position(const LightDesc& l) const {
+  return l.type == LightType::kScope ? camera.position : l.position;
+}
+
+glm::vec3 Scene::light_direction(const LightDesc& l) const {
+  return l.type == LightType::kScope ? camera.forward() : l.direction;
+}
+
+float cone_falloff(const LightDesc& l, float cos_angle) {
+  if (l.outer_deg >= 180.0f) return 1.0f;
+  float cos_outer = std::cos(glm::radians(l.outer_deg)), cos_inner = std::cos(glm::radians(l.inner_deg));
+  if (cos_angle <= cos_outer) return 0.0f;
+  if (cos_angle >= cos_inner) return 1.0f;
+  float t = (cos_angle - cos_outer) / (cos_inner - cos_outer);
+  return t * t * (3.0f - 2.0f * t);
+}
+
+const char* to_string(LightType t) {
+  switch (t) {
+    case LightType::kPoint: return "point";
+    case LightType::kSpot: return "spot";
+    default: return "scope";
+  }
+}
+
+const char* to_string(Background b) { return b == Background::kSkybox ? "skybox" : "skydome"; }
+
+namespace {
+
+// Resolves a path relative to the scene file and checks what it names.
+enum class Expect { kFile, kDir };
+
+fs::path resolve(const JsonObject& o, const std::string& key, const fs::path& base, const fs::path& scene_file, Expect expect) {
+  fs::path p = o.string(key);
+  if (p.is_relative()) p = base / p;
+  std::error_code ec;
+  fs::path canon = fs::weakly_canonical(p, ec);
+  if (ec) o.fail(key, "cannot resolve " + p.string() + ": " + ec.message());
+  fs::file_status st = fs::status(canon, ec);
+  if (ec && ec.value() == ELOOP) o.fail(key, p.string() + " is a symbolic-link cycle");
+  if (!fs::exists(st)) o.fail(key, "no such " + std::string(expect == Expect::kDir ? "folder" : "file") + " " + p.string());
+  if (expect == Expect::kDir && !fs::is_directory(st)) o.fail(key, p.string() + " is not a folder");
+  if (expect == Expect::kFile && fs::is_directory(st)) o.fail(key, p.string() + " is a folder, expected a file");
+  if (!scene_file.empty() && fs::equivalent(canon, scene_file, ec)) o.fail(key, "refers to the scene file itself");
+  return canon;
+}
+
+Camera parse_camera(const JsonObject& o) {
+  Camera c;
+  c.position = o.vec3("position");
+  c.target = o.vec3("target");
+  c.up = o.vec3_or("up", {0, 1, 0});
+  c.fov_y_deg = float(o.number("fov_y_deg", 0, 180, true, true));
+  const auto& res = o.raw("resolution");
+  if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() || !res[1].is_number_integer() ||
+      res[0].get<long long>() < 1 || res[1].get<long long>() < 1 || res[0].get<long long>() > 16384 || res[1].get<long long>() > 16384)
+    o.fail("resolution", "expected [width, height], integers in [1, 16384]");
+  c.width = res[0].get<int>();
+  c.height = res[1].get<int>();
+  glm::vec3 d = c.target - c.position;
+  if (glm::length(d) < 1e-9f) o.fail("target", "must differ from camera.position");
+  if (glm::length(glm::cross(glm::normalize(d), c.up)) < 1e-6f) o.fail("up", "must not be parallel to the view direction");
+  o.finish();
+  return c;
+}
+
+LightDesc parse_light(const JsonObject& o) {
+  LightDesc l;
+  std::string type = o.string("type");
+  if (type == "point") l.type = LightType::kPoint;
+  else if (type == "spot") l.type = LightType::kSpot;
+  else if (type == "scope") l.type = LightType::kScope;
+  else o.fail("type", "expected \"point\", \"spot\" or \"scope\", got \"" + type + "\"");
+  l.intensity = o.nonnegative_vec3("intensity");
+  if (l.type != LightType::kScope) l.position = o.vec3("position");
+  if (l.type == LightType::kSpot) {
+    l.direction = o.vec3("direction");
+    if (glm::length(l.direction) < 1e-9f) o.fail("direction", "must not be zero");
+    l.direction = glm::normalize(l.direction);
+  }
+  if (l.type != LightType::kPoint) {
+    l.outer_deg = float(o.number_or("outer_deg", l.type == LightType::kSpot ? 30.0 : 180.0, 0, 180, true, false));
+    l.inner_deg = float(o.number_or("inner_deg", 0.8 * l.outer_deg, 0, 180));
+    if (l.inner_deg > l.outer_deg) o.fail("inner_deg", "must not exceed outer_deg");
+  }
+  o.finish();
+  return l;
+}
+
+}  // namespace
+
+Scene parse_scene(const std::string& text, const fs::path& file) {
+  const std::string name = file.string();
+  nlohmann::json j = parse_json_text(text, name);
+  JsonObject root(j, name, "");
+  std::error_code ec;
+  fs::path scene_file = file.empty() ? fs::path() : fs::weakly_canonical(file, ec);
+  fs::path base = file.empty() ? fs::current_path() : scene_file.parent_path();
+
+  Scene s;
+  s.file = scene_file;
+  s.camera = parse_camera(root.object("camera"));
+
+  JsonObject mesh = root.object("mesh");
+  s.mesh.obj = resolve(mesh, "obj", base, scene_file, Expect::kFile);
+  s.mesh.translate = mesh.vec3_or("translate", glm::vec3(0.0f));
+  s.mesh.rotate_deg = mesh.vec3_or("rotate_deg", glm::vec3(0.0f));
+  s.mesh.scale = float(mesh.number_or("scale", 1.0, 0.0, 1e6, true, false));
+  if (mesh.has("ao")) s.mesh.ao = resolve(mesh, "ao", base, scene_file, Expect::kFile);
+  mesh.finish();
+
+  JsonObject mat = root.object("material");
+  if (mat.has("base_texture") && mat.has("base_color")) mat.fail("base_color", "give base_texture or base_color, not both");
+  if (mat.has("base_texture")) s.material.base_texture = resolve(mat, "base_texture", base, scene_file, Expect::kFile);
+  else if (mat.has("base_color")) {
+    s.material.base_color = mat.nonnegative_vec3("base_color");
+    if (s.material.base_color.x > 1 || s.material.base_color.y > 1 || s.material.base_color.z > 1)
+      mat.fail("base_color", "albedo must lie in [0, 1]");
+  } else mat.fail("base_color", "missing (give base_texture or base_color)");
+  s.material.roughness = float(mat.number_or("roughness", 0.15, 0.0, 1.0, true, false));
+  s.material.ior = float(mat.number_or("ior", 1.38, 1.0, 3.0));
+  if (mat.has("seed")) {
+    JsonObject seed = mat.object("seed");
+    s.material.seed.ambient = float(seed.number_or("ambient", 0.2, 0, 10));
+    s.material.seed.diffuse = float(seed.number_or("diffuse", 0.4, 0, 10));
+    s.material.seed.specular = float(seed.number_or("specular", 0.4, 0, 10));
+    s.material.seed.phong_exponent = float(seed.number_or("phong_exponent", 80, 0, 1e5, true, false));
+    seed.finish();
+  }
+  mat.finish();
+
+  const auto& lights = root.array("lights");
+  for (size_t i = 0; i < lights.size(); ++i) {
+    std::string p = "lights[" + std::to_string(i) + "]";
+    if (!lights[i].is_object()) throw Error(name, p + ": expected an object");
+    s.lights.push_back(parse_light(JsonObject(lights[i], name, p)));
+  }
+
+  JsonObject env = root.object("environment");
+  int kinds = env.has("cube") + env.has("equirect") + env.has("constant");
+  if (kinds != 1) env.fail("cube", "give exactly one of cube, equirect or constant");
+  if (env.has("cube")) {
+    s.environment.kind = EnvironmentKind::kCube;
+    s.environment.path = resolve(env, "cube", base, scene_file, Expect::kDir);
+  } else if (env.has("equirect")) {
+    s.environment.kind = EnvironmentKind::kEquirect;
+    s.environment.path = resolve(env, "equirect", base, scene_file, Expect::kFile);
+  } else {
+    s.environment.kind = EnvironmentKind::kConstant;
+    s.environment.constant = env.nonnegative_vec3("constant");
+  }
+  s.environment.intensity = float(env.number_or("intensity", 1.0, 0.0, 1e6));
+  s.environment.rotation_deg = float(env.number_or("rotation_deg", 0.0, -360.0, 360.0));
+  if (env.has("ibl")) s.environment.ibl = resolve(env, "ibl", base, scene_file, Expect::kDir);
+  env.finish();
+
+  std::string bg = root.string_or("background", "skybox");
+  if (bg == "skybox") s.background = Background::kSkybox;
+  else if (bg == "skydome") s.background = Background::kSkydome;
+  else root.fail("background", "expected \"skybox\" or \"skydome\", got \"" + bg + "\"");
+  root.finish();
+  return s;
+}
+
+Scene load_scene(const fs::path& file) {
+  std::error_code ec;
+  if (!fs::exists(file, ec)) throw Error(file.string(), "no such file");
+  if (fs::is_directory(file, ec)) throw Error(file.string(), "is a directory, expected a scene .json file");
+  auto size = fs::file_size(file, ec);
+  if (size == 0) throw Error(file.string(), "empty file (0 bytes)");
+  if (size > (16u << 20)) throw Error(file.string(), "scene file larger than 16 MiB");
+  std::ifstream f(file, std::ios::binary);
+  std::ostringstream text;
+  text << f.rdbuf();
+  return parse_scene(text.str(), file);
+}
+
+}  // namespace envmap

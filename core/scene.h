@@ -1,0 +1,100 @@
+#pragma once
+// The scene description read by both renderers, and its one loader. Units are metres and linear
+// radiance; paths in the file are relative to the file and are stored here resolved.
+//
+// Example (scenes/liver/scene.json):
+// {
+//   "camera": {"position": [0, 0.06, 0.32], "target": [0, 0, 0], "up": [0, 1, 0],
+//              "fov_y_deg": 50, "resolution": [512, 512]},
+//   "mesh": {"obj": "liver.obj", "translate": [0,0,0], "rotate_deg": [0,0,0], "scale": 1,
+//            "ao": "liver.ao.json"},
+//   "material": {"base_texture": "liver_albedo.png", "roughness": 0.15, "ior": 1.38,
+//                "seed": {"ambient": 0.2, "diffuse": 0.4, "specular": 0.4, "phong_exponent": 80}},
+//   "lights": [{"type": "scope", "intensity": [0.02, 0.02, 0.02]}],
+//   "environment": {"cube": "env/cube", "intensity": 1, "rotation_deg": 0, "ibl": "env/ibl"},
+//   "background": "skybox"
+// }
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+
+#include "camera.h"
+
+namespace envmap {
+
+struct MeshDesc {
+  std::filesystem::path obj;
+  glm::vec3 translate{0.0f};
+  glm::vec3 rotate_deg{0.0f};  // applied as X, then Y, then Z
+  float scale = 1.0f;
+  std::filesystem::path ao;    // optional per-vertex ambient occlusion from `bake ibl`
+  glm::mat4 transform() const;  // translate * Rz * Ry * Rx * scale
+};
+
+// The thesis's local-lighting weights (seed mode).
+struct SeedWeights {
+  float ambient = 0.2f, diffuse = 0.4f, specular = 0.4f, phong_exponent = 80.0f;
+};
+
+struct MaterialDesc {
+  std::filesystem::path base_texture;       // empty: use base_color
+  glm::vec3 base_color{0.5f, 0.2f, 0.15f};  // linear albedo
+  float roughness = 0.15f;                  // GGX alpha (core/brdf.h)
+  float ior = 1.38f;                        // coat index of refraction
+  SeedWeights seed;
+};
+
+enum class LightType { kPoint, kSpot, kScope };
+
+struct LightDesc {
+  LightType type = LightType::kPoint;
+  glm::vec3 intensity{1.0f};  // radiant intensity, W/sr per channel; falls off as 1/d^2
+  glm::vec3 position{0.0f};   // point, spot (the scope light sits at the camera)
+  glm::vec3 direction{0.0f, -1.0f, 0.0f};  // spot (the scope looks along the camera)
+  float inner_deg = 0.0f;     // spot/scope cone: full intensity inside inner,
+  float outer_deg = 180.0f;   // smooth falloff to zero at outer; 180 = no cone
+};
+
+enum class EnvironmentKind { kCube, kEquirect, kConstant };
+
+struct EnvironmentDesc {
+  EnvironmentKind kind = EnvironmentKind::kConstant;
+  std::filesystem::path path;  // cube folder or equirect image
+  glm::vec3 constant{0.0f};    // radiance for kConstant
+  float intensity = 1.0f;
+  float rotation_deg = 0.0f;   // about +y
+  std::filesystem::path ibl;   // optional `bake ibl` output folder
+};
+
+enum class Background { kSkybox, kSkydome };
+
+struct Scene {
+  std::filesystem::path file;  // the scene file itself
+  Camera camera;
+  MeshDesc mesh;
+  MaterialDesc material;
+  std::vector<LightDesc> lights;
+  EnvironmentDesc environment;
+  Background background = Background::kSkybox;
+
+  // World-space position and direction of a light (the scope light follows the camera).
+  glm::vec3 light_position(const LightDesc& l) const;
+  glm::vec3 light_direction(const LightDesc& l) const;
+};
+
+// Parses and validates a scene. Any problem throws Error("<file>", "<json.path>: <reason>").
+Scene load_scene(const std::filesystem::path& file);
+Scene parse_scene(const std::string& json_text, const std::filesystem::path& file);
+
+// Cone attenuation of a spot/scope light for the cosine between its axis and the light-to-point
+// direction: 1 inside inner_deg, 0 outside outer_deg, smoothstep between.
+float cone_falloff(const LightDesc& l, float cos_angle);
+
+const char* to_string(LightType t);
+const char* to_string(Background b);
+
+}  // namespace envmap

@@ -1,0 +1,1 @@
+envmap_add_program(realtime LIBS OpenGL::OpenGL OpenGL::EGL glfw)

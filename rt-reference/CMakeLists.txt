@@ -1,0 +1,1 @@
+envmap_add_program(rt-reference)
