@@ -1,0 +1,182 @@
+#include "masks.h"
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+
+namespace envmap {
+
+namespace {
+
+// Rim pixels are near-black; compressed video lifts them a little, so a fixed low threshold above
+// the codec's noise floor separates them from even dark tissue inside the circle.
+constexpr int kDarkLevel = 28;
+
+struct Circle {
+  cv::Point2d c;
+  double r = 0;
+};
+
+bool circle_from_3(const cv::Point2d& a, const cv::Point2d& b, const cv::Point2d& c, Circle& out) {
+  double d = 2 * (a.x * (b.y - c.y) + b.x * (c.y - a.y) + c.x * (a.y - b.y));
+  if (std::abs(d) < 1e-9) return false;
+  double a2 = a.dot(a), b2 = b.dot(b), c2 = c.dot(c);
+  out.c.x = (a2 * (b.y - c.y) + b2 * (c.y - a.y) + c2 * (a.y - b.y)) / d;
+  out.c.y = (a2 * (c.x - b.x) + b2 * (a.x - c.x) + c2 * (b.x - a.x)) / d;
+  out.r = std::hypot(a.x - out.c.x, a.y - out.c.y);
+  return true;
+}
+
+// Algebraic (Kasa) least-squares circle: x^2 + y^2 + D x + E y + F = 0.
+bool fit_circle(const std::vector<cv::Point2d>& pts, Circle& out) {
+  if (pts.size() < 3) return false;
+  cv::Mat A(int(pts.size()), 3, CV_64F), b(int(pts.size()), 1, CV_64F);
+  for (int i = 0; i < int(pts.size()); ++i) {
+    A.at<double>(i, 0) = pts[i].x;
+    A.at<double>(i, 1) = pts[i].y;
+    A.at<double>(i, 2) = 1;
+    b.at<double>(i) = -(pts[i].x * pts[i].x + pts[i].y * pts[i].y);
+  }
+  cv::Mat x;
+  if (!cv::solve(A, b, x, cv::DECOMP_SVD)) return false;
+  double D = x.at<double>(0), E = x.at<double>(1), F = x.at<double>(2);
+  out.c = {-D / 2, -E / 2};
+  double r2 = out.c.dot(out.c) - F;
+  if (!(r2 > 0)) return false;
+  out.r = std::sqrt(r2);
+  return true;
+}
+
+}  // namespace
+
+FieldStop detect_field_stop(const cv::Mat3b& frame) {
+  FieldStop none;
+  if (frame.empty()) return none;
+  // Analyse at about 320 px on the long side: the circle needs no more, and it keeps video fast.
+  double scale = std::min(1.0, 320.0 / std::max(frame.cols, frame.rows));
+  cv::Mat3b small;
+  cv::resize(frame, small, cv::Size(), scale, scale, cv::INTER_AREA);
+  cv::Mat1b gray;
+  cv::cvtColor(small, gray, cv::COLOR_BGR2GRAY);
+  cv::Mat1b dark = gray < kDarkLevel;
+  const int w = gray.cols, h = gray.rows;
+
+  // A rim darkens the corners; without dark corners there is nothing to fit.
+  int dark_corners = 0;
+  const int cs = std::max(2, std::min(w, h) / 20);
+  for (int cy : {0, h - cs})
+    for (int cx : {0, w - cs}) {
+      cv::Mat1b patch = dark(cv::Rect(cx, cy, cs, cs));
+      if (cv::countNonZero(patch) > 0.8 * cs * cs) ++dark_corners;
+    }
+  if (dark_corners < 2) return none;
+
+  // Walk rays from the border towards the centre; the first run of lit pixels is the rim edge.
+  // Rays that leave the image while still lit (circle clipped by the frame) give no point.
+  const cv::Point2d centre(w / 2.0, h / 2.0);
+  const int rays = 180, run = 3;
+  std::vector<cv::Point2d> pts;
+  for (int i = 0; i < rays; ++i) {
+    double a = 2 * CV_PI * i / rays;
+    cv::Point2d d(std::cos(a), std::sin(a));
+    double tx = std::abs(d.x) > 1e-9 ? ((d.x > 0 ? w - 1 : 0) - centre.x) / d.x : 1e9;
+    double ty = std::abs(d.y) > 1e-9 ? ((d.y > 0 ? h - 1 : 0) - centre.y) / d.y : 1e9;
+    int tmax = int(std::floor(std::min(tx, ty)));
+    auto is_dark = [&](int t) {
+      int x = std::clamp(int(std::lround(centre.x + d.x * t)), 0, w - 1);
+      int y = std::clamp(int(std::lround(centre.y + d.y * t)), 0, h - 1);
+      return dark(y, x) != 0;
+    };
+    if (!is_dark(tmax)) continue;
+    int lit = 0;
+    for (int t = tmax; t >= 0; --t) {
+      if (is_dark(t)) {
+        lit = 0;
+        continue;
+      }
+      if (++lit == run) {
+        double te = t + run - 0.5;  // edge between the last dark and the first lit pixel
+        pts.push_back(centre + d * te);
+        break;
+      }
+    }
+  }
+  if (pts.size() < 12) return none;
+
+  // RANSAC over deterministic triples (fixed seed): instruments and dark tissue touching the rim
+  // give outlying edge points.
+  cv::RNG rng(12345);
+  const double tol = std::max(1.5, 0.01 * std::max(w, h));
+  Circle best;
+  size_t best_inliers = 0;
+  for (int it = 0; it < 300; ++it) {
+    int i = rng.uniform(0, int(pts.size())), j = rng.uniform(0, int(pts.size())), k = rng.uniform(0, int(pts.size()));
+    if (i == j || j == k || i == k) continue;
+    Circle c;
+    if (!circle_from_3(pts[i], pts[j], pts[k], c)) continue;
+    if (c.r < 0.2 * std::min(w, h) || c.r > 1.5 * std::max(w, h)) continue;
+    size_t n = 0;
+    for (const auto& p : pts) n += std::abs(std::hypot(p.x - c.c.x, p.y - c.c.y) - c.r) < tol;
+    if (n > best_inliers) {
+      best_inliers = n;
+      best = c;
+    }
+  }
+  if (best_inliers < std::max<size_t>(12, pts.size() / 2)) return none;
+  std::vector<cv::Point2d> inl;
+  for (const auto& p : pts)
+    if (std::abs(std::hypot(p.x - best.c.x, p.y - best.c.y) - best.r) < tol) inl.push_back(p);
+  Circle fine;
+  if (fit_circle(inl, fine)) best = fine;
+
+  // Confirm: what lies outside the circle must be mostly dark, or this is not a field stop.
+  cv::Mat1b outside(h, w, uchar(255));
+  cv::circle(outside, cv::Point(int(std::lround(best.c.x)), int(std::lround(best.c.y))), int(std::lround(best.r)), cv::Scalar(0), cv::FILLED);
+  int n_out = cv::countNonZero(outside);
+  if (n_out < 0.02 * w * h) return none;  // the circle covers (nearly) the whole frame
+  cv::Mat1b dark_out;
+  cv::bitwise_and(dark, outside, dark_out);
+  if (cv::countNonZero(dark_out) < 0.85 * n_out) return none;
+
+  FieldStop s;
+  s.found = true;
+  s.centre = cv::Point2f(float((best.c.x + 0.5) / scale - 0.5), float((best.c.y + 0.5) / scale - 0.5));
+  s.radius = float(best.r / scale);
+  return s;
+}
+
+cv::Mat1b field_stop_mask(const cv::Size& size, const FieldStop& stop) {
+  if (!stop.found) return cv::Mat1b(size, uchar(255));
+  cv::Mat1b m(size, uchar(0));
+  // The rim edge is blurred and vignetted: keep a margin of 2% of the radius (at least 2 px).
+  float r = stop.radius - std::max(2.0f, 0.02f * stop.radius);
+  if (r > 0) cv::circle(m, cv::Point(int(std::lround(stop.centre.x)), int(std::lround(stop.centre.y))), int(std::lround(r)), cv::Scalar(255), cv::FILLED);
+  return m;
+}
+
+cv::Mat1b highlight_mask(const cv::Mat3b& frame) {
+  if (frame.empty()) return cv::Mat1b();
+  // Specular glare clips all three channels: its darkest channel is near white. Tissue is red, so
+  // bright tissue keeps a low blue/green and is not taken.
+  std::vector<cv::Mat1b> ch;
+  cv::split(frame, ch);
+  cv::Mat1b lo = cv::min(ch[0], cv::min(ch[1], ch[2]));
+  cv::Mat1b glare = lo >= 230;
+  // Dilate: the halo around a highlight is blown out too and would mislead features and blending.
+  int r = std::max(2, int(std::lround(0.008 * std::max(frame.cols, frame.rows))));
+  cv::dilate(glare, glare, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1)));
+  cv::Mat1b m;
+  cv::bitwise_not(glare, m);
+  return m;
+}
+
+cv::Mat1b validity_mask(const cv::Mat3b& frame) {
+  if (frame.empty()) return cv::Mat1b();
+  cv::Mat1b m = field_stop_mask(frame.size(), detect_field_stop(frame));
+  cv::bitwise_and(m, highlight_mask(frame), m);
+  return m;
+}
+
+}  // namespace envmap
