@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <fstream>
 #include <map>
 #include <sstream>
 #include <system_error>
@@ -18,6 +20,27 @@ namespace fs = std::filesystem;
 
 namespace envmap {
 
+// tinyobjloader reads an unparsable or "nan" coordinate as 0 without a word, which would turn a
+// broken file into a wrong mesh: check every v/vn/vt number first.
+static void check_vertex_numbers(const fs::path& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::string line;
+  for (size_t n = 1; std::getline(f, line); ++n) {
+    if (line.size() < 2 || line[0] != 'v' || !(line[1] == ' ' || line[1] == '\t' || line[1] == 'n' || line[1] == 't')) continue;
+    std::istringstream tokens(line);
+    std::string tok;
+    tokens >> tok;  // v, vn or vt
+    if (tok != "v" && tok != "vn" && tok != "vt") continue;
+    while (tokens >> tok) {
+      if (tok[0] == '#') break;
+      char* end = nullptr;
+      double d = std::strtod(tok.c_str(), &end);
+      if (*end != '\0' || !std::isfinite(d))
+        throw Error(path.string(), "line " + std::to_string(n) + ": '" + tok + "' is not a finite number");
+    }
+  }
+}
+
 static bool finite(const glm::vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 
 Mesh load_obj(const fs::path& path) {
@@ -27,6 +50,7 @@ Mesh load_obj(const fs::path& path) {
   if (fs::is_directory(path, ec)) throw Error(name, "is a directory, expected an OBJ file");
   if (fs::file_size(path, ec) == 0) throw Error(name, "empty file (0 bytes)");
 
+  check_vertex_numbers(path);
   tinyobj::ObjReaderConfig config;
   config.triangulate = true;
   config.vertex_color = false;

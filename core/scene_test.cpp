@@ -1,0 +1,155 @@
+#include "scene.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <glm/trigonometric.hpp>
+#include <gtest/gtest.h>
+
+#include "error.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+namespace {
+
+class SceneTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("envmap_scene_test_" + std::to_string(::getpid()));
+    fs::create_directories(dir_ / "env");
+    std::ofstream(dir_ / "mesh.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    std::ofstream(dir_ / "albedo.png") << "x";
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // A valid scene in which `patch` replaces one line.
+  static std::string valid() {
+    return R"({
+  "camera": {"position": [0, 0.1, 0.3], "target": [0, 0, 0], "up": [0, 1, 0], "fov_y_deg": 45, "resolution": [64, 32]},
+  "mesh": {"obj": "mesh.obj", "translate": [0.1, 0, 0], "rotate_deg": [0, 90, 0], "scale": 2},
+  "material": {"base_texture": "albedo.png", "roughness": 0.2, "ior": 1.4,
+               "seed": {"ambient": 0.2, "diffuse": 0.4, "specular": 0.4, "phong_exponent": 80}},
+  "lights": [{"type": "scope", "intensity": [1, 1, 1], "outer_deg": 40},
+             {"type": "point", "position": [0, 1, 0], "intensity": [2, 2, 2]},
+             {"type": "spot", "position": [0, 1, 1], "direction": [0, -1, -1], "intensity": [3, 3, 3], "inner_deg": 10, "outer_deg": 20}],
+  "environment": {"cube": "env", "intensity": 1.5, "rotation_deg": 30},
+  "background": "skydome"
+})";
+  }
+
+  Scene parse(const std::string& text) { return parse_scene(text, dir_ / "scene.json"); }
+
+  // Expects an error whose message contains `expected` and names the scene file.
+  void expect_error(const std::string& text, const std::string& expected) {
+    try {
+      parse(text);
+      ADD_FAILURE() << "accepted a bad scene; expected: " << expected;
+    } catch (const Error& e) {
+      std::string msg = e.what();
+      EXPECT_NE(msg.find(expected), std::string::npos) << "message: " << msg;
+      EXPECT_NE(msg.find("scene.json"), std::string::npos) << "message: " << msg;
+    }
+  }
+
+  static std::string replace(std::string s, const std::string& from, const std::string& to) {
+    size_t p = s.find(from);
+    EXPECT_NE(p, std::string::npos) << from;
+    if (p != std::string::npos) s.replace(p, from.size(), to);
+    return s;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(SceneTest, ParsesEveryField) {
+  Scene s = parse(valid());
+  EXPECT_EQ(s.camera.width, 64);
+  EXPECT_EQ(s.camera.height, 32);
+  EXPECT_FLOAT_EQ(s.camera.fov_y_deg, 45.0f);
+  EXPECT_EQ(s.mesh.obj, fs::weakly_canonical(dir_ / "mesh.obj"));
+  EXPECT_FLOAT_EQ(s.mesh.scale, 2.0f);
+  EXPECT_EQ(s.material.base_texture, fs::weakly_canonical(dir_ / "albedo.png"));
+  EXPECT_FLOAT_EQ(s.material.roughness, 0.2f);
+  EXPECT_FLOAT_EQ(s.material.seed.phong_exponent, 80.0f);
+  ASSERT_EQ(s.lights.size(), 3u);
+  EXPECT_EQ(s.lights[0].type, LightType::kScope);
+  EXPECT_EQ(s.light_position(s.lights[0]), s.camera.position);
+  EXPECT_EQ(s.lights[2].type, LightType::kSpot);
+  EXPECT_NEAR(glm::length(s.lights[2].direction), 1.0f, 1e-6f);
+  EXPECT_EQ(s.environment.kind, EnvironmentKind::kCube);
+  EXPECT_FLOAT_EQ(s.environment.intensity, 1.5f);
+  EXPECT_EQ(s.background, Background::kSkydome);
+}
+
+TEST_F(SceneTest, TransformAppliesScaleRotationTranslation) {
+  Scene s = parse(valid());
+  glm::vec4 p = s.mesh.transform() * glm::vec4(1, 0, 0, 1);
+  // scale 2, then 90 degrees about +y takes +x to -z, then translate +0.1 in x.
+  EXPECT_NEAR(p.x, 0.1f, 1e-5f);
+  EXPECT_NEAR(p.z, -2.0f, 1e-5f);
+}
+
+TEST_F(SceneTest, ConeFalloff) {
+  LightDesc l;
+  l.inner_deg = 10;
+  l.outer_deg = 20;
+  EXPECT_FLOAT_EQ(cone_falloff(l, 1.0f), 1.0f);
+  EXPECT_FLOAT_EQ(cone_falloff(l, std::cos(glm::radians(25.0f))), 0.0f);
+  float mid = cone_falloff(l, std::cos(glm::radians(15.0f)));
+  EXPECT_GT(mid, 0.0f);
+  EXPECT_LT(mid, 1.0f);
+}
+
+TEST_F(SceneTest, MalformedScenesNameTheKey) {
+  std::string v = valid();
+  expect_error(replace(v, "\"fov_y_deg\": 45", "\"fov_y_deg\": 180"), "camera.fov_y_deg: expected a number in (0, 180)");
+  expect_error(replace(v, "\"fov_y_deg\": 45", "\"fov_y_deg\": \"wide\""), "camera.fov_y_deg: expected a number");
+  expect_error(replace(v, "\"resolution\": [64, 32]", "\"resolution\": [64]"), "camera.resolution: expected [width, height]");
+  expect_error(replace(v, "\"resolution\": [64, 32]", "\"resolution\": [0, 32]"), "camera.resolution");
+  expect_error(replace(v, "\"target\": [0, 0, 0]", "\"target\": [0, 0.1, 0.3]"), "camera.target: must differ");
+  expect_error(replace(v, "\"obj\": \"mesh.obj\"", "\"obj\": \"nope.obj\""), "mesh.obj: no such file");
+  expect_error(replace(v, "\"obj\": \"mesh.obj\"", "\"obj\": 3"), "mesh.obj: expected a non-empty string");
+  expect_error(replace(v, "\"obj\": \"mesh.obj\"", "\"obj\": \"env\""), "mesh.obj: ");
+  expect_error(replace(v, "\"roughness\": 0.2", "\"roughness\": -1"), "material.roughness: expected a number in (0, 1]");
+  expect_error(replace(v, "\"ior\": 1.4", "\"ior\": 0.5"), "material.ior");
+  expect_error(replace(v, "\"type\": \"point\"", "\"type\": \"area\""), "lights[1].type: expected \"point\", \"spot\" or \"scope\"");
+  expect_error(replace(v, "\"intensity\": [2, 2, 2]", "\"intensity\": [2, -2, 2]"), "lights[1].intensity: expected 3 non-negative numbers");
+  expect_error(replace(v, "\"inner_deg\": 10", "\"inner_deg\": 30"), "lights[2].inner_deg: must not exceed outer_deg");
+  expect_error(replace(v, "\"cube\": \"env\"", "\"cube\": \"env\", \"constant\": [1, 1, 1]"), "environment.cube: give exactly one of");
+  expect_error(replace(v, "\"background\": \"skydome\"", "\"background\": \"sky\""), "background: expected \"skybox\" or \"skydome\"");
+  expect_error(replace(v, "\"scale\": 2", "\"scale\": 2, \"colour\": 1"), "mesh.colour: unknown key");
+  expect_error(replace(v, "\"background\": \"skydome\"", "\"background\": \"skydome\", \"extra\": {}"), "extra: unknown key");
+  expect_error(replace(v, "\"phong_exponent\": 80", "\"phong_exponent\": 80, \"shininess\": 3"), "material.seed.shininess: unknown key");
+  expect_error(replace(v, "\"camera\": {", "\"camera\": 7, \"x\": {"), "camera: expected an object");
+  expect_error("[1, 2]", "top level: expected an object");
+  expect_error("{\"camera\": ", "invalid JSON at line 1");
+  expect_error(replace(v, "\"obj\": \"mesh.obj\"", "\"obj\": \"scene.json\""), "mesh.obj");
+}
+
+TEST_F(SceneTest, PathCyclesAreRejected) {
+  // A symbolic link that points at itself.
+  fs::create_symlink(dir_ / "loop.obj", dir_ / "loop.obj");
+  expect_error(replace(valid(), "\"obj\": \"mesh.obj\"", "\"obj\": \"loop.obj\""), "mesh.obj");
+  // The scene naming itself as its mesh.
+  std::ofstream(dir_ / "scene.json") << valid();
+  expect_error(replace(valid(), "\"obj\": \"mesh.obj\"", "\"obj\": \"scene.json\""), "mesh.obj: refers to the scene file itself");
+}
+
+TEST_F(SceneTest, LoadSceneRejectsBadFiles) {
+  EXPECT_THROW(load_scene(dir_ / "absent.json"), Error);
+  EXPECT_THROW(load_scene(dir_), Error);
+  std::ofstream(dir_ / "empty.json").close();
+  EXPECT_THROW(load_scene(dir_ / "empty.json"), Error);
+}
+
+TEST(DefaultScene, Loads) {
+  fs::path p = fs::path(ENVMAP_SOURCE_DIR) / "scenes/liver/scene.json";
+  if (!fs::exists(p)) GTEST_SKIP() << "scenes/liver/scene.json not generated yet";
+  Scene s = load_scene(p);
+  EXPECT_FALSE(s.lights.empty());
+  EXPECT_TRUE(fs::exists(s.mesh.obj));
+}
+
+}  // namespace
+}  // namespace envmap
