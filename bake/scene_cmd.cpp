@@ -1,0 +1,83 @@
+// `bake scene`: derives a scene file from another one, with the environment, IBL data or AO that
+// a bake produced. Both renderers then read the same new file.
+#include <filesystem>
+#include <iostream>
+#include <system_error>
+
+#include "cli.h"
+#include "error.h"
+#include "image.h"
+#include "json_reader.h"
+#include "scene.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+namespace {
+
+// Re-expresses a path of the base scene relative to the folder of the new one.
+std::string rebase(const nlohmann::json& value, const fs::path& from_dir, const fs::path& to_dir) {
+  fs::path p = value.get<std::string>();
+  if (p.is_relative()) p = from_dir / p;
+  return fs::relative(fs::weakly_canonical(p), to_dir).generic_string();
+}
+
+std::string relative_to(const fs::path& p, const fs::path& to_dir) {
+  std::error_code ec;
+  if (!fs::exists(p, ec)) throw Error(p.string(), "no such file or folder");
+  return fs::relative(fs::weakly_canonical(p), to_dir).generic_string();
+}
+
+int run_scene(Args& args) {
+  if (args.positional().size() != 1) throw Error("bake scene", "expected one BASE.json");
+  const fs::path base = args.positional()[0];
+  const fs::path out = args.require("--out");
+  const std::string cube = args.get("--cube", ""), equirect = args.get("--equirect", "");
+  const std::string ibl = args.get("--ibl", ""), ao = args.get("--ao", "");
+  args.finish();
+  if (!cube.empty() && !equirect.empty()) throw Error("--equirect", "give --cube or --equirect, not both");
+
+  load_scene(base);  // the base must be valid before anything is derived from it
+  std::error_code ec;
+  if (fs::exists(out, ec) && fs::equivalent(out, base, ec)) throw Error(out.string(), "refusing to overwrite the base scene");
+  require_writable_parent(fs::absolute(out));
+
+  nlohmann::json j = read_json_file(base);
+  const fs::path from_dir = fs::weakly_canonical(base).parent_path();
+  const fs::path to_dir = fs::weakly_canonical(fs::absolute(out)).parent_path();
+  auto rebase_key = [&](nlohmann::json& obj, const char* key) {
+    if (obj.contains(key)) obj[key] = rebase(obj[key], from_dir, to_dir);
+  };
+  rebase_key(j["mesh"], "obj");
+  rebase_key(j["mesh"], "ao");
+  rebase_key(j["material"], "base_texture");
+  for (const char* key : {"cube", "equirect", "ibl"}) rebase_key(j["environment"], key);
+
+  nlohmann::json& env = j["environment"];
+  if (!cube.empty() || !equirect.empty()) {
+    env.erase("cube");
+    env.erase("equirect");
+    env.erase("constant");
+    env.erase("ibl");  // IBL data belongs to the old environment
+    if (!cube.empty()) env["cube"] = relative_to(cube, to_dir);
+    else env["equirect"] = relative_to(equirect, to_dir);
+  }
+  if (!ibl.empty()) env["ibl"] = relative_to(ibl, to_dir);
+  if (!ao.empty()) j["mesh"]["ao"] = relative_to(ao, to_dir);
+
+  // Validate what we are about to write, under its final name's folder, before writing it.
+  parse_scene(j.dump(), to_dir / out.filename());
+  write_json_file(out, j);
+  std::cout << "wrote " << out.string() << "\n";
+  return 0;
+}
+
+CommandRegistration reg{{"scene", "derive a scene file with a baked environment, IBL data or AO",
+                         "BASE.json --out NEW.json [--cube DIR | --equirect IMAGE] [--ibl DIR] [--ao FILE]\n"
+                         "  Copies BASE.json, replacing the environment (and dropping its old IBL data)\n"
+                         "  and/or adding IBL data and per-vertex AO; every path is rewritten relative to\n"
+                         "  NEW.json, and the result is validated before it is written.",
+                         {}, run_scene}};
+
+}  // namespace
+}  // namespace envmap
