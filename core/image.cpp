@@ -49,6 +49,7 @@ Image read_image(const fs::path& path, const ReadOptions& options) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error(name, "no such file");
   if (fs::is_directory(path, ec)) throw Error(name, "is a directory, expected an image file");
+  if (!fs::is_regular_file(path, ec)) throw Error(name, "not a regular file (a device or a pipe)");
   if (fs::file_size(path, ec) == 0) throw Error(name, "empty file (0 bytes)");
 
   auto in = OIIO::ImageInput::open(name);

@@ -22,6 +22,9 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& file)
       if (text[i] == '\n') { ++line; col = 1; } else { ++col; }
     }
     throw Error(file, "invalid JSON at line " + std::to_string(line) + ", column " + std::to_string(col));
+  } catch (const nlohmann::json::out_of_range&) {
+    // The parser throws this (not parse_error) for numbers beyond double, e.g. 1e999.
+    throw Error(file, "invalid JSON: a number is out of range");
   }
 }
 
@@ -29,6 +32,7 @@ nlohmann::json read_json_file(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error(path.string(), "no such file");
   if (fs::is_directory(path, ec)) throw Error(path.string(), "is a directory, expected a JSON file");
+  if (!fs::is_regular_file(path, ec)) throw Error(path.string(), "not a regular file (a device or a pipe)");
   auto size = fs::file_size(path, ec);
   if (size == 0) throw Error(path.string(), "empty file (0 bytes)");
   if (size > (64u << 20)) throw Error(path.string(), "JSON file larger than 64 MiB");
@@ -107,6 +111,7 @@ glm::vec3 JsonObject::vec3(const std::string& key) const {
   for (int i = 0; i < 3; ++i) {
     if (!v[i].is_number() || !std::isfinite(v[i].get<double>())) fail(key, "expected an array of 3 numbers");
     r[i] = v[i].get<float>();
+    if (!std::isfinite(r[i])) fail(key, "expected an array of 3 numbers within float range");  // 1e300 -> inf
   }
   return r;
 }

@@ -48,15 +48,20 @@ Mesh load_obj(const fs::path& path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error(name, "no such file");
   if (fs::is_directory(path, ec)) throw Error(name, "is a directory, expected an OBJ file");
+  if (!fs::is_regular_file(path, ec)) throw Error(name, "not a regular file (a device or a pipe)");
   if (fs::file_size(path, ec) == 0) throw Error(name, "empty file (0 bytes)");
 
   check_vertex_numbers(path);
   tinyobj::ObjReaderConfig config;
   config.triangulate = true;
   config.vertex_color = false;
-  config.mtl_search_path = path.parent_path().string();
+  // Parsed from memory with no material library: materials come from the scene, and an
+  // `mtllib` line could otherwise name /dev/zero or a pipe and never return.
+  std::ifstream file(path, std::ios::binary);
+  std::ostringstream text;
+  text << file.rdbuf();
   tinyobj::ObjReader reader;
-  if (!reader.ParseFromFile(name, config)) {
+  if (!reader.ParseFromString(text.str(), "", config)) {
     std::string msg = reader.Error();
     while (!msg.empty() && msg.back() == '\n') msg.pop_back();
     std::replace(msg.begin(), msg.end(), '\n', ' ');

@@ -65,6 +65,7 @@ fs::path resolve(const JsonObject& o, const std::string& key, const fs::path& ba
   if (!fs::exists(st)) o.fail(key, "no such " + std::string(expect == Expect::kDir ? "folder" : "file") + " " + p.string());
   if (expect == Expect::kDir && !fs::is_directory(st)) o.fail(key, p.string() + " is not a folder");
   if (expect == Expect::kFile && fs::is_directory(st)) o.fail(key, p.string() + " is a folder, expected a file");
+  if (expect == Expect::kFile && !fs::is_regular_file(st)) o.fail(key, p.string() + " is not a regular file (a device or a pipe)");
   if (!scene_file.empty() && fs::equivalent(canon, scene_file, ec)) o.fail(key, "refers to the scene file itself");
   return canon;
 }
@@ -83,6 +84,7 @@ Camera parse_camera(const JsonObject& o) {
   c.height = res[1].get<int>();
   glm::vec3 d = c.target - c.position;
   if (glm::length(d) < 1e-9f) o.fail("target", "must differ from camera.position");
+  if (!std::isfinite(glm::length(d))) o.fail("target", "too far from camera.position (float overflow)");
   if (glm::length(glm::cross(glm::normalize(d), c.up)) < 1e-6f) o.fail("up", "must not be parallel to the view direction");
   o.finish();
   return c;
@@ -190,6 +192,7 @@ Scene load_scene(const fs::path& file) {
   std::error_code ec;
   if (!fs::exists(file, ec)) throw Error(file.string(), "no such file");
   if (fs::is_directory(file, ec)) throw Error(file.string(), "is a directory, expected a scene .json file");
+  if (!fs::is_regular_file(file, ec)) throw Error(file.string(), "not a regular file (a device or a pipe)");
   auto size = fs::file_size(file, ec);
   if (size == 0) throw Error(file.string(), "empty file (0 bytes)");
   if (size > (16u << 20)) throw Error(file.string(), "scene file larger than 16 MiB");
