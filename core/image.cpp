@@ -146,6 +146,7 @@ void write_image(const fs::path& path, const Image& image, const WriteOptions& o
   OIIO::ImageSpec spec(image.width, image.height, image.channels, type);
   if (!image.channel_names.empty()) spec.channelnames = image.channel_names;
   if (hdr) spec.attribute("compression", "zip");
+  if (hdr) spec.attribute("DateTime", "");  // no capture time: the same pixels give the same bytes
 
   std::vector<float> encoded;
   const float* data = image.pixels.data();
