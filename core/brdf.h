@@ -67,4 +67,17 @@ inline float coat_diffuse_transmission(float eta) {
   return float(1.0 - 2.0 * sum / n);
 }
 
+// The coat's specular term D G2 F(v.h) / (4 |n.l| |n.v|) for unit l, v and h = normalize(l + v).
+inline float coat_specular(float n_dot_l, float n_dot_v, float n_dot_h, float v_dot_h, float alpha, float eta) {
+  if (n_dot_l <= 0.0f || n_dot_v <= 0.0f) return 0.0f;
+  return ggx_d(n_dot_h, alpha) * ggx_g2(n_dot_l, n_dot_v, alpha) * fresnel_dielectric(v_dot_h, eta) /
+         (4.0f * n_dot_l * n_dot_v);
+}
+
+// The factor that multiplies the base albedo: (1 - F(n.l)) (1 - F(n.v)) / pi.
+inline float base_diffuse_weight(float n_dot_l, float n_dot_v, float eta) {
+  if (n_dot_l <= 0.0f || n_dot_v <= 0.0f) return 0.0f;
+  return (1.0f - fresnel_dielectric(n_dot_l, eta)) * (1.0f - fresnel_dielectric(n_dot_v, eta)) / kPi;
+}
+
 }  // namespace envmap

@@ -1,0 +1,32 @@
+#pragma once
+// The wet-tissue BSDF of core/brdf.h in a local shading frame (z = normal): evaluation, pdf and
+// importance sampling. The coat is sampled with GGX visible normals, the base with a cosine lobe;
+// one of the two is chosen with a probability that follows their expected reflectance.
+#include <glm/vec3.hpp>
+
+namespace envmap {
+
+struct BsdfSample {
+  glm::vec3 l{0.0f};       // sampled direction, local frame
+  glm::vec3 weight{0.0f};  // f cos / pdf
+  float pdf = 0.0f;        // solid angle, of the whole mixture
+};
+
+class TissueBsdf {
+ public:
+  TissueBsdf(const glm::vec3& albedo, float alpha, float eta);
+
+  glm::vec3 eval(const glm::vec3& v, const glm::vec3& l) const;  // f(v, l), without the cosine
+  float pdf(const glm::vec3& v, const glm::vec3& l) const;
+  // False when the sample is lost (below the surface); its contribution is then zero.
+  bool sample(const glm::vec3& v, float u_lobe, float u1, float u2, BsdfSample& s) const;
+
+  // Probability of sampling the coat lobe for view v (the rest goes to the cosine lobe).
+  float coat_probability(const glm::vec3& v) const;
+
+ private:
+  glm::vec3 albedo_;
+  float alpha_, eta_, transmission_;
+};
+
+}  // namespace envmap

@@ -1,0 +1,92 @@
+// pbrt-style furnaces: closed or convex scenes whose every pixel has a known value.
+#include <gtest/gtest.h>
+
+#include "renderer.h"
+#include "scene.h"
+#include "test_scenes.h"
+
+namespace envmap {
+namespace {
+
+using testing::scene_json;
+
+struct Rendered {
+  Image image;
+  Film film;
+};
+
+Rendered render_scene(const std::filesystem::path& file, uint64_t spp, int max_depth, int threads = 2) {
+  Scene scene = load_scene(file);
+  RenderSettings settings;
+  settings.max_depth = max_depth;
+  auto rs = load_render_scene(scene, settings);
+  Film film(RenderKey{scene.camera.width, scene.camera.height, 7, 0, spp}, 0, spp);
+  RenderJob job;
+  job.seed = 7;
+  job.threads = threads;
+  render_film(*rs, film, job);
+  return {film_image(film), film};
+}
+
+// Mean over pixels and RGB, and the largest deviation from `expected` in units of the pixel's own
+// standard error (with a floor for the sphere's tessellation, which moves the walls by < 6e-4).
+void check_furnace(const Rendered& r, double expected, const char* what) {
+  double sum = 0.0, worst = 0.0;
+  for (int y = 0; y < r.image.height; ++y)
+    for (int x = 0; x < r.image.width; ++x)
+      for (int c = 0; c < 3; ++c) {
+        double v = r.image.at(x, y, c), var = r.image.at(x, y, 10 + c);
+        sum += v;
+        worst = std::max(worst, std::abs(v - expected) / (std::sqrt(var) + 2e-3));
+      }
+  double mean = sum / (3.0 * r.image.width * r.image.height);
+  std::printf("%s: mean %.5f (expected %.5f), worst pixel %.2f sigma\n", what, mean, expected, worst);
+  EXPECT_NEAR(mean, expected, 0.005) << what;
+  EXPECT_LT(worst, 6.0) << what;
+  EXPECT_EQ(r.film.rejected, 0u) << what;
+}
+
+class Furnace : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = testing::temp_dir("furnace");
+    write_obj(dir_ / "room.obj", testing::uv_sphere(64, 1.0f, true));
+    write_obj(dir_ / "ball.obj", testing::uv_sphere(64, 1.0f, false));
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+  std::filesystem::path scene(const std::string& name, const std::string& text) {
+    testing::write_file(dir_ / name, text);
+    return dir_ / name;
+  }
+  std::filesystem::path dir_;
+};
+
+const char* kGreyLambert = "{\"base_color\": [0.5, 0.5, 0.5], \"ior\": 1.0}";  // ior 1: no coat
+const char* kBlack = "{\"constant\": [0, 0, 0]}";
+
+TEST_F(Furnace, PointLightInClosedSphereReadsOne) {
+  // E = pi / 1^2 on every wall point, L = Kd E / pi = 0.5 per bounce: sum over bounces = 1.
+  auto f = scene("one.json", scene_json("room.obj", "[0, 0, 0]", "[0, 0, -1]", 32, kGreyLambert,
+                                        "[{\"type\": \"point\", \"position\": [0, 0, 0], \"intensity\": [3.14159265, 3.14159265, 3.14159265]}]", kBlack));
+  check_furnace(render_scene(f, 1024, 64), 1.0, "point light, depth 64");
+  // With the default depth of 8 bounces the sum stops at 1 - 2^-8.
+  check_furnace(render_scene(f, 1024, 8), 1.0 - std::ldexp(1.0, -8), "point light, depth 8");
+}
+
+TEST_F(Furnace, FourLightsInClosedSphereReadOne) {
+  const std::string l = "{\"type\": \"point\", \"position\": [0, 0, 0], \"intensity\": [0.78539816, 0.78539816, 0.78539816]}";
+  auto f = scene("four.json", scene_json("room.obj", "[0, 0, 0]", "[0.3, -0.2, -1]", 32, kGreyLambert,
+                                         "[" + l + ", " + l + ", " + l + ", " + l + "]", kBlack));
+  check_furnace(render_scene(f, 1024, 64), 1.0, "four lights");
+}
+
+TEST_F(Furnace, WhiteSphereInUniformEnvironmentReadsOne) {
+  // A convex white Lambertian sees the whole environment over its hemisphere: L = 1 everywhere,
+  // and the background is the environment itself.
+  auto f = scene("white.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 32, "{\"base_color\": [1, 1, 1], \"ior\": 1.0}",
+                                          "[]", "{\"constant\": [1, 1, 1]}"));
+  check_furnace(render_scene(f, 1024, 8), 1.0, "white sphere, constant environment");
+}
+
+}  // namespace
+}  // namespace envmap

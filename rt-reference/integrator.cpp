@@ -1,0 +1,158 @@
+#include "integrator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "bsdf.h"
+#include "environment.h"
+#include "error.h"
+
+namespace envmap {
+
+namespace {
+
+struct Surface {
+  glm::vec3 p, ng, ns, albedo;
+};
+
+glm::vec3 base_albedo(const RenderScene& rs, const Hit& hit) {
+  if (rs.texture.empty() || rs.mesh.uvs.empty()) return rs.scene.material.base_color;
+  const glm::uvec3& t = rs.mesh.triangles[hit.triangle];
+  float w0 = 1.0f - hit.u - hit.v;
+  glm::vec2 uv = w0 * rs.mesh.uvs[t[0]] + hit.u * rs.mesh.uvs[t[1]] + hit.v * rs.mesh.uvs[t[2]];
+  float u = uv.x - std::floor(uv.x), v = uv.y - std::floor(uv.y);  // repeat
+  // OBJ v grows upwards, image rows downwards.
+  return glm::clamp(rs.texture.bilinear_rgb(u * rs.texture.width, (1.0f - v) * rs.texture.height), 0.0f, 1.0f);
+}
+
+// False for a hit on a degenerate triangle: the path ends there.
+bool surface_at(const RenderScene& rs, const Hit& hit, const glm::vec3& dir, Surface& s) {
+  const glm::uvec3& t = rs.mesh.triangles[hit.triangle];
+  const glm::vec3 &p0 = rs.mesh.positions[t[0]], &p1 = rs.mesh.positions[t[1]], &p2 = rs.mesh.positions[t[2]];
+  float w0 = 1.0f - hit.u - hit.v;
+  s.p = w0 * p0 + hit.u * p1 + hit.v * p2;
+  glm::vec3 ng = glm::cross(p1 - p0, p2 - p0);
+  float len = glm::length(ng);
+  if (!(len > 0.0f) || !std::isfinite(len)) return false;
+  s.ng = ng / len;
+  if (glm::dot(s.ng, dir) > 0.0f) s.ng = -s.ng;  // two-sided: face the incoming ray
+  glm::vec3 ns = w0 * rs.mesh.normals[t[0]] + hit.u * rs.mesh.normals[t[1]] + hit.v * rs.mesh.normals[t[2]];
+  float ls = glm::length(ns);
+  s.ns = (ls > 1e-12f && std::isfinite(ls)) ? ns / ls : s.ng;
+  if (glm::dot(s.ns, s.ng) < 0.0f) s.ns = -s.ns;
+  // A shading normal that faces away from the viewer would make the BSDF vanish: use the true one.
+  if (glm::dot(s.ns, -dir) <= 1e-6f) s.ns = s.ng;
+  s.albedo = base_albedo(rs, hit);
+  return true;
+}
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+}  // namespace
+
+std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, const RenderSettings& settings) {
+  auto rs = std::make_unique<RenderScene>();
+  rs->scene = scene;
+  rs->settings = settings;
+  rs->mesh = std::move(mesh);
+  glm::vec3 lo(kInf), hi(-kInf);
+  for (const auto& p : rs->mesh.positions) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  float extent = std::max(glm::length(hi - lo), glm::length(scene.camera.position - 0.5f * (lo + hi)));
+  rs->epsilon = std::max(1e-4f * extent, 1e-7f);
+  rs->tracer = std::make_unique<RayTracer>(rs->mesh);
+  if (!scene.material.base_texture.empty()) rs->texture = read_image(scene.material.base_texture, {true, 3});
+  rs->env = std::make_unique<EnvironmentLight>(load_environment(scene.environment), scene.environment);
+  rs->alpha = roughness_to_alpha(scene.material.roughness);
+  rs->eta = scene.material.ior;
+  return rs;
+}
+
+std::unique_ptr<RenderScene> load_render_scene(const Scene& scene, const RenderSettings& settings) {
+  Mesh mesh = load_obj(scene.mesh.obj);
+  transform_mesh(mesh, scene.mesh.transform());
+  return make_render_scene(scene, std::move(mesh), settings);
+}
+
+glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& direction, Rng& rng, PathCounters& counters) {
+  const EnvironmentLight& env = *rs.env;
+  const bool env_nee = rs.settings.env_sampling;
+  glm::vec3 L(0.0f), beta(1.0f), o = origin, d = direction;
+  float prev_pdf = 0.0f;  // solid-angle pdf of the BSDF sample that made the current ray
+  for (int depth = 0;;) {
+    Hit hit;
+    ++counters.rays;
+    if (!rs.tracer->intersect(o, d, 0.0f, kInf, hit)) {
+      float w = (depth == 0 || !env_nee) ? 1.0f : power_heuristic(prev_pdf, env.pdf(d));
+      L += beta * env.radiance(d) * w;
+      break;
+    }
+    Surface s;
+    if (!surface_at(rs, hit, d, s)) break;
+    if (depth++ == rs.settings.max_depth) break;
+
+    Frame frame(s.ns);
+    glm::vec3 wo = frame.to_local(-d);
+    TissueBsdf bsdf(s.albedo, rs.alpha, rs.eta);
+    glm::vec3 po = s.p + s.ng * rs.epsilon;
+
+    // Delta lights: no MIS, BSDF sampling can never hit them.
+    for (const LightDesc& light : rs.scene.lights) {
+      LightArrival a;
+      if (!arrive_from_light(rs.scene, light, s.p, a) || glm::dot(s.ng, a.dir) <= 0.0f) continue;
+      glm::vec3 wl = frame.to_local(a.dir);
+      glm::vec3 f = bsdf.eval(wo, wl);
+      if (f.x <= 0.0f && f.y <= 0.0f && f.z <= 0.0f) continue;
+      ++counters.rays;
+      if (!rs.tracer->occluded(po, a.dir, 0.0f, a.distance - 2.0f * rs.epsilon)) L += beta * f * (wl.z * a.irradiance);
+    }
+
+    // The environment: light sampling weighted against BSDF sampling.
+    float ue = rng.uniform(), u1 = rng.uniform(), u2 = rng.uniform();
+    glm::vec3 wi;
+    float pe;
+    if (env_nee && env.sample(ue, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {
+      glm::vec3 wl = frame.to_local(wi);
+      glm::vec3 f = bsdf.eval(wo, wl);
+      if (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) {
+        ++counters.rays;
+        if (!rs.tracer->occluded(po, wi, 0.0f, kInf)) {
+          float w = power_heuristic(pe, bsdf.pdf(wo, wl));
+          L += beta * f * env.radiance(wi) * (wl.z * w / pe);
+        }
+      }
+    }
+
+    float ul = rng.uniform(), b1 = rng.uniform(), b2 = rng.uniform();
+    BsdfSample bs;
+    if (!bsdf.sample(wo, ul, b1, b2, bs)) break;
+    glm::vec3 next = glm::normalize(frame.to_world(bs.l));
+    if (glm::dot(s.ng, next) <= 0.0f) break;  // the shading normal let it through the surface
+    beta *= bs.weight;
+    prev_pdf = bs.pdf;
+    o = po;
+    d = next;
+    if (depth >= 3) {
+      float q = std::min(0.95f, std::max(beta.x, std::max(beta.y, beta.z)));
+      if (!(rng.uniform() < q)) break;
+      beta /= q;
+    }
+  }
+  return L;
+}
+
+SurfaceAov first_hit_aov(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& dir) {
+  SurfaceAov a;
+  Hit hit;
+  Surface s;
+  if (!rs.tracer->intersect(origin, dir, 0.0f, kInf, hit) || !surface_at(rs, hit, dir, s)) return a;
+  a.albedo = s.albedo;
+  a.normal = s.ns;
+  a.depth = hit.t;
+  return a;
+}
+
+}  // namespace envmap

@@ -1,0 +1,55 @@
+#pragma once
+// Unidirectional path tracing with next-event estimation: every delta light and one environment
+// sample per vertex, the environment sample combined with BSDF sampling by the power heuristic,
+// Russian roulette after three bounces.
+#include <cstdint>
+#include <memory>
+
+#include <glm/vec3.hpp>
+
+#include "image.h"
+#include "lights.h"
+#include "mesh.h"
+#include "raytrace.h"
+#include "sampling.h"
+#include "scene.h"
+
+namespace envmap {
+
+struct RenderSettings {
+  int max_depth = 8;          // scattering events per path
+  bool env_sampling = true;   // false: the environment is reached by BSDF sampling only
+};
+
+// Everything the integrator reads, built once from a scene.
+struct RenderScene {
+  Scene scene;
+  Mesh mesh;  // world space
+  std::unique_ptr<RayTracer> tracer;
+  Image texture;  // linear RGB; empty: material.base_color
+  std::unique_ptr<EnvironmentLight> env;
+  float alpha = 0.15f, eta = 1.38f;
+  float epsilon = 1e-5f;  // ray offset, scaled to the scene
+  RenderSettings settings;
+};
+
+// Loads the mesh (with the scene transform), texture and environment. Errors name the file.
+std::unique_ptr<RenderScene> load_render_scene(const Scene& scene, const RenderSettings& settings = {});
+// The same from an in-memory mesh (tests, bench).
+std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh world_mesh, const RenderSettings& settings = {});
+
+struct PathCounters {
+  uint64_t rays = 0;  // intersect + occluded queries
+};
+
+// Radiance along a camera ray (unguarded: the film rejects non-finite values).
+glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& dir, Rng& rng, PathCounters& counters);
+
+// First-hit data for the AOVs.
+struct SurfaceAov {
+  glm::vec3 albedo{0.0f}, normal{0.0f};
+  float depth = 0.0f;  // 0: the ray escaped
+};
+SurfaceAov first_hit_aov(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& dir);
+
+}  // namespace envmap

@@ -1,0 +1,122 @@
+// rt-reference render: the path-traced ground truth of a scene.
+#include <cstdio>
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
+#include "cli.h"
+#include "error.h"
+#include "json_reader.h"
+#include "renderer.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+
+namespace {
+
+const char* kUsage =
+    "rt-reference render SCENE.json --out IMAGE.exr [--spp N] [--seed S] [--threads T] [--json F]\n"
+    "                    [--shard i/n] [--checkpoint SECONDS] [--resume] [--max-depth D]\n"
+    "  --spp N          samples per pixel of the whole render (default 64)\n"
+    "  --seed S         random seed; the image is bit-identical for any --threads (default 1)\n"
+    "  --shard i/n      render only shard i (0-based) of n: a disjoint range of sample indices;\n"
+    "                   writes IMAGE.exr and IMAGE.exr.accum, combine with `rt-reference merge`\n"
+    "  --checkpoint S   every S seconds write IMAGE.exr and IMAGE.exr.accum (the exact sample sums)\n"
+    "  --resume         continue from IMAGE.exr.accum; the result equals an uninterrupted render\n"
+    "  --max-depth D    scattering events per path (default 8)\n"
+    "  --json F         timing and variance summary\n"
+    "Channels: R G B, albedo.RGB, normal.XYZ, depth.Z (0 = escaped), variance.RGB (of the pixel mean).";
+
+void parse_shard(const std::string& text, uint64_t& i, uint64_t& n) {
+  unsigned long long a = 0, b = 0;
+  char tail = 0;
+  if (std::sscanf(text.c_str(), "%llu/%llu%c", &a, &b, &tail) != 2 || text.find('-') != std::string::npos)
+    throw Error("--shard", "expected i/n with 0 <= i < n, got '" + text + "'");
+  if (b < 1 || a >= b) throw Error("--shard", "index " + std::to_string(a) + " out of range for " + std::to_string(b) + " shards (0.." + std::to_string(b ? b - 1 : 0) + ")");
+  i = a;
+  n = b;
+}
+
+int run_render(Args& args) {
+  if (args.positional().size() != 1) throw Error("render", "expected one SCENE.json (see --help)");
+  const fs::path scene_file = args.positional()[0];
+  const fs::path out = args.require("--out");
+  const uint64_t spp = uint64_t(args.get_int("--spp", 64, 1, 1LL << 32));
+  RenderJob job;
+  job.seed = uint64_t(args.get_int("--seed", 1, 0, (1LL << 62)));
+  job.threads = thread_count(args);
+  RenderSettings settings;
+  settings.max_depth = int(args.get_int("--max-depth", 8, 1, 1000));
+  const std::string json_out = args.get("--json", "");
+  uint64_t shard_i = 0, shard_n = 1;
+  const bool sharded = args.has("--shard");
+  if (sharded) parse_shard(args.get("--shard", ""), shard_i, shard_n);
+  job.checkpoint_seconds = args.get_double("--checkpoint", 0, 0, 1e7);
+  const bool resume = args.flag("--resume");
+  args.finish();
+
+  if (out.extension() != ".exr") throw Error(out.string(), "the output must be an .exr file");
+  require_writable_parent(out);
+  if (!json_out.empty()) require_writable_parent(json_out);
+  std::error_code ec;
+  if (fs::equivalent(out, scene_file, ec)) throw Error(out.string(), "refusing to overwrite the scene file");
+
+  const Scene scene = load_scene(scene_file);
+  const auto rs = load_render_scene(scene, settings);
+  RenderKey key{scene.camera.width, scene.camera.height, job.seed, render_hash(scene, settings), spp};
+  uint64_t first, end;
+  shard_range(spp, shard_i, shard_n, first, end);
+  if (first == end)
+    throw Error("--shard", "shard " + std::to_string(shard_i) + "/" + std::to_string(shard_n) + " has no samples: --spp " +
+                               std::to_string(spp) + " is less than the shard count");
+  const fs::path state = state_path(out);
+  Film film;
+  if (resume) {
+    if (!fs::exists(state, ec)) throw Error(state.string(), "no checkpoint to resume from (render with --checkpoint first)");
+    film = load_film(state);
+    if (film.key.width != key.width || film.key.height != key.height || film.key.seed != key.seed ||
+        film.key.scene_hash != key.scene_hash || film.key.spp != key.spp || film.first != first || film.end != end)
+      throw Error(state.string(), "checkpoint belongs to a different render (scene, seed, spp, shard or settings)");
+  } else {
+    film = Film(key, first, end);
+  }
+
+  const bool keep_state = sharded || job.checkpoint_seconds > 0;
+  job.progress = true;
+  job.on_checkpoint = [&](const Film& f) {
+    save_film(state, f);  // the sums first: the image alone cannot be resumed
+    write_image(out, film_image(f));
+  };
+  RenderStats stats = render_film(*rs, film, job);
+  if (keep_state || resume) save_film(state, film);
+  write_image(out, film_image(film));
+
+  if (!json_out.empty()) {
+    double vmean, vmax;
+    film_variance_stats(film, vmean, vmax);
+    nlohmann::json j = {{"seconds", stats.seconds},
+                        {"spp", film.done},
+                        {"rays", stats.rays},
+                        {"rays_per_second", stats.seconds > 0 ? stats.rays / stats.seconds : 0.0},
+                        {"variance_mean", vmean},
+                        {"variance_max", vmax},
+                        {"rejected_samples", film.rejected},
+                        {"width", key.width},
+                        {"height", key.height},
+                        {"seed", job.seed},
+                        {"threads", job.threads},
+                        {"max_depth", settings.max_depth},
+                        {"samples_first", film.first},
+                        {"samples_end", film.end},
+                        {"shard", std::to_string(shard_i) + "/" + std::to_string(shard_n)}};
+    write_json_file(json_out, j);
+  }
+  return 0;
+}
+
+CommandRegistration reg{{"render", "path-trace a scene into a linear EXR with AOVs and variance", kUsage, {"--resume"}, run_render}};
+
+}  // namespace
+
+}  // namespace envmap

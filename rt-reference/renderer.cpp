@@ -1,0 +1,169 @@
+#include "renderer.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include <unistd.h>
+
+namespace envmap {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+uint64_t hash_bytes(const std::string& s, uint64_t h) {
+  for (unsigned char c : s) h = (h ^ c) * 0x100000001b3ull;
+  return h;
+}
+
+uint64_t hash_file(const std::filesystem::path& p, uint64_t h) {
+  if (p.empty()) return h;
+  std::ifstream f(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return hash_bytes(ss.str(), hash_bytes(p.filename().string(), h));
+}
+
+constexpr int kTile = 16;
+
+// Runs fn(tile index) for every tile on `threads` workers.
+void parallel_tiles(int tiles, int threads, const std::function<void(int, int)>& fn) {
+  std::atomic<int> next{0};
+  auto work = [&](int worker) {
+    for (int t; (t = next++) < tiles;) fn(t, worker);
+  };
+  std::vector<std::thread> pool;
+  for (int i = 1; i < threads; ++i) pool.emplace_back(work, i);
+  work(0);
+  for (auto& th : pool) th.join();
+}
+
+class Progress {
+ public:
+  Progress(bool on, uint64_t total) : on_(on), tty_(isatty(2)), total_(total), start_(Clock::now()), last_(start_) {}
+  void update(uint64_t done, uint64_t rays, bool final) {
+    if (!on_) return;
+    double t = since(start_);
+    if (!tty_ && !final && since(last_) < 30.0) return;  // logs get a line every 30 s
+    last_ = Clock::now();
+    double rate = t > 0 ? rays / t : 0.0;
+    double eta = done > 0 ? t * double(total_ - done) / done : 0.0;
+    int bar = total_ ? int(30 * done / total_) : 30;
+    std::fprintf(stderr, "%s[%s%s] %llu/%llu spp  %.2f Mrays/s  %s %.0f s%s", tty_ ? "\r" : "",
+                 std::string(bar, '#').c_str(), std::string(30 - bar, ' ').c_str(), (unsigned long long)done,
+                 (unsigned long long)total_, rate * 1e-6, final ? "took" : "ETA", final ? t : eta,
+                 tty_ && !final ? "   " : "\n");
+    std::fflush(stderr);
+  }
+
+ private:
+  bool on_, tty_;
+  uint64_t total_;
+  Clock::time_point start_, last_;
+};
+
+}  // namespace
+
+uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  h = hash_file(scene.file, h);
+  h = hash_file(scene.mesh.obj, h);
+  h = hash_file(scene.material.base_texture, h);
+  if (scene.environment.kind != EnvironmentKind::kCube) h = hash_file(scene.environment.path, h);
+  h = hash_bytes(std::to_string(settings.max_depth) + (settings.env_sampling ? "+env" : "-env"), h);
+  return h;
+}
+
+void shard_range(uint64_t spp, uint64_t i, uint64_t n, uint64_t& first, uint64_t& end) {
+  first = spp * i / n;
+  end = spp * (i + 1) / n;
+}
+
+RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job) {
+  const Camera& cam = rs.scene.camera;
+  const int w = film.key.width, h = film.key.height;
+  const int tiles_x = (w + kTile - 1) / kTile, tiles = tiles_x * ((h + kTile - 1) / kTile);
+  const int threads = std::max(1, job.threads);
+  std::vector<PathCounters> counters(threads);
+  std::vector<uint64_t> rejected(threads, 0);
+  const auto start = Clock::now();
+  auto tile_bounds = [&](int t, int& x0, int& y0, int& x1, int& y1) {
+    x0 = (t % tiles_x) * kTile;
+    y0 = (t / tiles_x) * kTile;
+    x1 = std::min(w, x0 + kTile);
+    y1 = std::min(h, y0 + kTile);
+  };
+
+  if (film.done == 0) {
+    parallel_tiles(tiles, threads, [&](int t, int) {
+      int x0, y0, x1, y1;
+      tile_bounds(t, x0, y0, x1, y1);
+      for (int y = y0; y < y1; ++y)
+        for (int x = x0; x < x1; ++x) {
+          SurfaceAov a = first_hit_aov(rs, cam.position, cam.ray_direction(x + job.x0 + 0.5f, y + job.y0 + 0.5f));
+          float* o = &film.aov[(size_t(y) * w + x) * 7];
+          for (int k = 0; k < 3; ++k) {
+            o[k] = a.albedo[k];
+            o[3 + k] = a.normal[k];
+          }
+          o[6] = a.depth;
+        }
+    });
+  }
+
+  const uint64_t total = film.end - film.first;
+  Progress progress(job.progress, total);
+  RenderStats stats;
+  uint64_t batch = 1;
+  auto last_checkpoint = Clock::now();
+  while (film.done < total) {
+    const uint64_t s0 = film.first + film.done, s1 = std::min(film.first + total, s0 + batch);
+    const auto pass_start = Clock::now();
+    parallel_tiles(tiles, threads, [&](int t, int worker) {
+      int x0, y0, x1, y1;
+      tile_bounds(t, x0, y0, x1, y1);
+      for (int y = y0; y < y1; ++y)
+        for (int x = x0; x < x1; ++x) {
+          const uint64_t pixel = uint64_t(y + job.y0) * cam.width + uint64_t(x + job.x0);
+          PixelSums& sums = film.at(x, y);
+          for (uint64_t s = s0; s < s1; ++s) {
+            Rng rng = sample_rng(job.seed, pixel, s);
+            float jx = rng.uniform(), jy = rng.uniform();  // box filter over the pixel
+            glm::vec3 dir = cam.ray_direction(x + job.x0 + jx, y + job.y0 + jy);
+            film.add(sums, trace_path(rs, cam.position, dir, rng, counters[worker]), rejected[worker]);
+          }
+        }
+    });
+    film.done += s1 - s0;
+    stats.samples += (s1 - s0) * uint64_t(w) * h;
+    uint64_t rays = 0;
+    for (const auto& c : counters) rays += c.rays;
+    progress.update(film.done, rays, false);
+    double pass = since(pass_start);
+    // Passes of about a quarter second keep checkpoints and the progress bar timely.
+    double target = job.checkpoint_seconds > 0 ? std::min(0.25, job.checkpoint_seconds / 2) : 0.25;
+    if (pass < target / 2) batch *= 2;
+    else if (pass > 2 * target && batch > 1) batch /= 2;
+    if (job.checkpoint_seconds > 0 && job.on_checkpoint && film.done < total && since(last_checkpoint) >= job.checkpoint_seconds) {
+      for (uint64_t& r : rejected) film.rejected += r, r = 0;
+      job.on_checkpoint(film);
+      last_checkpoint = Clock::now();
+    }
+    if (job.time_budget > 0 && since(start) >= job.time_budget) break;
+  }
+  for (uint64_t r : rejected) film.rejected += r;
+  stats.seconds = since(start);
+  for (const auto& c : counters) stats.rays += c.rays;
+  progress.update(film.done, stats.rays, true);
+  return stats;
+}
+
+}  // namespace envmap

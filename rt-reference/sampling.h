@@ -1,0 +1,102 @@
+#pragma once
+// Random numbers and the direction samplers of the path tracer. Every sample of every pixel owns
+// its own generator, seeded from (seed, pixel, sample index), so an image does not depend on the
+// thread count, the shard split or the order in which samples are taken.
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include <glm/geometric.hpp>
+#include <glm/vec3.hpp>
+
+#include "brdf.h"
+
+namespace envmap {
+
+inline uint64_t mix64(uint64_t x) {  // splitmix64 finaliser: a bijective avalanche
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+// PCG32 (O'Neill 2014): 64-bit LCG state, xorshift-rotate output.
+class Rng {
+ public:
+  Rng(uint64_t seed, uint64_t stream) : inc_((stream << 1u) | 1u) {
+    next_u32();
+    state_ += seed;
+    next_u32();
+  }
+  uint32_t next_u32() {
+    uint64_t old = state_;
+    state_ = old * 6364136223846793005ull + inc_;
+    uint32_t xorshifted = uint32_t(((old >> 18u) ^ old) >> 27u);
+    uint32_t rot = uint32_t(old >> 59u);
+    return (xorshifted >> rot) | (xorshifted << ((32u - rot) & 31u));
+  }
+  // Uniform in [0, 1): 24 random bits, so the value is exact in float and never 1.
+  float uniform() { return float(next_u32() >> 8) * 0x1p-24f; }
+
+ private:
+  uint64_t state_ = 0, inc_;
+};
+
+inline Rng sample_rng(uint64_t seed, uint64_t pixel, uint64_t sample_index) {
+  uint64_t a = mix64(seed ^ mix64(pixel * 0x100000001B3ull + 0x632BE59BD9B4E019ull));
+  return Rng(mix64(a ^ mix64(sample_index)), mix64(a + sample_index * 0x9E3779B97F4A7C15ull));
+}
+
+// Orthonormal basis around a unit normal (Duff et al. 2017); local z is the normal.
+struct Frame {
+  glm::vec3 t, b, n;
+  explicit Frame(const glm::vec3& normal) : n(normal) {
+    float sign = std::copysign(1.0f, n.z);
+    float a = -1.0f / (sign + n.z);
+    float c = n.x * n.y * a;
+    t = {1.0f + sign * n.x * n.x * a, sign * c, -sign * n.x};
+    b = {c, sign + n.y * n.y * a, -n.y};
+  }
+  glm::vec3 to_local(const glm::vec3& v) const { return {glm::dot(v, t), glm::dot(v, b), glm::dot(v, n)}; }
+  glm::vec3 to_world(const glm::vec3& v) const { return v.x * t + v.y * b + v.z * n; }
+};
+
+// Cosine-weighted hemisphere about +z: pdf = cos(theta) / pi.
+inline glm::vec3 sample_cosine_hemisphere(float u1, float u2) {
+  float r = std::sqrt(u1), phi = 2.0f * kPi * u2;
+  return {r * std::cos(phi), r * std::sin(phi), std::sqrt(std::max(0.0f, 1.0f - u1))};
+}
+inline float cosine_hemisphere_pdf(float cos_theta) { return cos_theta > 0.0f ? cos_theta / kPi : 0.0f; }
+
+// GGX visible normals (Heitz 2018) for a view direction v above the surface (local frame):
+// h is distributed as G1(v) max(0, v.h) D(h) / v.z.
+glm::vec3 sample_ggx_visible_normal(const glm::vec3& v, float alpha, float u1, float u2);
+// Solid-angle pdf of l = reflect(v about h) when h comes from sample_ggx_visible_normal.
+float ggx_reflection_pdf(const glm::vec3& v, const glm::vec3& l, float alpha);
+
+// A discrete distribution over non-negative weights, sampled by inverting its CDF.
+class Distribution {
+ public:
+  Distribution() = default;
+  explicit Distribution(const std::vector<double>& weights);
+  bool empty() const { return total_ <= 0.0; }
+  size_t size() const { return cdf_.empty() ? 0 : cdf_.size() - 1; }
+  // Index for u in [0, 1); never an entry of zero weight.
+  size_t sample(float u) const;
+  double probability(size_t i) const { return (cdf_[i + 1] - cdf_[i]); }
+  double total() const { return total_; }
+
+ private:
+  std::vector<double> cdf_;  // normalised, cdf_[0] = 0, cdf_.back() = 1
+  double total_ = 0.0;
+};
+
+// Power heuristic with beta = 2 (Veach 1997) for the strategy with pdf a against one with pdf b.
+inline float power_heuristic(float a, float b) {
+  if (!(a > 0.0f)) return 0.0f;
+  if (std::isinf(a)) return 1.0f;
+  float ratio = b / a;
+  return 1.0f / (1.0f + ratio * ratio);
+}
+
+}  // namespace envmap
