@@ -1,0 +1,68 @@
+// `realtime bench SCENE --mode MODE [--frames N] [--msaa N]`: frame times at 1280x720, headless.
+// Each frame is drawn and glFinish'ed, so the time is the whole frame's GPU (or llvmpipe) work.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <numeric>
+
+#include <nlohmann/json.hpp>
+
+#include "cli.h"
+#include "error.h"
+#include "gl_context.h"
+#include "renderer.h"
+
+namespace envmap {
+namespace {
+
+int run_bench(Args& args) {
+  if (args.positional().size() != 1) throw Error("realtime bench", "expected one scene file, got " + std::to_string(args.positional().size()));
+  const std::string scene_file = args.positional()[0];
+  const Mode mode = parse_mode(args.require("--mode"));
+  const int frames = int(args.get_int("--frames", 200, 1, 100000));
+  const int width = int(args.get_int("--width", 1280, 16, 8192)), height = int(args.get_int("--height", 720, 16, 8192));
+  const int msaa = int(args.get_int("--msaa", 0, 0, 16));
+  args.finish();
+
+  SceneData data = load_scene_data(load_scene(scene_file));
+  std::string missing = missing_ibl_data(data, mode);
+  if (!missing.empty()) throw Error(scene_file, missing);
+  HeadlessContext context;
+  Renderer renderer(data);
+  renderer.prepare(mode);
+  Framebuffer fb(width, height, msaa);
+  Camera camera = data.scene.camera;  // same view, bench resolution (the vertical field of view is kept)
+  camera.width = width;
+  camera.height = height;
+
+  for (int i = 0; i < 5; ++i) renderer.draw(mode, camera, data.scene.background);  // warm-up: JIT, uploads
+  glFinish();
+  std::vector<double> ms;
+  ms.reserve(frames);
+  for (int i = 0; i < frames; ++i) {
+    auto t0 = std::chrono::steady_clock::now();
+    renderer.draw(mode, camera, data.scene.background);
+    glFinish();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  check_rendered_image(fb.read_rgba(), scene_file);
+  std::vector<double> sorted = ms;
+  std::sort(sorted.begin(), sorted.end());
+  const double mean = std::accumulate(ms.begin(), ms.end(), 0.0) / frames;
+  const double p95 = sorted[std::min(sorted.size() - 1, size_t(std::ceil(0.95 * frames)) - 1)];
+  nlohmann::json j = {{"mode", to_string(mode)}, {"width", width}, {"height", height}, {"frames", frames},
+                      {"mean_ms", mean}, {"p95_ms", p95}, {"msaa", msaa}, {"gl_renderer", context.info().renderer},
+                      {"gl_version", context.info().version}, {"triangles", renderer.triangles()}};
+  std::cout << j.dump() << std::endl;
+  return 0;
+}
+
+CommandRegistration reg{{"bench", "frame time of one mode at 1280x720, headless: one JSON line",
+                         "SCENE.json --mode local|seed|ibl|ibl-noao [--frames N] [--width W --height H] [--msaa N]\n"
+                         "  Draws N frames (default 200) after 5 warm-up frames, glFinish after each, and prints\n"
+                         "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"msaa\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
+                         {}, run_bench}};
+
+}  // namespace
+}  // namespace envmap

@@ -1,0 +1,52 @@
+// `realtime render SCENE --mode MODE --out IMAGE.exr [--png IMAGE.png] [--msaa N]`: the scene's view,
+// headless through EGL, linear radiance without tone mapping.
+#include <iostream>
+
+#include "cli.h"
+#include "error.h"
+#include "gl_context.h"
+#include "renderer.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+namespace {
+
+int run_render(Args& args) {
+  if (args.positional().size() != 1) throw Error("realtime render", "expected one scene file, got " + std::to_string(args.positional().size()));
+  const fs::path scene_file = args.positional()[0];
+  const Mode mode = parse_mode(args.require("--mode"));
+  const fs::path out = args.require("--out");
+  const std::string png = args.get("--png", "");
+  const int msaa = int(args.get_int("--msaa", 4, 0, 16));
+  args.finish();
+  if (out.extension() != ".exr") throw Error(out.string(), "--out must be a .exr file (linear radiance)");
+  if (!png.empty() && fs::path(png).extension() != ".png") throw Error(png, "--png must be a .png file");
+  require_writable_parent(out);
+  if (!png.empty()) require_writable_parent(png);
+
+  SceneData data = load_scene_data(load_scene(scene_file));
+  std::string missing = missing_ibl_data(data, mode);
+  if (!missing.empty()) throw Error(scene_file.string(), missing);
+  HeadlessContext context;
+  Image rgba = render_image(data, mode, msaa);
+  check_rendered_image(rgba, out.string());
+  Image rgb(rgba.width, rgba.height, 3);
+  for (int y = 0; y < rgb.height; ++y)
+    for (int x = 0; x < rgb.width; ++x) rgb.set_rgb(x, y, rgba.rgb(x, y));
+  write_image(out, rgb);
+  if (!png.empty()) write_image(png, rgb);
+  std::cerr << "realtime render: " << to_string(mode) << " " << rgb.width << "x" << rgb.height << " (" << context.info().renderer
+            << ") -> " << out.string() << (png.empty() ? "" : " + " + png) << "\n";
+  return 0;
+}
+
+CommandRegistration reg{{"render", "headless render of the scene's view (EGL): linear EXR, optional sRGB PNG",
+                         "SCENE.json --mode local|seed|ibl|ibl-noao --out IMAGE.exr [--png IMAGE.png] [--msaa N]\n"
+                         "  Same view and resolution as rt-reference render, linear radiance, no tone mapping.\n"
+                         "  --msaa N   multisample anti-aliasing samples (default 4, 0 = off)\n"
+                         "  ibl needs environment.ibl and mesh.ao from `bake ibl`; ibl-noao only environment.ibl.",
+                         {}, run_render}};
+
+}  // namespace
+}  // namespace envmap

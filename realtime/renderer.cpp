@@ -1,0 +1,363 @@
+#include "renderer.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "brdf.h"
+#include "environment.h"
+#include "error.h"
+#include "json_reader.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+
+const char* to_string(Mode m) {
+  switch (m) {
+    case Mode::kLocal: return "local";
+    case Mode::kSeed: return "seed";
+    case Mode::kIbl: return "ibl";
+    default: return "ibl-noao";
+  }
+}
+
+Mode parse_mode(const std::string& name) {
+  for (Mode m : kModes)
+    if (name == to_string(m)) return m;
+  throw Error("--mode", "expected local, seed, ibl or ibl-noao, got '" + name + "'");
+}
+
+// ---------------------------------------------------------------------------------------------
+// CPU-side data
+
+static std::string replace_all(std::string s, const std::string& from, const std::string& to) {
+  for (size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size())) s.replace(p, from.size(), to);
+  return s;
+}
+
+IblData load_ibl(const fs::path& dir) {
+  const fs::path json_file = dir / "ibl.json";
+  const std::string name = json_file.string();
+  std::error_code ec;
+  if (!fs::exists(json_file, ec)) throw Error(name, "no such file (an incomplete `bake ibl` output folder? run bake ibl again)");
+  nlohmann::json j = read_json_file(json_file);
+  if (!j.is_object()) throw Error(name, "expected a JSON object");
+  // Extra keys are the baker's own metadata: read only what the contract defines.
+  JsonObject o(j, name, "");
+  IblData ibl;
+  const auto& sh = o.array("sh9");
+  if (sh.size() != 9) o.fail("sh9", "expected 9 [r, g, b] coefficients, got " + std::to_string(sh.size()));
+  for (int i = 0; i < 9; ++i) {
+    if (!sh[i].is_array() || sh[i].size() != 3) o.fail("sh9", "coefficient " + std::to_string(i) + " is not [r, g, b]");
+    for (int c = 0; c < 3; ++c) {
+      if (!sh[i][c].is_number() || !std::isfinite(sh[i][c].get<double>())) o.fail("sh9", "coefficient " + std::to_string(i) + " is not a finite number");
+      ibl.sh9[i][c] = sh[i][c].get<float>();
+    }
+  }
+  const int levels = o.integer("levels", 1, 16);
+  const int face = o.integer("face_size", 1, 16384);
+  if ((face >> (levels - 1)) < 1) o.fail("levels", std::to_string(levels) + " levels do not fit a face of " + std::to_string(face) + " px");
+  const auto& alpha = o.array("alpha");
+  if (int(alpha.size()) != levels) o.fail("alpha", "expected " + std::to_string(levels) + " values (one per level)");
+  for (int i = 0; i < levels; ++i) {
+    double expect = levels == 1 ? 0.0 : std::pow(double(i) / (levels - 1), 2.0);
+    // The shader picks the level from alpha with this mapping, so another one would be misread.
+    if (!alpha[i].is_number() || std::abs(alpha[i].get<double>() - expect) > 1e-4)
+      o.fail("alpha", "level " + std::to_string(i) + " must have alpha (i / (L-1))^2 = " + std::to_string(expect));
+  }
+  const std::string pattern = o.string("prefiltered");
+  if (pattern.find("{level}") == std::string::npos || pattern.find("{face}") == std::string::npos)
+    o.fail("prefiltered", "expected a pattern with {level} and {face}, got '" + pattern + "'");
+  for (int i = 0; i < levels; ++i) {
+    CubeMap level;
+    level.size = face >> i;
+    for (int f = 0; f < 6; ++f) {
+      fs::path p = dir / replace_all(replace_all(pattern, "{level}", std::to_string(i)), "{face}", kFaceNames[f]);
+      Image img = read_image(p, {true, 3});
+      if (img.width != level.size || img.height != level.size)
+        throw Error(p.string(), "prefiltered face is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", level " +
+                                    std::to_string(i) + " needs " + std::to_string(level.size) + "x" + std::to_string(level.size));
+      for (float v : img.pixels)
+        if (!std::isfinite(v) || v < 0.0f) throw Error(p.string(), "prefiltered face holds a negative or non-finite value");
+      level.faces[f] = std::move(img);
+    }
+    ibl.prefiltered.push_back(std::move(level));
+  }
+  fs::path dfg_file = dir / o.string("dfg");
+  ibl.dfg = read_image(dfg_file, {true, 3});
+  if (ibl.dfg.width < 2 || ibl.dfg.height < 2) throw Error(dfg_file.string(), "DFG table is smaller than 2x2");
+  for (float v : ibl.dfg.pixels)
+    if (!std::isfinite(v) || v < -1e-3f || v > 1.5f) throw Error(dfg_file.string(), "DFG table value outside [0, 1]");
+  return ibl;
+}
+
+std::vector<float> load_vertex_ao(const fs::path& file, const fs::path& obj, size_t vertex_count) {
+  const std::string name = file.string();
+  nlohmann::json j = read_json_file(file);
+  if (!j.is_object()) throw Error(name, "expected a JSON object");
+  JsonObject o(j, name, "");
+  if (o.has("obj") && o.string("obj") != obj.filename().string())
+    o.fail("obj", "was baked for " + o.string("obj") + ", but the scene's mesh is " + obj.filename().string());
+  const int n = o.integer("vertex_count", 0, 1 << 30);
+  const auto& ao = o.array("ao");
+  if (size_t(n) != vertex_count || ao.size() != vertex_count)
+    o.fail("ao", "has " + std::to_string(ao.size()) + " values for " + std::to_string(n) + " vertices, but " + obj.filename().string() +
+                     " has " + std::to_string(vertex_count) + " (bake ibl again for this mesh)");
+  std::vector<float> out(vertex_count);
+  for (size_t i = 0; i < vertex_count; ++i) {
+    if (!ao[i].is_number()) o.fail("ao", "value " + std::to_string(i) + " is not a number");
+    double v = ao[i].get<double>();
+    if (!(v >= 0.0 && v <= 1.0)) o.fail("ao", "value " + std::to_string(i) + " is outside [0, 1]");
+    out[i] = float(v);
+  }
+  return out;
+}
+
+SceneData load_scene_data(const Scene& scene) {
+  SceneData d;
+  d.scene = scene;
+  d.mesh = load_obj(scene.mesh.obj);
+  transform_mesh(d.mesh, scene.mesh.transform());
+  if (!scene.material.base_texture.empty()) {
+    d.base_texture = read_image(scene.material.base_texture, {true, 3});
+    if (d.mesh.uvs.empty())
+      throw Error(scene.mesh.obj.string(), "has no texture coordinates, but the material has a base_texture");
+  }
+  d.environment = load_environment(scene.environment);
+  if (!scene.environment.ibl.empty()) d.ibl = load_ibl(scene.environment.ibl);
+  if (!scene.mesh.ao.empty()) d.ao = load_vertex_ao(scene.mesh.ao, scene.mesh.obj, d.mesh.vertex_count());
+  glm::vec3 lo(1e30f), hi(-1e30f);
+  for (const auto& p : d.mesh.positions) {
+    lo = glm::min(lo, p);
+    hi = glm::max(hi, p);
+  }
+  d.bounds_center = 0.5f * (lo + hi);
+  for (const auto& p : d.mesh.positions) d.bounds_radius = std::max(d.bounds_radius, glm::length(p - d.bounds_center));
+  if (scene.lights.size() > 8) throw Error(scene.file.string(), "lights: realtime supports at most 8 lights, the scene has " + std::to_string(scene.lights.size()));
+  return d;
+}
+
+std::string missing_ibl_data(const SceneData& d, Mode mode) {
+  if (mode != Mode::kIbl && mode != Mode::kIblNoAo) return "";
+  if (!d.ibl)
+    return "mode " + std::string(to_string(mode)) + " needs environment.ibl (the `bake ibl` output folder); run `bake ibl CUBE_DIR --out DIR` and set environment.ibl";
+  if (mode == Mode::kIbl && d.ao.empty())
+    return "mode ibl needs mesh.ao (per-vertex AO); run `bake ibl CUBE_DIR --mesh OBJ --out DIR` and set mesh.ao, or use --mode ibl-noao";
+  return "";
+}
+
+// ---------------------------------------------------------------------------------------------
+// Camera maths
+
+void clip_planes(const Camera& camera, const glm::vec3& center, float radius, float& z_near, float& z_far) {
+  float d = glm::length(center - camera.position);
+  z_far = (d + radius) * 1.01f + 1e-4f;
+  z_near = std::max(d - radius, 0.0f) * 0.99f;
+  z_near = std::max(z_near, z_far * 1e-4f);
+}
+
+glm::mat4 view_projection(const Camera& camera, float z_near, float z_far) {
+  return camera.projection_matrix(z_near, z_far) * camera.view_matrix();
+}
+
+glm::vec2 project_to_pixel(const Camera& camera, const glm::vec3& world, float z_near, float z_far) {
+  glm::vec4 clip = view_projection(camera, z_near, z_far) * glm::vec4(world, 1.0f);
+  glm::vec2 ndc = glm::vec2(clip) / clip.w;
+  // GL window coordinates count rows from the bottom; our images from the top.
+  return {(ndc.x + 1.0f) * 0.5f * camera.width, (1.0f - ndc.y) * 0.5f * camera.height};
+}
+
+// ---------------------------------------------------------------------------------------------
+// GPU renderer
+
+Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.ao) {
+  glEnable(GL_TEXTURE_CUBE_MAP_SEAMLESS);
+  if (!data.base_texture.empty()) base_texture_ = Texture::from_image(data.base_texture, true);
+  environment_ = Texture::from_cube(data.environment, true);
+  if (data.ibl) {
+    prefiltered_ = Texture::from_cube_levels(data.ibl->prefiltered);
+    dfg_ = Texture::from_image(data.ibl->dfg, false, true);
+  }
+  glGenVertexArrays(1, &empty_vao_);
+  // Skydome: a UV sphere, 48 x 24 quads.
+  const int slices = 48, stacks = 24;
+  auto point = [&](int i, int j) {
+    float phi = 2.0f * kPi * i / slices, theta = kPi * j / stacks;
+    return glm::vec3(std::sin(theta) * std::cos(phi), std::cos(theta), std::sin(theta) * std::sin(phi));
+  };
+  std::vector<glm::vec3> tris;
+  for (int j = 0; j < stacks; ++j)
+    for (int i = 0; i < slices; ++i) {
+      glm::vec3 a = point(i, j), b = point(i + 1, j), c = point(i + 1, j + 1), e = point(i, j + 1);
+      tris.insert(tris.end(), {a, b, c, a, c, e});
+    }
+  dome_vertices_ = GLsizei(tris.size());
+  glGenVertexArrays(1, &dome_vao_);
+  glBindVertexArray(dome_vao_);
+  glGenBuffers(1, &dome_vbo_);
+  glBindBuffer(GL_ARRAY_BUFFER, dome_vbo_);
+  glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(tris.size() * sizeof(glm::vec3)), tris.data(), GL_STATIC_DRAW);
+  glEnableVertexAttribArray(0);
+  glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(glm::vec3), nullptr);
+  glBindVertexArray(0);
+  check_gl("uploading the scene");
+}
+
+Renderer::~Renderer() {
+  glDeleteBuffers(1, &dome_vbo_);
+  GLuint vaos[2] = {empty_vao_, dome_vao_};
+  glDeleteVertexArrays(2, vaos);
+}
+
+Program& Renderer::program(Mode mode) {
+  int k = mode == Mode::kLocal ? 0 : mode == Mode::kSeed ? 1 : 2;
+  static const char* frags[3] = {"local.frag", "seed.frag", "ibl.frag"};
+  if (!mesh_programs_[k]) mesh_programs_[k] = std::make_unique<Program>("mesh.vert", frags[k]);
+  return *mesh_programs_[k];
+}
+
+Program& Renderer::background_program(Background b) {
+  auto& p = b == Background::kSkybox ? skybox_program_ : skydome_program_;
+  if (!p) p = std::make_unique<Program>(b == Background::kSkybox ? "skybox.vert" : "skydome.vert", "background.frag");
+  return *p;
+}
+
+void Renderer::prepare(Mode mode) {
+  std::string missing = missing_ibl_data(data_, mode);
+  if (!missing.empty()) throw Error(data_.scene.file.string(), missing);
+  program(mode);
+  background_program(data_.scene.background);
+}
+
+static glm::mat3 environment_rotation(const EnvironmentDesc& env) {
+  return glm::mat3(environment_lookup_direction(env, {1, 0, 0}), environment_lookup_direction(env, {0, 1, 0}),
+                   environment_lookup_direction(env, {0, 0, 1}));
+}
+
+void Renderer::set_lights(Program& p, const Camera& camera) {
+  Scene s = data_.scene;
+  s.camera = camera;  // the scope light follows the (possibly moved) camera
+  std::vector<glm::vec3> pos, dir, intensity;
+  for (const auto& l : s.lights) {
+    pos.push_back(s.light_position(l));
+    dir.push_back(glm::normalize(s.light_direction(l)));
+    intensity.push_back(l.intensity);
+  }
+  p.set("u_light_count", int(s.lights.size()));
+  p.set("u_light_position", pos);
+  p.set("u_light_direction", dir);
+  p.set("u_light_intensity", intensity);
+  for (size_t i = 0; i < s.lights.size(); ++i) {
+    const LightDesc& l = s.lights[i];
+    std::string idx = "[" + std::to_string(i) + "]";
+    p.set(("u_light_cos_inner" + idx).c_str(), std::cos(glm::radians(l.inner_deg)));
+    p.set(("u_light_cos_outer" + idx).c_str(), l.outer_deg >= 180.0f ? -2.0f : std::cos(glm::radians(l.outer_deg)));
+  }
+}
+
+void Renderer::draw(Mode mode, const Camera& camera, Background background) {
+  prepare(mode);
+  const Scene& scene = data_.scene;
+  const glm::mat3 env_rotation = environment_rotation(scene.environment);
+  glViewport(0, 0, camera.width, camera.height);
+  glClearColor(0, 0, 0, 0);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  glDisable(GL_CULL_FACE);  // open meshes and the inside of the background both show
+
+  // Background: only the rotation of the view, with planes that hold the unit cube or sphere.
+  glDisable(GL_DEPTH_TEST);
+  glDepthMask(GL_FALSE);
+  Program& bg = background_program(background);
+  bg.use();
+  glm::mat4 rot_view = glm::mat4(glm::mat3(camera.view_matrix()));
+  bg.set("u_view_rotation_projection", camera.projection_matrix(0.05f, 10.0f) * rot_view);
+  bg.set("u_env_rotation", env_rotation);
+  bg.set("u_environment", 0);
+  environment_.bind(0);
+  if (background == Background::kSkybox) {
+    glBindVertexArray(empty_vao_);
+    glDrawArrays(GL_TRIANGLES, 0, 36);
+  } else {
+    glBindVertexArray(dome_vao_);
+    glDrawArrays(GL_TRIANGLES, 0, dome_vertices_);
+  }
+
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LESS);
+  glDepthMask(GL_TRUE);
+  float z_near, z_far;
+  clip_planes(camera, data_.bounds_center, data_.bounds_radius, z_near, z_far);
+  Program& p = program(mode);
+  p.use();
+  p.set("u_view_projection", view_projection(camera, z_near, z_far));
+  p.set("u_camera_position", camera.position);
+  p.set("u_env_rotation", env_rotation);
+  p.set("u_has_texture", base_texture_.id() != 0 ? 1 : 0);
+  p.set("u_base_color", scene.material.base_color);
+  p.set("u_base_texture", 1);
+  if (base_texture_.id()) base_texture_.bind(1);
+  set_lights(p, camera);
+  const float eta = scene.material.ior;
+  const float f0 = std::pow((eta - 1.0f) / (eta + 1.0f), 2.0f);
+  p.set("u_f0", f0);
+  if (mode == Mode::kLocal) {
+    p.set("u_phong_exponent", scene.material.seed.phong_exponent);
+  } else if (mode == Mode::kSeed) {
+    p.set("u_environment", 0);
+    environment_.bind(0);
+    p.set("u_seed_ambient", scene.material.seed.ambient);
+    p.set("u_seed_diffuse", scene.material.seed.diffuse);
+    p.set("u_seed_specular", scene.material.seed.specular);
+    p.set("u_seed_exponent", scene.material.seed.phong_exponent);
+  } else {
+    const IblData& ibl = *data_.ibl;
+    const float intensity = scene.environment.intensity;
+    std::vector<glm::vec3> sh(ibl.sh9.begin(), ibl.sh9.end());
+    for (auto& c : sh) c *= intensity;
+    p.set("u_sh9", sh);
+    p.set("u_env_intensity", intensity);
+    p.set("u_prefiltered", 2);
+    prefiltered_.bind(2);
+    p.set("u_dfg", 3);
+    dfg_.bind(3);
+    p.set("u_prefiltered_max_lod", float(ibl.prefiltered.size() - 1));
+    p.set("u_alpha", roughness_to_alpha(scene.material.roughness));
+    p.set("u_eta", eta);
+    p.set("u_f90", std::clamp(50.0f * f0, 0.0f, 1.0f));
+    p.set("u_coat_transmission", coat_diffuse_transmission(eta));
+    p.set("u_use_ao", mode == Mode::kIbl ? 1 : 0);
+  }
+  mesh_.draw();
+  glBindVertexArray(0);
+  check_gl(std::string("drawing mode ") + to_string(mode));
+}
+
+void check_rendered_image(const Image& image, const std::string& where) {
+  size_t bad = 0, nonzero = 0;
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x)
+      for (int c = 0; c < std::min(image.channels, 3); ++c) {
+        float v = image.at(x, y, c);
+        if (!std::isfinite(v)) ++bad;
+        else if (v != 0.0f) ++nonzero;
+      }
+  if (bad) throw Error(where, "rendered image has " + std::to_string(bad) + " NaN or infinite values (not written)");
+  if (!nonzero) throw Error(where, "rendered image is black everywhere (not written): the renderer drew nothing");
+}
+
+Image render_image(const SceneData& data, Mode mode, int msaa) {
+  Renderer renderer(data);
+  renderer.prepare(mode);
+  if (msaa > 0) {
+    GLint max_samples = 0;
+    glGetIntegerv(GL_MAX_SAMPLES, &max_samples);
+    if (msaa > max_samples) throw Error("--msaa", std::to_string(msaa) + " samples exceed this GL's GL_MAX_SAMPLES " + std::to_string(max_samples));
+  }
+  Framebuffer fb(data.scene.camera.width, data.scene.camera.height, msaa);
+  renderer.draw(mode, data.scene.camera, data.scene.background);
+  return fb.read_rgba();
+}
+
+}  // namespace envmap

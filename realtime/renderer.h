@@ -1,0 +1,94 @@
+#pragma once
+// The realtime renderer: the scene's data loaded and checked on the CPU (SceneData), then drawn with
+// one of four shading modes into the bound framebuffer (Renderer, needs a current GL context).
+#include <array>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glm/mat4x4.hpp>
+#include <glm/vec3.hpp>
+
+#include "cubemap.h"
+#include "gpu_resources.h"
+#include "image.h"
+#include "mesh.h"
+#include "scene.h"
+
+namespace envmap {
+
+enum class Mode { kLocal, kSeed, kIbl, kIblNoAo };
+constexpr std::array<Mode, 4> kModes = {Mode::kLocal, Mode::kSeed, Mode::kIbl, Mode::kIblNoAo};
+const char* to_string(Mode m);
+Mode parse_mode(const std::string& name);  // throws Error("--mode", ...)
+
+// `bake ibl` output (ibl.json and the files it names), checked against the brief's contract.
+struct IblData {
+  std::array<glm::vec3, 9> sh9{};   // irradiance polynomial, environment frame, intensity 1
+  std::vector<CubeMap> prefiltered;  // level i: face size face_size >> i, GGX alpha (i / (L-1))^2
+  Image dfg;                         // 128 x 128, R = scale, G = bias (only RG is used)
+};
+IblData load_ibl(const std::filesystem::path& dir);
+// Per-vertex AO written by `bake ibl --mesh` (values in [0, 1], core load_obj vertex order).
+std::vector<float> load_vertex_ao(const std::filesystem::path& file, const std::filesystem::path& obj, size_t vertex_count);
+
+struct SceneData {
+  Scene scene;
+  Mesh mesh;                     // world space: scene.mesh.transform() applied
+  Image base_texture;            // linear RGB; empty when the material has a base_color
+  CubeMap environment;           // intensity applied (core load_environment)
+  std::optional<IblData> ibl;    // when scene.environment.ibl is set
+  std::vector<float> ao;         // when scene.mesh.ao is set
+  glm::vec3 bounds_center{0.0f};
+  float bounds_radius = 0.0f;
+};
+// Loads everything the scene names. The IBL folder and AO file are read when the scene has them.
+SceneData load_scene_data(const Scene& scene);
+// The one-line error for ibl modes without their data (nullptr-free: returns "" when all is there).
+std::string missing_ibl_data(const SceneData& data, Mode mode);
+
+// Near and far planes that enclose the mesh for this camera (the background has its own).
+void clip_planes(const Camera& camera, const glm::vec3& center, float radius, float& z_near, float& z_far);
+// The GL view-projection of the camera: pixel (x, y), y down, is where ray_direction(x+.5, y+.5) lands.
+glm::mat4 view_projection(const Camera& camera, float z_near, float z_far);
+// World point -> continuous pixel coordinates (x right, y down from the top row), through the same
+// matrices the renderer uses. For tests and picking.
+glm::vec2 project_to_pixel(const Camera& camera, const glm::vec3& world, float z_near, float z_far);
+
+class Renderer {
+ public:
+  explicit Renderer(const SceneData& data);  // uploads mesh, textures and cube maps
+  ~Renderer();
+  Renderer(const Renderer&) = delete;
+  Renderer& operator=(const Renderer&) = delete;
+
+  // Draws background and mesh into the bound framebuffer, viewport camera.width x camera.height.
+  // Shaders compile on first use of a mode; a missing IBL/AO throws the missing_ibl_data() error.
+  void draw(Mode mode, const Camera& camera, Background background);
+  // Compiles every shader the mode needs (so a compile error surfaces before timing or rendering).
+  void prepare(Mode mode);
+  size_t triangles() const { return mesh_.triangles(); }
+
+ private:
+  Program& program(Mode mode);
+  Program& background_program(Background b);
+  void set_lights(Program& p, const Camera& camera);
+
+  const SceneData& data_;
+  MeshBuffers mesh_;
+  Texture base_texture_, environment_, prefiltered_, dfg_;
+  std::array<std::unique_ptr<Program>, 3> mesh_programs_;  // local, seed, ibl (ibl-noao shares ibl)
+  std::unique_ptr<Program> skybox_program_, skydome_program_;
+  GLuint empty_vao_ = 0, dome_vao_ = 0, dome_vbo_ = 0;
+  GLsizei dome_vertices_ = 0;
+};
+
+// Renders the scene's view (its camera and resolution) headlessly into a float framebuffer with
+// `msaa` samples (0: none) and returns linear RGBA, row 0 at the top; alpha is 1 on the mesh.
+Image render_image(const SceneData& data, Mode mode, int msaa);
+// Refuses images that would be a silent failure: any NaN/infinity, or every pixel zero.
+void check_rendered_image(const Image& image, const std::string& where);
+
+}  // namespace envmap

@@ -1,0 +1,103 @@
+// Shared GLSL for every mode: the wet-tissue BRDF of core/brdf.h (same formulas, checked against the
+// C++ by realtime's brdf test), SH9 irradiance, the scene's lights and the environment lookup.
+// GLSL 3.30 so that the 3.3 core fallback compiles the same text.
+
+const float PI = 3.14159265358979323846;
+
+// Exact unpolarised dielectric Fresnel, light arriving from n = 1 into index eta (brdf.h).
+float fresnel_dielectric(float cos_i, float eta) {
+  cos_i = clamp(cos_i, 0.0, 1.0);
+  float sin2_t = (1.0 - cos_i * cos_i) / (eta * eta);
+  if (sin2_t >= 1.0) return 1.0;
+  float cos_t = sqrt(1.0 - sin2_t);
+  float rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+  float rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+  return 0.5 * (rs * rs + rp * rp);
+}
+
+float ggx_d(float n_dot_h, float alpha) {
+  float a2 = alpha * alpha;
+  float d = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;
+  return a2 / (PI * d * d);
+}
+
+float ggx_lambda(float cos_theta, float alpha) {
+  float c2 = cos_theta * cos_theta;
+  if (c2 <= 0.0) return 1e30;
+  float t2 = (1.0 - c2) / c2;
+  return 0.5 * (sqrt(1.0 + alpha * alpha * t2) - 1.0);
+}
+
+// Height-correlated Smith masking-shadowing.
+float ggx_g2(float n_dot_l, float n_dot_v, float alpha) {
+  return 1.0 / (1.0 + ggx_lambda(n_dot_l, alpha) + ggx_lambda(n_dot_v, alpha));
+}
+
+// f(l, v) of core/brdf.h: GGX coat plus the diffuse base seen through the coat twice. Zero below
+// the horizon on either side. alpha is already roughness_to_alpha(roughness).
+vec3 tissue_brdf(vec3 n, vec3 l, vec3 v, vec3 albedo, float alpha, float eta) {
+  float n_dot_l = dot(n, l), n_dot_v = dot(n, v);
+  if (n_dot_l <= 0.0 || n_dot_v <= 0.0) return vec3(0.0);
+  vec3 h = normalize(l + v);
+  float spec = ggx_d(dot(n, h), alpha) * ggx_g2(n_dot_l, n_dot_v, alpha) * fresnel_dielectric(dot(v, h), eta) /
+               (4.0 * n_dot_l * n_dot_v);
+  float transmission = (1.0 - fresnel_dielectric(n_dot_l, eta)) * (1.0 - fresnel_dielectric(n_dot_v, eta));
+  return vec3(spec) + transmission * albedo / PI;
+}
+
+// Irradiance from the `bake ibl` coefficients: E(n) = sum_i sh[i] p_i(n), n in the environment frame.
+vec3 sh9_irradiance(vec3 sh[9], vec3 n) {
+  return sh[0] + sh[1] * n.y + sh[2] * n.z + sh[3] * n.x + sh[4] * (n.x * n.y) + sh[5] * (n.y * n.z) +
+         sh[6] * (3.0 * n.z * n.z - 1.0) + sh[7] * (n.x * n.z) + sh[8] * (n.x * n.x - n.y * n.y);
+}
+
+// The scene's point, spot and scope lights (world space). cos_outer < -1.5 means no cone.
+const int MAX_LIGHTS = 8;
+uniform int u_light_count;
+uniform vec3 u_light_position[MAX_LIGHTS];
+uniform vec3 u_light_direction[MAX_LIGHTS];
+uniform vec3 u_light_intensity[MAX_LIGHTS];
+uniform float u_light_cos_inner[MAX_LIGHTS];
+uniform float u_light_cos_outer[MAX_LIGHTS];
+
+// core cone_falloff: 1 inside the inner cone, 0 outside the outer one, smoothstep between.
+float cone_falloff(int i, float cos_angle) {
+  float co = u_light_cos_outer[i], ci = u_light_cos_inner[i];
+  if (co < -1.5) return 1.0;
+  if (cos_angle <= co) return 0.0;
+  if (cos_angle >= ci) return 1.0;
+  float t = (cos_angle - co) / (ci - co);
+  return t * t * (3.0 - 2.0 * t);
+}
+
+// Irradiance-at-normal-incidence of light i at p (intensity * cone / d^2) and the unit direction to it.
+vec3 light_arriving(int i, vec3 p, out vec3 l) {
+  vec3 d = u_light_position[i] - p;
+  float dist2 = max(dot(d, d), 1e-12);
+  l = d * inversesqrt(dist2);
+  return u_light_intensity[i] * (cone_falloff(i, dot(u_light_direction[i], -l)) / dist2);
+}
+
+// World direction -> environment frame (undoes rotation_deg, core environment_lookup_direction).
+uniform mat3 u_env_rotation;
+
+// The material's surface inputs, shared by the mesh modes.
+uniform vec3 u_camera_position;
+uniform sampler2D u_base_texture;
+uniform bool u_has_texture;
+uniform vec3 u_base_color;
+
+// OBJ texture coordinates have v = 0 at the bottom; our images have row 0 (t = 0) at the top.
+vec3 base_albedo(vec2 uv) {
+  return u_has_texture ? texture(u_base_texture, vec2(uv.x, 1.0 - uv.y)).rgb : u_base_color;
+}
+
+// Interpolated normal, turned to the viewer's side of the triangle. The side comes from the
+// triangle's own plane (screen derivatives of the position), not from its winding, which OBJ files
+// do not get consistently right; open meshes show both sides.
+vec3 shading_normal(vec3 n, vec3 p) {
+  vec3 ng = cross(dFdx(p), dFdy(p));
+  bool viewer_side = dot(ng, u_camera_position - p) >= 0.0;
+  n = normalize(n);
+  return (dot(n, ng) >= 0.0) == viewer_side ? n : -n;
+}

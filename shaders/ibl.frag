@@ -1,0 +1,55 @@
+#version 330 core
+// `ibl`: physically based, the material of core/brdf.h (GGX coat over a diffuse base).
+//  - environment diffuse: SH9 irradiance E(n) * albedo / pi * (1 - F(n.v)) * T, where T is the
+//    coat's hemispherical diffuse transmission (brdf.h coat_diffuse_transmission) standing in for
+//    the (1 - F(n.l)) factor averaged over the incoming light;
+//  - environment specular: split sum, prefiltered mip at lod sqrt(alpha) (L - 1) times the DFG
+//    table: Schlick with F0 from the IOR and F90 = clamp(50 F0) (Filament's convention), so that an
+//    IOR of 1 (no coat) reflects nothing, as the exact Fresnel of brdf.h does;
+//  - point, spot and scope lights: the full brdf.h BRDF with exact Fresnel, evaluated analytically;
+//  - per-vertex ambient occlusion multiplies the environment terms only (u_use_ao false: ibl-noao).
+#include "brdf.glsl"
+
+in vec3 v_position;
+in vec3 v_normal;
+in vec2 v_uv;
+in float v_ao;
+
+uniform vec3 u_sh9[9];             // already times the environment intensity
+uniform samplerCube u_prefiltered;
+uniform sampler2D u_dfg;
+uniform float u_prefiltered_max_lod;
+uniform float u_env_intensity;
+uniform float u_alpha;
+uniform float u_eta;
+uniform float u_f0;
+uniform float u_f90;
+uniform float u_coat_transmission;
+uniform bool u_use_ao;
+
+out vec4 out_color;
+
+void main() {
+  vec3 n = shading_normal(v_normal, v_position);
+  vec3 v = normalize(u_camera_position - v_position);
+  vec3 albedo = base_albedo(v_uv);
+  float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
+
+  vec3 irradiance = max(sh9_irradiance(u_sh9, u_env_rotation * n), vec3(0.0));
+  vec3 diffuse = irradiance * albedo / PI * ((1.0 - fresnel_dielectric(n_dot_v, u_eta)) * u_coat_transmission);
+
+  float sqrt_alpha = sqrt(u_alpha);
+  vec3 r = u_env_rotation * reflect(-v, n);
+  vec3 prefiltered = textureLod(u_prefiltered, r, sqrt_alpha * u_prefiltered_max_lod).rgb * u_env_intensity;
+  vec2 dfg = texture(u_dfg, vec2(n_dot_v, sqrt_alpha)).rg;
+  vec3 specular = prefiltered * (u_f0 * dfg.x + u_f90 * dfg.y);
+
+  vec3 color = (diffuse + specular) * (u_use_ao ? v_ao : 1.0);
+  for (int i = 0; i < u_light_count; ++i) {
+    vec3 l;
+    vec3 e = light_arriving(i, v_position, l);
+    float n_dot_l = dot(n, l);
+    if (n_dot_l > 0.0) color += tissue_brdf(n, l, v, albedo, u_alpha, u_eta) * e * n_dot_l;
+  }
+  out_color = vec4(color, 1.0);
+}
