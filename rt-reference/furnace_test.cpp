@@ -70,12 +70,14 @@ TEST_F(Furnace, PointLightInClosedSphereReadsOne) {
                                         "[{\"type\": \"point\", \"position\": [0, 0, 0], \"intensity\": [3.14159265, 3.14159265, 3.14159265]}]", kBlack));
   check_furnace(render_scene(f, 1024, 64), 1.0, "point light, depth 64");
   // With the default depth of 8 bounces the sum stops at 1 - 2^-8.
-  check_furnace(render_scene(f, 1024, 8), 1.0 - std::ldexp(1.0, -8), "point light, depth 8");
+  auto f16 = scene("one16.json", scene_json("room.obj", "[0, 0, 0]", "[0, 0, -1]", 16, kGreyLambert,
+                                            "[{\"type\": \"point\", \"position\": [0, 0, 0], \"intensity\": [3.14159265, 3.14159265, 3.14159265]}]", kBlack));
+  check_furnace(render_scene(f16, 1024, 8), 1.0 - std::ldexp(1.0, -8), "point light, depth 8");
 }
 
 TEST_F(Furnace, FourLightsInClosedSphereReadOne) {
   const std::string l = "{\"type\": \"point\", \"position\": [0, 0, 0], \"intensity\": [0.78539816, 0.78539816, 0.78539816]}";
-  auto f = scene("four.json", scene_json("room.obj", "[0, 0, 0]", "[0.3, -0.2, -1]", 32, kGreyLambert,
+  auto f = scene("four.json", scene_json("room.obj", "[0, 0, 0]", "[0.3, -0.2, -1]", 16, kGreyLambert,
                                          "[" + l + ", " + l + ", " + l + ", " + l + "]", kBlack));
   check_furnace(render_scene(f, 1024, 64), 1.0, "four lights");
 }

@@ -1,0 +1,296 @@
+// Chi-square goodness-of-fit tests of every sampler against its own pdf (the Mitsuba approach):
+// 1e6 samples binned over the sphere, expected counts from integrating the pdf over each bin,
+// bins expected under 5 pooled, alpha = 0.01 Sidak-corrected over the tests in this file.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <numeric>
+
+#include "bsdf.h"
+#include "lights.h"
+#include "sampling.h"
+
+namespace envmap {
+namespace {
+
+constexpr int kSamples = 1000000;
+constexpr int kCorrectSamplerTests = 16;  // the tests below that must pass
+const double kAlpha = 1.0 - std::pow(1.0 - 0.01, 1.0 / kCorrectSamplerTests);
+
+// Regularised upper incomplete gamma Q(a, x) (series below a + 1, Lentz continued fraction above).
+double gamma_q(double a, double x) {
+  if (x <= 0) return 1.0;
+  double lg = std::lgamma(a);
+  if (x < a + 1) {
+    double sum = 1.0 / a, term = sum;
+    for (int n = 1; n < 100000 && std::abs(term) > std::abs(sum) * 1e-15; ++n) sum += term *= x / (a + n);
+    return 1.0 - sum * std::exp(-x + a * std::log(x) - lg);
+  }
+  double b = x + 1 - a, c = 1e300, d = 1 / b, h = d;
+  for (int i = 1; i < 100000; ++i) {
+    double an = -i * (i - a);
+    b += 2;
+    d = an * d + b;
+    if (std::abs(d) < 1e-300) d = 1e-300;
+    c = b + an / c;
+    if (std::abs(c) < 1e-300) c = 1e-300;
+    d = 1 / d;
+    double del = d * c;
+    h *= del;
+    if (std::abs(del - 1) < 1e-15) break;
+  }
+  return std::exp(-x + a * std::log(x) - lg) * h;
+}
+
+struct Chi2 {
+  double statistic = 0, p_value = 0;
+  int dof = 0;
+};
+
+// Pools every bin expected under 5 into one (and that pool into the smallest bin if still < 5).
+Chi2 chi2(const std::vector<double>& observed, const std::vector<double>& expected) {
+  std::vector<size_t> order(expected.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return expected[a] < expected[b]; });
+  Chi2 r;
+  double pool_o = 0, pool_e = 0;
+  int bins = 0;
+  for (size_t i : order) {
+    if (expected[i] == 0 && observed[i] > 0) {  // a sample where the pdf is zero
+      r.statistic = INFINITY;
+      return r;
+    }
+    if (expected[i] < 5 || (pool_e > 0 && pool_e < 5)) {
+      pool_o += observed[i];
+      pool_e += expected[i];
+      continue;
+    }
+    r.statistic += (observed[i] - expected[i]) * (observed[i] - expected[i]) / expected[i];
+    ++bins;
+  }
+  if (pool_e > 0) {
+    r.statistic += (pool_o - pool_e) * (pool_o - pool_e) / pool_e;
+    ++bins;
+  }
+  r.dof = bins - 1;
+  r.p_value = gamma_q(r.dof / 2.0, r.statistic / 2.0);
+  return r;
+}
+
+// Directions binned by (cos theta, phi) over the whole sphere, plus one bin for lost samples.
+constexpr int kThetaBins = 50, kPhiBins = 100;
+
+int sphere_bin(const glm::vec3& d) {
+  int i = std::clamp(int((d.z + 1) * 0.5f * kThetaBins), 0, kThetaBins - 1);
+  float phi = std::atan2(d.y, d.x);
+  if (phi < 0) phi += 2 * kPi;
+  int j = std::clamp(int(phi / (2 * kPi) * kPhiBins), 0, kPhiBins - 1);
+  return i * kPhiBins + j;
+}
+
+glm::vec3 sphere_dir(double c, double phi) {
+  double s = std::sqrt(std::max(0.0, 1 - c * c));
+  return glm::vec3(float(s * std::cos(phi)), float(s * std::sin(phi)), float(c));
+}
+
+const double kGaussX[3] = {-0.7745966692414834, 0.0, 0.7745966692414834}, kGaussW[3] = {5.0 / 9, 8.0 / 9, 5.0 / 9};
+
+using Sampler = std::function<bool(Rng&, glm::vec3&)>;
+using Pdf = std::function<double(const glm::vec3&)>;
+
+// Composite 6x6 cells of 3x3 Gauss-Legendre per bin, in (cos theta, phi) where d omega = dc dphi.
+std::vector<double> sphere_expected(const Pdf& pdf) {
+  std::vector<double> e(kThetaBins * kPhiBins + 1, 0.0);
+  const int sub = 6;
+  const double dc = 2.0 / kThetaBins / sub, dp = 2 * M_PI / kPhiBins / sub;
+  double total = 0;
+  for (int i = 0; i < kThetaBins; ++i)
+    for (int j = 0; j < kPhiBins; ++j) {
+      double acc = 0;
+      for (int a = 0; a < sub; ++a)
+        for (int b = 0; b < sub; ++b) {
+          double c0 = -1 + 2.0 * i / kThetaBins + (a + 0.5) * dc, p0 = 2 * M_PI * j / kPhiBins + (b + 0.5) * dp;
+          for (int ga = 0; ga < 3; ++ga)
+            for (int gb = 0; gb < 3; ++gb)
+              acc += kGaussW[ga] * kGaussW[gb] * pdf(sphere_dir(c0 + 0.5 * dc * kGaussX[ga], p0 + 0.5 * dp * kGaussX[gb]));
+        }
+      e[i * kPhiBins + j] = acc * 0.25 * dc * dp * kSamples;
+      total += e[i * kPhiBins + j];
+    }
+  e.back() = std::max(0.0, kSamples - total);  // lost samples: the mass the pdf does not have
+  return e;
+}
+
+Chi2 run_sphere_test(const Sampler& sample, const Pdf& pdf, uint64_t seed) {
+  std::vector<double> obs(kThetaBins * kPhiBins + 1, 0.0);
+  Rng rng(seed, 99);
+  for (int n = 0; n < kSamples; ++n) {
+    glm::vec3 d;
+    if (sample(rng, d)) obs[sphere_bin(d)] += 1;
+    else obs.back() += 1;
+  }
+  Chi2 r = chi2(obs, sphere_expected(pdf));
+  return r;
+}
+
+glm::vec3 view_at(float theta_deg) {
+  float t = theta_deg * kPi / 180;
+  return {std::sin(t), 0.0f, std::cos(t)};
+}
+
+TEST(Chi2, CosineHemisphere) {
+  Chi2 r = run_sphere_test([](Rng& g, glm::vec3& d) { d = sample_cosine_hemisphere(g.uniform(), g.uniform()); return d.z > 0; },
+                           [](const glm::vec3& d) { return double(cosine_hemisphere_pdf(d.z)); }, 1);
+  std::printf("cosine: chi2 %.1f dof %d p %.4f (threshold %.2e)\n", r.statistic, r.dof, r.p_value, kAlpha);
+  EXPECT_GT(r.p_value, kAlpha);
+}
+
+TEST(Chi2, GgxCoatVisibleNormals) {
+  int k = 0;
+  for (float alpha : {0.1f, 0.15f, 0.5f, 1.0f})
+    for (float theta : {0.0f, 40.0f, 80.0f}) {
+      glm::vec3 v = view_at(theta);
+      Chi2 r = run_sphere_test(
+          [&](Rng& g, glm::vec3& d) {
+            glm::vec3 h = sample_ggx_visible_normal(v, alpha, g.uniform(), g.uniform());
+            d = 2.0f * glm::dot(v, h) * h - v;
+            return d.z > 0;
+          },
+          [&](const glm::vec3& d) { return double(ggx_reflection_pdf(v, d, alpha)); }, 10 + k++);
+      std::printf("ggx alpha %.2f view %2.0f deg: chi2 %.1f dof %d p %.4f\n", alpha, theta, r.statistic, r.dof, r.p_value);
+      EXPECT_GT(r.p_value, kAlpha) << "alpha " << alpha << " theta " << theta;
+    }
+}
+
+TEST(Chi2, TissueBsdfMixture) {
+  int k = 0;
+  for (float theta : {20.0f, 70.0f}) {
+    TissueBsdf bsdf(glm::vec3(0.3f, 0.2f, 0.1f), 0.15f, 1.38f);
+    glm::vec3 v = view_at(theta);
+    Chi2 r = run_sphere_test(
+        [&](Rng& g, glm::vec3& d) {
+          BsdfSample s;
+          float a = g.uniform(), b = g.uniform(), c = g.uniform();
+          if (!bsdf.sample(v, a, b, c, s)) return false;
+          d = s.l;
+          return true;
+        },
+        [&](const glm::vec3& d) { return double(bsdf.pdf(v, d)); }, 40 + k++);
+    std::printf("tissue bsdf view %2.0f deg: chi2 %.1f dof %d p %.4f\n", theta, r.statistic, r.dof, r.p_value);
+    EXPECT_GT(r.p_value, kAlpha) << "theta " << theta;
+  }
+}
+
+// The test must be able to fail: uniform hemisphere directions that claim the cosine pdf.
+TEST(Chi2, RejectsAWrongSampler) {
+  Chi2 r = run_sphere_test(
+      [](Rng& g, glm::vec3& d) {
+        float z = g.uniform(), phi = 2 * kPi * g.uniform(), s = std::sqrt(1 - z * z);
+        d = {s * std::cos(phi), s * std::sin(phi), z};
+        return z > 0;
+      },
+      [](const glm::vec3& d) { return double(cosine_hemisphere_pdf(d.z)); }, 3);
+  std::printf("wrong sampler: chi2 %.1f dof %d p %.3g\n", r.statistic, r.dof, r.p_value);
+  EXPECT_LT(r.p_value, kAlpha);
+  // And a subtler one: GGX samples of alpha 0.55 judged against the pdf of alpha 0.5.
+  glm::vec3 v = view_at(40);
+  Chi2 s = run_sphere_test(
+      [&](Rng& g, glm::vec3& d) {
+        glm::vec3 h = sample_ggx_visible_normal(v, 0.55f, g.uniform(), g.uniform());
+        d = 2.0f * glm::dot(v, h) * h - v;
+        return d.z > 0;
+      },
+      [&](const glm::vec3& d) { return double(ggx_reflection_pdf(v, d, 0.5f)); }, 4);
+  std::printf("ggx with the wrong alpha: chi2 %.1f dof %d p %.3g\n", s.statistic, s.dof, s.p_value);
+  EXPECT_LT(s.p_value, kAlpha);
+}
+
+// An 8x8 cube of random luminance with some black texels.
+CubeMap random_cube(int n, uint64_t seed) {
+  CubeMap cube;
+  cube.size = n;
+  Rng g(seed, 5);
+  for (auto& f : cube.faces) {
+    f = Image(n, n, 3);
+    for (float& v : f.pixels) v = g.uniform() < 0.15f ? 0.0f : 4.0f * g.uniform() * g.uniform();
+  }
+  return cube;
+}
+
+TEST(Chi2, EnvironmentSampler) {
+  const int n = 8, sub = 2, side = n * sub;  // 2x2 bins per texel
+  EnvironmentDesc desc;
+  EnvironmentLight env(random_cube(n, 11), desc);
+  std::vector<double> obs(6 * side * side, 0.0), exp(obs.size(), 0.0);
+  Rng g(12, 1);
+  for (int k = 0; k < kSamples; ++k) {
+    glm::vec3 d;
+    float pdf;
+    if (!env.sample(g.uniform(), g.uniform(), g.uniform(), d, pdf)) continue;
+    int f;
+    float u, v;
+    cube_face_uv(d, f, u, v);
+    int x = std::clamp(int((u + 1) * 0.5f * side), 0, side - 1), y = std::clamp(int((v + 1) * 0.5f * side), 0, side - 1);
+    obs[(f * side + y) * side + x] += 1;
+  }
+  // Expected: the pdf integrated over each bin, d omega = du dv / (1 + u^2 + v^2)^(3/2).
+  for (int f = 0; f < 6; ++f)
+    for (int y = 0; y < side; ++y)
+      for (int x = 0; x < side; ++x) {
+        double acc = 0, h = 2.0 / side;
+        for (int a = 0; a < 3; ++a)
+          for (int b = 0; b < 3; ++b) {
+            double u = -1 + (x + 0.5) * h + 0.5 * h * kGaussX[a], v = -1 + (y + 0.5) * h + 0.5 * h * kGaussX[b];
+            double r2 = 1 + u * u + v * v;
+            glm::vec3 d = glm::normalize(cube_direction(f, float(u), float(v)));
+            acc += kGaussW[a] * kGaussW[b] * env.pdf(d) / (r2 * std::sqrt(r2));
+          }
+        exp[(f * side + y) * side + x] = acc * 0.25 * h * h * kSamples;
+      }
+  Chi2 r = chi2(obs, exp);
+  std::printf("environment: chi2 %.1f dof %d p %.4f\n", r.statistic, r.dof, r.p_value);
+  EXPECT_GT(r.p_value, kAlpha);
+}
+
+TEST(EnvironmentPdf, IntegratesToOneOverTheSphere) {
+  EnvironmentDesc desc;
+  desc.rotation_deg = 30;  // the rotation must not break normalisation
+  EnvironmentLight env(random_cube(8, 21), desc);
+  // Midpoint rule in (cos theta, phi), independent of the cube parameterisation.
+  const int nc = 1000, np = 2000;
+  double sum = 0;
+  for (int i = 0; i < nc; ++i)
+    for (int j = 0; j < np; ++j) sum += env.pdf(sphere_dir(-1 + 2.0 * (i + 0.5) / nc, 2 * M_PI * (j + 0.5) / np));
+  double integral = sum * (2.0 / nc) * (2 * M_PI / np);
+  std::printf("integral of the environment pdf: %.5f\n", integral);
+  EXPECT_NEAR(integral, 1.0, 2e-3);
+  // Samples report the pdf of their direction, and carry the rotated radiance.
+  Rng g(3, 3);
+  for (int k = 0; k < 1000; ++k) {
+    glm::vec3 d;
+    float pdf;
+    ASSERT_TRUE(env.sample(g.uniform(), g.uniform(), g.uniform(), d, pdf));
+    EXPECT_FLOAT_EQ(pdf, env.pdf(d));
+    EXPECT_GT(pdf, 0.0f);
+  }
+}
+
+TEST(Mis, PowerHeuristicWeightsSumToOne) {
+  EnvironmentLight env(random_cube(8, 31), EnvironmentDesc{});
+  TissueBsdf bsdf(glm::vec3(0.6f, 0.3f, 0.2f), 0.15f, 1.38f);
+  glm::vec3 v = view_at(35);
+  Rng g(4, 4);
+  for (int k = 0; k < 10000; ++k) {
+    glm::vec3 d = glm::normalize(glm::vec3(g.uniform() - 0.5f, g.uniform() - 0.5f, g.uniform()));
+    float pe = env.pdf(d), pb = bsdf.pdf(v, d);
+    if (pe == 0 && pb == 0) continue;
+    EXPECT_NEAR(power_heuristic(pe, pb) + power_heuristic(pb, pe), 1.0f, 1e-6f);
+  }
+  EXPECT_EQ(power_heuristic(0.0f, 2.0f), 0.0f);
+  EXPECT_EQ(power_heuristic(2.0f, 0.0f), 1.0f);
+}
+
+}  // namespace
+}  // namespace envmap
