@@ -1,0 +1,503 @@
+// `bake mosaic`: input loading, the checks both methods share, summary.json, and the subcommand.
+#include "mosaic.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/stitching/detail/autocalib.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "cli.h"
+#include "color.h"
+#include "error.h"
+#include "image.h"
+#include "json_reader.h"
+#include "masks.h"
+#include "mosaic_global.h"
+#include "mosaic_seed.h"
+#include "postprocess.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+
+static std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), ::tolower);
+  return s;
+}
+
+static bool is_video(const fs::path& p) {
+  const std::string e = lower(p.extension().string());
+  return e == ".mp4" || e == ".avi" || e == ".mov" || e == ".mkv" || e == ".webm" || e == ".m4v" || e == ".mpg";
+}
+
+static bool is_image(const fs::path& p) {
+  const std::string e = lower(p.extension().string());
+  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".tif" || e == ".tiff" || e == ".bmp" || e == ".exr";
+}
+
+// 8-bit sRGB BGR from any image the core reader accepts (EXR is linear: encoded here).
+static cv::Mat3b read_frame(const fs::path& path) {
+  ReadOptions ro;
+  ro.decode_srgb = false;
+  ro.channels = 3;
+  const Image img = read_image(path, ro);
+  const bool linear = lower(path.extension().string()) == ".exr";
+  cv::Mat3b out(img.height, img.width);
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x)
+      for (int c = 0; c < 3; ++c) {
+        float v = img.at(x, y, c);
+        if (!std::isfinite(v)) throw Error(path.string(), "non-finite pixel values");
+        if (linear) v = linear_to_srgb(v);
+        out(y, x)[2 - c] = cv::saturate_cast<uchar>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
+      }
+  return out;
+}
+
+static cv::Mat1b read_mask(const fs::path& path, cv::Size size) {
+  ReadOptions ro;
+  ro.decode_srgb = false;
+  ro.channels = 1;
+  const Image img = read_image(path, ro);
+  if (img.width != size.width || img.height != size.height)
+    throw Error(path.string(), "mask is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                                   ", its frame is " + std::to_string(size.width) + "x" + std::to_string(size.height));
+  cv::Mat1b m(size);
+  for (int y = 0; y < size.height; ++y)
+    for (int x = 0; x < size.width; ++x) m(y, x) = img.at(x, y) >= 0.5f ? 255 : 0;
+  return m;
+}
+
+static void add_frame(MosaicInput& in, MosaicFrame f, const std::string& where) {
+  if (!in.frames.empty() && f.image.size() != in.frames[0].image.size())
+    throw Error(where, "frame is " + std::to_string(f.image.cols) + "x" + std::to_string(f.image.rows) + " but " +
+                           in.frames[0].name + " is " + std::to_string(in.frames[0].image.cols) + "x" +
+                           std::to_string(in.frames[0].image.rows) + " (mixed frame sizes)");
+  in.frames.push_back(std::move(f));
+}
+
+static void load_frames_folder(MosaicInput& in, const fs::path& dir) {
+  const fs::path json_path = dir / "frames.json";
+  const nlohmann::json j = read_json_file(json_path);
+  JsonObject o(j, json_path.string(), "");
+  const auto& frames = o.array("frames");
+  for (size_t i = 0; i < frames.size(); ++i) {
+    JsonObject f(frames[i], json_path.string(), "frames[" + std::to_string(i) + "]");
+    MosaicFrame mf;
+    mf.name = f.string("file");
+    const fs::path file = dir / mf.name;
+    mf.image = read_frame(file);
+    if (f.has("mask")) mf.mask = read_mask(dir / f.string("mask"), mf.image.size());
+    else mf.mask = validity_mask(mf.image);
+    add_frame(in, std::move(mf), file.string());
+  }
+  if (o.has("rejected")) in.upstream_rejected = o.raw("rejected");
+}
+
+static void load_video(MosaicInput& in, const fs::path& path, int count) {
+  if (!fs::is_regular_file(path)) throw Error(path.string(), "no such video file");
+  cv::VideoCapture cap(path.string());
+  if (!cap.isOpened()) throw Error(path.string(), "cannot open video (unknown format or corrupt)");
+  std::vector<cv::Mat3b> all;
+  cv::Mat frame;
+  // Bounded: at most 20000 frames are read; sampled evenly afterwards.
+  const long long total_hint = (long long)cap.get(cv::CAP_PROP_FRAME_COUNT);
+  const int step = total_hint > count * 8 ? int(total_hint / (count * 8)) : 1;
+  int index = 0;
+  std::vector<int> indices;
+  while (index < 20000 && cap.read(frame)) {
+    if (index % step == 0 && frame.type() == CV_8UC3) {
+      all.push_back(frame.clone());
+      indices.push_back(index);
+    }
+    ++index;
+  }
+  if (all.empty()) throw Error(path.string(), "video has no readable frames");
+  const int n = std::min<int>(count, int(all.size()));
+  for (int k = 0; k < n; ++k) {
+    const size_t s = n == 1 ? 0 : size_t(std::llround(double(k) * (all.size() - 1) / (n - 1)));
+    MosaicFrame mf;
+    mf.name = path.filename().string() + "#" + std::to_string(indices[s]);
+    mf.image = all[s];
+    mf.mask = validity_mask(mf.image);
+    add_frame(in, std::move(mf), path.string());
+  }
+}
+
+MosaicInput load_mosaic_input(const std::vector<std::string>& inputs, const fs::path* camera_file, int video_count) {
+  MosaicInput in;
+  if (inputs.empty()) throw Error("INPUTS", "no input frames given (images, a video, or a `bake frames` folder)");
+  std::vector<fs::path> images;
+  std::string where = inputs[0];
+  if (inputs.size() == 1 && fs::is_directory(inputs[0])) {
+    const fs::path dir = inputs[0];
+    if (fs::exists(dir / "frames.json")) {
+      load_frames_folder(in, dir);
+    } else {
+      for (const auto& e : fs::directory_iterator(dir))
+        if (e.is_regular_file() && is_image(e.path())) images.push_back(e.path());
+      std::sort(images.begin(), images.end());
+      if (images.empty()) throw Error(dir.string(), "folder holds no images (png, jpg, tif, bmp, exr) and no frames.json");
+    }
+  } else if (inputs.size() == 1 && is_video(inputs[0])) {
+    load_video(in, inputs[0], video_count);
+  } else {
+    for (const auto& s : inputs) {
+      if (fs::is_directory(s)) throw Error(s, "is a folder: give either one folder or image files");
+      images.push_back(s);
+    }
+  }
+  for (const auto& p : images) {
+    MosaicFrame mf;
+    mf.name = p.filename().string();
+    mf.image = read_frame(p);
+    mf.mask = validity_mask(mf.image);
+    add_frame(in, std::move(mf), p.string());
+  }
+  if (in.frames.size() < 2)
+    throw Error(where, "a mosaic needs at least 2 frames, got " + std::to_string(in.frames.size()));
+  const cv::Size size = in.frames[0].image.size();
+  if (size.width < 32 || size.height < 32)
+    throw Error(where, "frames are " + std::to_string(size.width) + "x" + std::to_string(size.height) + ", too small for features (at least 32x32)");
+  in.camera.width = size.width;
+  in.camera.height = size.height;
+  if (camera_file) {
+    Intrinsics k = read_intrinsics(*camera_file);
+    if (k.width != size.width || k.height != size.height)
+      throw Error(camera_file->string(), "image_size " + std::to_string(k.width) + "x" + std::to_string(k.height) +
+                                             " does not match the frames (" + std::to_string(size.width) + "x" +
+                                             std::to_string(size.height) + ")");
+    in.camera = k;
+    in.camera_known = true;
+  }
+  return in;
+}
+
+void undistort_input(MosaicInput& input) {
+  if (!input.camera_known) return;
+  bool any = false;
+  for (double d : input.camera.distortion) any |= d != 0;
+  if (!any) return;
+  const cv::Matx33d K(input.camera.fx, 0, input.camera.cx, 0, input.camera.fy, input.camera.cy, 0, 0, 1);
+  const cv::Mat dist(1, 5, CV_64F, const_cast<double*>(input.camera.distortion.data()));
+  cv::Mat map1, map2;
+  const cv::Size size = input.frames[0].image.size();
+  cv::initUndistortRectifyMap(K, dist, cv::noArray(), K, size, CV_16SC2, map1, map2);
+  for (auto& f : input.frames) {
+    cv::Mat3b img;
+    cv::remap(f.image, img, map1, map2, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    cv::Mat1b m;
+    cv::remap(f.mask, m, map1, map2, cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
+    f.image = img;
+    f.mask = m;
+  }
+}
+
+std::string implausible_transform(const cv::Matx33d& H, cv::Size size, const MosaicOptions& o) {
+  const double w = size.width, h = size.height;
+  const auto corners = frame_corners(size);
+  cv::Point2d q[4];
+  for (int k = 0; k < 4; ++k) {
+    const cv::Vec3d p = H * corners[k];
+    if (!(p[2] > 1e-9) || !std::isfinite(p[0]) || !std::isfinite(p[1])) return "folds_back: a frame corner maps behind the reference view";
+    q[k] = {p[0] / p[2], p[1] / p[2]};
+  }
+  double area = 0;
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d a = q[(k + 1) % 4] - q[k], b = q[(k + 2) % 4] - q[(k + 1) % 4];
+    if (a.x * b.y - a.y * b.x <= 0) return "folds_back: the frame's outline folds over itself";
+    area += q[k].x * q[(k + 1) % 4].y - q[(k + 1) % 4].x * q[k].y;
+  }
+  area *= 0.5;
+  const double ratio = area / (w * h);
+  const double s2 = o.max_scale_change * o.max_scale_change;
+  if (ratio > s2 || ratio < 1.0 / s2) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "scale_blowup: frame area %.2fx the reference's (bound %.2f)", ratio, s2);
+    return buf;
+  }
+  // Local linear map at the frame centre.
+  const double cx = w / 2, cy = h / 2, e = 1.0;
+  auto map = [&](double x, double y) {
+    const cv::Vec3d p = H * cv::Vec3d(x, y, 1);
+    return cv::Point2d(p[0] / p[2], p[1] / p[2]);
+  };
+  const cv::Point2d c0 = map(cx, cy), dx = (map(cx + e, cy) - c0) / e, dy = (map(cx, cy + e) - c0) / e;
+  cv::Matx22d J(dx.x, dy.x, dx.y, dy.y);
+  cv::Matx21d sv;
+  cv::SVD::compute(J, sv);
+  const double aniso = sv(0) / std::max(sv(1), 1e-12);
+  if (aniso > o.max_anisotropy) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "shear_blowup: the frame is stretched %.2f:1 (bound %.2f)", aniso, o.max_anisotropy);
+    return buf;
+  }
+  return "";
+}
+
+double corner_error(const std::vector<cv::Matx33d>& est, const std::vector<cv::Matx33d>& truth, cv::Size size,
+                    const std::vector<std::string>& dropped) {
+  const auto corners = frame_corners(size);
+  double sum = 0;
+  int n = 0;
+  for (size_t i = 0; i < est.size() && i < truth.size(); ++i) {
+    if (i < dropped.size() && !dropped[i].empty()) continue;
+    for (const auto& c : corners) {
+      const cv::Vec3d a = est[i] * c, b = truth[i] * c;
+      sum += std::hypot(a[0] / a[2] - b[0] / b[2], a[1] / a[2] - b[1] / b[2]);
+      ++n;
+    }
+  }
+  return n ? sum / n : -1;
+}
+
+double estimate_focal(const std::vector<cv::Matx33d>& hs, cv::Size size, std::string& how) {
+  std::vector<double> f;
+  for (const auto& H : hs) {
+    double f0 = 0, f1 = 0;
+    bool ok0 = false, ok1 = false;
+    cv::detail::focalsFromHomography(cv::Mat(H), f0, f1, ok0, ok1);
+    if (ok0 && ok1 && f0 > 0 && f1 > 0) f.push_back(std::sqrt(f0 * f1));
+  }
+  const double w = size.width;
+  if (!f.empty()) {
+    std::nth_element(f.begin(), f.begin() + f.size() / 2, f.end());
+    const double m = f[f.size() / 2];
+    if (m > 0.3 * w && m < 5 * w) {
+      how = "focal length estimated from " + std::to_string(f.size()) + " inter-frame homographies (no --camera): " +
+            std::to_string(int(std::lround(m))) + " px";
+      return m;
+    }
+  }
+  const double assumed = 0.5 * w / std::tan(35.0 * CV_PI / 180.0);
+  how = "focal length not determined by the homographies (too little rotation): assumed a 70 degree field of view, " +
+        std::to_string(int(std::lround(assumed))) + " px (no --camera)";
+  return assumed;
+}
+
+cv::Matx33d camera_matrix(const MosaicInput& input, double focal_px) {
+  if (input.camera_known) return {input.camera.fx, 0, input.camera.cx, 0, input.camera.fy, input.camera.cy, 0, 0, 1};
+  return {focal_px, 0, input.camera.width / 2.0, 0, focal_px, input.camera.height / 2.0, 0, 0, 1};
+}
+
+int MosaicResult::used_count() const {
+  int n = 0;
+  for (const auto& d : dropped) n += d.empty();
+  return n;
+}
+
+static nlohmann::json matx(const cv::Matx33d& m) {
+  nlohmann::json a = nlohmann::json::array();
+  for (int i = 0; i < 9; ++i) a.push_back(m.val[i]);
+  return a;
+}
+
+nlohmann::json MosaicResult::summary(const MosaicInput& input, const MosaicOptions& options) const {
+  nlohmann::json j;
+  j["status"] = ok ? "ok" : "failed";
+  if (!ok) j["failure"] = failure;
+  j["method"] = options.method == MosaicMethod::kSeed ? "seed" : "global";
+  j["model"] = model;
+  j["features"] = feature_type_name(options.features.type);
+  j["match"] = options.features.match == MatchRule::kBand ? "band" : "ratio";
+  nlohmann::json used = nlohmann::json::array(), rejected = input.upstream_rejected;
+  for (size_t i = 0; i < input.frames.size(); ++i) {
+    if (i < dropped.size() && !dropped[i].empty()) rejected.push_back({{"file", input.frames[i].name}, {"reason", dropped[i]}});
+    else {
+      nlohmann::json u = {{"file", input.frames[i].name}};
+      if (i < to_ref.size()) u["to_reference"] = matx(to_ref[i]);
+      if (i < gains.size()) u["gain"] = gains[i];
+      used.push_back(u);
+    }
+  }
+  j["frames_used"] = used;
+  j["frames_rejected"] = rejected;
+  nlohmann::json pj = nlohmann::json::array();
+  for (const auto& p : pairs) {
+    nlohmann::json q = {{"i", p.i}, {"j", p.j}, {"matches", p.matches}, {"inliers", p.inliers}};
+    if (p.residual_px >= 0) q["residual_px"] = p.residual_px;
+    if (!p.note.empty()) q["note"] = p.note;
+    pj.push_back(q);
+  }
+  j["pairs"] = pj;
+  j["residual_px"] = residual_px;
+  j["notes"] = notes;
+  j["times_s"] = times;
+  j["camera"] = {{"known", input.camera_known}, {"focal_px", focal_px}, {"focal_estimated", focal_estimated}};
+  if (ok) {
+    j["mosaic_size"] = {inpainted.cols, inpainted.rows};
+    j["raw_size"] = {raw.cols, raw.rows};
+    j["crop"] = {crop.x, crop.y, crop.width, crop.height};
+    // What `bake cubemap --mapping sphere` needs: the reference camera and the map from the
+    // inpainted mosaic's pixels to the reference frame's pixels.
+    const cv::Matx33d mosaic_to_canvas(1, 0, crop.x, 0, 1, crop.y, 0, 0, 1);
+    const cv::Matx33d mosaic_to_ref = canvas_from_ref.inv() * mosaic_to_canvas;
+    const cv::Matx33d K = camera_matrix(input, focal_px);
+    j["reference"] = {{"frame", input.frames[reference].name}, {"fx", K(0, 0)}, {"fy", K(1, 1)}, {"cx", K(0, 2)}, {"cy", K(1, 2)},
+                      {"image_size", {input.camera.width, input.camera.height}},
+                      {"mosaic_to_reference", matx(mosaic_to_ref)}};
+  }
+  return j;
+}
+
+std::vector<Features> detect_frame_features(const MosaicInput& input, const MosaicOptions& options) {
+  std::vector<Features> out(input.frames.size());
+  const cv::Size size = input.frames[0].image.size();
+  const double scale = std::min(1.0, std::sqrt(options.work_megapixels * 1e6 / (double(size.width) * size.height)));
+  // Descriptors straddling the rim or a highlight would describe the mask's edge, not tissue.
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
+  for (size_t i = 0; i < input.frames.size(); ++i) {
+    cv::Mat gray, mask;
+    cv::cvtColor(input.frames[i].image, gray, cv::COLOR_BGR2GRAY);
+    cv::erode(input.frames[i].mask, mask, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, 0);
+    if (scale < 1) {
+      cv::resize(gray, gray, cv::Size(), scale, scale, cv::INTER_AREA);
+      cv::resize(mask, mask, gray.size(), 0, 0, cv::INTER_NEAREST);
+    }
+    out[i] = detect_features(gray, mask, options.features);
+    if (scale < 1)
+      for (auto& k : out[i].keypoints) k.pt = cv::Point2f(float((k.pt.x + 0.5) / scale - 0.5), float((k.pt.y + 0.5) / scale - 0.5));
+  }
+  return out;
+}
+
+cv::Matx33d translation(double dx, double dy) { return cv::Matx33d(1, 0, dx, 0, 1, dy, 0, 0, 1); }
+
+std::array<cv::Vec3d, 4> frame_corners(cv::Size size) {
+  const double w = size.width, h = size.height;
+  return {cv::Vec3d(0, 0, 1), cv::Vec3d(w, 0, 1), cv::Vec3d(w, h, 1), cv::Vec3d(0, h, 1)};
+}
+
+cv::Rect warped_bounds(const cv::Matx33d& H, cv::Size size, cv::Size canvas) {
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  for (const cv::Vec3d& c : frame_corners(size)) {
+    const cv::Vec3d p = H * c;
+    x0 = std::min(x0, p[0] / p[2]); x1 = std::max(x1, p[0] / p[2]);
+    y0 = std::min(y0, p[1] / p[2]); y1 = std::max(y1, p[1] / p[2]);
+  }
+  const cv::Rect r(int(std::floor(x0)) - 1, int(std::floor(y0)) - 1, int(std::ceil(x1 - std::floor(x0))) + 3,
+                   int(std::ceil(y1 - std::floor(y0))) + 3);
+  return r & cv::Rect(0, 0, canvas.width, canvas.height);
+}
+
+PointPairs match_frames(const Features& fi, const Features& fj, const FeatureOptions& options) {
+  PointPairs p;
+  for (const auto& m : match_features(fi, fj, options)) {
+    p.a.push_back(fi.keypoints[m.queryIdx].pt);
+    p.b.push_back(fj.keypoints[m.trainIdx].pt);
+  }
+  return p;
+}
+
+MosaicResult build_mosaic(const MosaicInput& input, const MosaicOptions& options) {
+  MosaicResult r = options.method == MosaicMethod::kSeed ? register_seed(input, options) : register_global(input, options);
+  if (!r.ok) return r;
+  const auto t0 = std::chrono::steady_clock::now();
+  r.crop = reduce_margins(r.coverage);
+  if (r.crop.empty()) {
+    r.ok = false;
+    r.failure = "empty_mosaic: no frame drew any pixel";
+    return r;
+  }
+  r.cropped = r.raw(r.crop).clone();
+  r.inpainted = inpaint_holes(r.cropped, r.coverage(r.crop), options.inpaint_radius);
+  r.times["postprocess"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+// ---- the subcommand ----
+
+static Image to_image(const cv::Mat3b& m) {
+  Image img(m.cols, m.rows, 3);
+  for (int y = 0; y < m.rows; ++y)
+    for (int x = 0; x < m.cols; ++x)
+      for (int c = 0; c < 3; ++c) img.at(x, y, c) = srgb_to_linear(m(y, x)[2 - c] / 255.0f);
+  return img;
+}
+
+static int run_mosaic(Args& args) {
+  const auto t_start = std::chrono::steady_clock::now();
+  MosaicOptions o;
+  const std::string method = args.get("--method", "seed");
+  if (method == "seed") o.method = MosaicMethod::kSeed;
+  else if (method == "global") o.method = MosaicMethod::kGlobal;
+  else throw Error("--method", "expected seed or global, got '" + method + "'");
+  o.features.type = parse_feature_type(args.get("--features", "sift"), "--features");
+  o.features.match = parse_match_rule(args.get("--match", "band"), "--match");
+  const std::string model = args.get("--model", "auto");
+  if (model == "auto") o.model = MotionModel::kAuto;
+  else if (model == "rotation") o.model = MotionModel::kRotation;
+  else if (model == "homography") o.model = MotionModel::kHomography;
+  else if (model == "affine") o.model = MotionModel::kAffine;
+  else throw Error("--model", "expected auto, rotation, homography or affine, got '" + model + "'");
+  const std::string blend = args.get("--blend", "feather");
+  if (blend == "feather") o.blend = BlendMode::kFeather;
+  else if (blend == "multiband") o.blend = BlendMode::kMultiband;
+  else throw Error("--blend", "expected feather or multiband, got '" + blend + "'");
+  o.min_inliers = int(args.get_int("--min-inliers", o.min_inliers, 8, 100000));
+  o.max_residual_px = args.get_double("--max-residual", o.max_residual_px, 0.01, 1000);
+  const int count = int(args.get_int("--count", 10, 2, 200));
+  const fs::path out = args.require("--out");
+  const bool has_camera = args.has("--camera");
+  const fs::path camera = args.get("--camera", "");
+  args.finish();
+
+  for (const auto& p : args.positional())
+    if (fs::exists(p) && fs::exists(out) && fs::equivalent(p, out)) throw Error(out.string(), "output folder is an input");
+  MosaicInput input = load_mosaic_input(args.positional(), has_camera ? &camera : nullptr, count);
+  const double t_load = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  undistort_input(input);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (!fs::is_directory(out)) throw Error(out.string(), "cannot create the output folder");
+  require_writable_parent(out / "summary.json");
+
+  MosaicResult r = build_mosaic(input, o);
+  r.times["load"] = t_load;
+  if (!r.ok) {
+    // A mosaic left from an earlier run must not pass for this run's result.
+    for (const char* name : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png"}) fs::remove(out / name, ec);
+    write_text_file(out / "summary.json", r.summary(input, o).dump(2) + "\n");
+    throw Error(out.string(), "registration failed: " + r.failure + " (nothing but summary.json written)", 3);
+  }
+  write_image(out / "mosaic_raw.png", to_image(r.raw));
+  write_image(out / "mosaic_cropped.png", to_image(r.cropped));
+  write_image(out / "mosaic_inpainted.png", to_image(r.inpainted));
+  r.times["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  write_text_file(out / "summary.json", r.summary(input, o).dump(2) + "\n");
+  for (const auto& n : r.notes) std::cerr << "bake mosaic: note: " << n.get<std::string>() << "\n";
+  std::cout << "bake mosaic: ok, " << method << " (" << r.model << "), " << r.used_count() << " of " << input.frames.size()
+            << " frames, " << r.inpainted.cols << "x" << r.inpainted.rows << " px, residual " << r.residual_px
+            << " px -> " << out.string() << "\n";
+  return 0;
+}
+
+static CommandRegistration reg{{"mosaic", "frames -> mosaic (seed = the thesis's method, global = bundle-adjusted)",
+    "--out DIR [--camera camera.json] [--method seed|global] [options] INPUTS...\n"
+    "INPUTS: image files, one video, or one `bake frames` folder (its masks are honoured; other\n"
+    "inputs get rim/highlight masks computed here).\n"
+    "  --camera FILE     camera.json (K, distortion). Without it the focal length is estimated, and\n"
+    "                    summary.json says so.\n"
+    "  --method M        seed (default): F by RANSAC, E = K^T F K, SVD, cheirality-chosen (R, t),\n"
+    "                    frames placed by scaled translation, alpha-blended.\n"
+    "                    global: homographies/rotations between overlapping frames, bundle-adjusted\n"
+    "                    over all frames, gain-compensated, feathered seams.\n"
+    "  --features F      sift (default) | akaze | orb. SURF is not available: Debian's OpenCV has no\n"
+    "                    non-free module.\n"
+    "  --match R         band (default: distance <= max(3 x min, floor), as the thesis) | ratio (Lowe 0.75)\n"
+    "  --model M         global: auto (default: rotation with --camera, else homography) | rotation |\n"
+    "                    homography | affine\n"
+    "  --blend B         global: feather (default) | multiband\n"
+    "  --min-inliers N   fewer inliers between two frames: no registration between them (20)\n"
+    "  --max-residual PX RMS residual bound at 640 px width, scaled with the width (3)\n"
+    "  --count N         frames sampled from a video (10)\n"
+    "Writes DIR/mosaic_raw.png, mosaic_cropped.png, mosaic_inpainted.png and summary.json. An\n"
+    "implausible registration exits with status 3, a named reason, and only summary.json.",
+    {}, run_mosaic}};
+
+}  // namespace envmap

@@ -1,0 +1,123 @@
+#pragma once
+// `bake mosaic`: laparoscope frames -> one mosaic image plus summary.json. The types both methods
+// share (the seed method of the thesis, mosaic_seed.h; the global method, mosaic_global.h), the
+// input loading, the plausibility checks, and the registration error against known poses.
+#include <array>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "features.h"
+#include "intrinsics.h"
+
+namespace envmap {
+
+struct MosaicFrame {
+  std::string name;   // file name, or "video.mp4#123"
+  cv::Mat3b image;    // BGR, 8-bit sRGB, distortion removed when the camera is known
+  cv::Mat1b mask;     // 255 = usable pixel
+};
+
+struct MosaicInput {
+  std::vector<MosaicFrame> frames;
+  Intrinsics camera;          // width/height always set; fx.. only meaningful if camera_known
+  bool camera_known = false;
+  nlohmann::json upstream_rejected = nlohmann::json::array();  // from frames.json
+};
+
+enum class MosaicMethod { kSeed, kGlobal };
+enum class MotionModel { kAuto, kRotation, kHomography, kAffine };
+enum class BlendMode { kFeather, kMultiband };
+
+struct MosaicOptions {
+  MosaicMethod method = MosaicMethod::kSeed;
+  FeatureOptions features;
+  MotionModel model = MotionModel::kAuto;
+  BlendMode blend = BlendMode::kFeather;
+  int min_inliers = 20;         // fewer between two frames: no registration between them
+  double max_residual_px = 3.0; // RMS reprojection residual bound (at 640 px width; scales with width)
+  double max_scale_change = 2.0;  // a frame may shrink or grow at most this much against the reference
+  double max_anisotropy = 1.6;  // ratio of the singular values of a frame's local map (shear)
+  double max_canvas_factor = 3.0; // canvas area <= factor * frames * frame area
+  double alpha = 0.5;           // seed: alpha of each quad over what is already drawn
+  double inpaint_radius = 5.0;  // Telea radius (px)
+  double work_megapixels = 0.35;  // features are detected at this resolution at most
+};
+
+struct PairReport {
+  int i = 0, j = 0;
+  int matches = 0, inliers = 0;
+  double residual_px = -1;  // RMS of the pair's inliers under the final model
+  std::string note;
+};
+
+struct MosaicResult {
+  bool ok = false;
+  std::string failure;                  // named reason when !ok, e.g. "too_few_frames: ..."
+  std::vector<cv::Matx33d> to_ref;      // per input frame: its pixels -> reference frame pixels
+  int reference = 0;                    // index of the reference frame
+  std::vector<std::string> dropped;     // per input frame: "" if used, else why not
+  std::vector<PairReport> pairs;
+  double residual_px = -1;              // RMS over all inlier matches
+  std::string model;                    // "translation" (seed), "rotation", "homography", "affine"
+  nlohmann::json notes = nlohmann::json::array();  // fallbacks taken, estimated focal length, ...
+  nlohmann::json times = nlohmann::json::object(); // seconds per stage
+  double focal_px = 0;                  // the focal length used (given or estimated)
+  bool focal_estimated = false;
+  cv::Mat3b raw, cropped, inpainted;
+  cv::Mat1b coverage;                   // of raw
+  cv::Rect crop;                        // of raw, giving cropped/inpainted
+  cv::Matx33d canvas_from_ref = cv::Matx33d::eye();  // reference pixels -> raw canvas pixels
+  std::vector<double> gains;            // global: per-frame exposure gain
+
+  int used_count() const;
+  nlohmann::json summary(const MosaicInput& input, const MosaicOptions& options) const;
+};
+
+// Loads INPUTS: image files, one video, or one `bake frames` folder (frames.json: masks are read).
+// Raw images and video frames get masks from masks.h. `video_count` frames are sampled from a video.
+MosaicInput load_mosaic_input(const std::vector<std::string>& inputs, const std::filesystem::path* camera_file,
+                              int video_count);
+
+// Removes lens distortion from every frame and mask (no-op for zero distortion).
+void undistort_input(MosaicInput& input);
+
+// Features of every frame inside its (slightly eroded) mask, detected at the work resolution
+// of `options` but with keypoints in full-resolution pixels.
+std::vector<Features> detect_frame_features(const MosaicInput& input, const MosaicOptions& options);
+
+// Matched keypoint positions of a pair (a in frame i, b in frame j).
+struct PointPairs {
+  std::vector<cv::Point2f> a, b;
+};
+PointPairs match_frames(const Features& fi, const Features& fj, const FeatureOptions& options);
+
+// Bounds (in canvas pixels, clipped to the canvas) of a frame of `size` under canvas_from_frame.
+cv::Rect warped_bounds(const cv::Matx33d& canvas_from_frame, cv::Size size, cv::Size canvas);
+cv::Matx33d translation(double dx, double dy);
+// The four corners of a frame, homogeneous, clockwise from the top left.
+std::array<cv::Vec3d, 4> frame_corners(cv::Size size);
+
+// K of the frames: the camera's, or (unknown camera) `focal_px` with the principal point at the centre.
+cv::Matx33d camera_matrix(const MosaicInput& input, double focal_px);
+
+// Runs the chosen method, the margin reduction and the inpainting. Never throws for a registration
+// that fails: ok = false with a named failure.
+MosaicResult build_mosaic(const MosaicInput& input, const MosaicOptions& options);
+
+// Checks a frame -> reference map for folding, scale and shear blow-up. "" if plausible.
+std::string implausible_transform(const cv::Matx33d& H, cv::Size size, const MosaicOptions& options);
+
+// Mean distance (px) between the frames' corners mapped into the reference with `est` and with
+// `truth` (both frame -> frame-0 pixels; frames with an empty reason in `dropped` only).
+double corner_error(const std::vector<cv::Matx33d>& est, const std::vector<cv::Matx33d>& truth, cv::Size size,
+                    const std::vector<std::string>& dropped);
+
+// The focal length when no camera is given: from the inter-frame homographies where they
+// determine it, else a 70-degree field of view. `how` says which.
+double estimate_focal(const std::vector<cv::Matx33d>& pair_homographies, cv::Size size, std::string& how);
+
+}  // namespace envmap

@@ -1,0 +1,583 @@
+#include "mosaic_global.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/stitching/detail/blenders.hpp>
+
+#include "color.h"
+
+namespace envmap {
+
+using Clock = std::chrono::steady_clock;
+static double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// ---- the per-frame parameterisation ----
+
+static int param_count(MotionModel m) { return m == MotionModel::kRotation ? 3 : m == MotionModel::kAffine ? 6 : 8; }
+
+static cv::Matx33d params_to_h(const double* p, MotionModel m, const cv::Matx33d& K, const cv::Matx33d& Kinv) {
+  if (m == MotionModel::kRotation) {
+    cv::Matx33d R;
+    cv::Rodrigues(cv::Vec3d(p[0], p[1], p[2]), R);
+    return K * R * Kinv;
+  }
+  if (m == MotionModel::kAffine) return cv::Matx33d(p[0], p[1], p[2], p[3], p[4], p[5], 0, 0, 1);
+  return cv::Matx33d(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], 1);
+}
+
+static void h_to_params(const cv::Matx33d& H, MotionModel m, const cv::Matx33d& K, const cv::Matx33d& Kinv, double* p) {
+  if (m == MotionModel::kRotation) {
+    // The rotation nearest to K^-1 H K.
+    cv::Matx33d M = Kinv * H * K, U, Vt;
+    cv::Matx31d w;
+    cv::SVD::compute(M, w, U, Vt);
+    cv::Matx33d R = U * Vt;
+    if (cv::determinant(R) < 0) R = -R;
+    cv::Vec3d r;
+    cv::Rodrigues(R, r);
+    for (int k = 0; k < 3; ++k) p[k] = r[k];
+    return;
+  }
+  const cv::Matx33d N = H * (1.0 / H(2, 2));
+  for (int k = 0; k < param_count(m); ++k) p[k] = N.val[k];
+}
+
+static inline cv::Point2d project(const cv::Matx33d& H, const cv::Point2f& x) {
+  const double X = H(0, 0) * x.x + H(0, 1) * x.y + H(0, 2), Y = H(1, 0) * x.x + H(1, 1) * x.y + H(1, 2),
+               Z = H(2, 0) * x.x + H(2, 1) * x.y + H(2, 2);
+  return {X / Z, Y / Z};
+}
+
+// d(project(H x)) / d(param k), given dH/dparam_k.
+static inline cv::Point2d project_derivative(const cv::Matx33d& H, const cv::Matx33d& dH, const cv::Point2f& x) {
+  const double X = H(0, 0) * x.x + H(0, 1) * x.y + H(0, 2), Y = H(1, 0) * x.x + H(1, 1) * x.y + H(1, 2),
+               Z = H(2, 0) * x.x + H(2, 1) * x.y + H(2, 2);
+  const double dX = dH(0, 0) * x.x + dH(0, 1) * x.y + dH(0, 2), dY = dH(1, 0) * x.x + dH(1, 1) * x.y + dH(1, 2),
+               dZ = dH(2, 0) * x.x + dH(2, 1) * x.y + dH(2, 2);
+  return {(dX - X / Z * dZ) / Z, (dY - Y / Z * dZ) / Z};
+}
+
+double bundle_adjust(std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
+                     const std::vector<PairObservations>& obs, MotionModel model, const cv::Matx33d& K,
+                     double huber_px, int iterations) {
+  const int n = int(to_ref.size());
+  const int np = param_count(model);
+  const cv::Matx33d Kinv = K.inv();
+  // Unknowns: every active frame but the reference.
+  std::vector<int> slot(n, -1);
+  int m = 0;
+  for (int i = 0; i < n; ++i)
+    if (active[i] && i != reference) slot[i] = m++;
+  std::vector<double> params(size_t(std::max(m, 1)) * np);
+  for (int i = 0; i < n; ++i)
+    if (slot[i] >= 0) h_to_params(to_ref[i], model, K, Kinv, &params[size_t(slot[i]) * np]);
+  const cv::Matx33d H_ref = to_ref[reference];
+
+  auto frame_h = [&](const std::vector<double>& P, int i) {
+    return slot[i] < 0 ? H_ref : params_to_h(&P[size_t(slot[i]) * np], model, K, Kinv);
+  };
+  auto cost = [&](const std::vector<double>& P, double& rms) {
+    double c = 0, sq = 0;
+    long cnt = 0;
+    for (const auto& o : obs) {
+      if (!active[o.i] || !active[o.j]) continue;
+      const cv::Matx33d Hi = frame_h(P, o.i), Hj = frame_h(P, o.j);
+      for (size_t k = 0; k < o.p.size(); ++k) {
+        const cv::Point2d e = project(Hi, o.p[k]) - project(Hj, o.q[k]);
+        const double r2 = e.dot(e), r = std::sqrt(r2);
+        c += r <= huber_px ? r2 : 2 * huber_px * r - huber_px * huber_px;
+        sq += r2;
+        ++cnt;
+      }
+    }
+    rms = cnt ? std::sqrt(sq / cnt) : 0;
+    return c;
+  };
+  double rms = 0;
+  if (m == 0) {
+    cost(params, rms);
+    return rms;
+  }
+  double lambda = 1e-3;
+  double current = cost(params, rms);
+  for (int it = 0; it < iterations; ++it) {
+    // dH/dparam for every frame, by central differences of the parameterisation (exact for the
+    // linear homography parameters, and cheap: one per parameter, not per observation).
+    std::vector<cv::Matx33d> H(n), dH(size_t(n) * np);
+    for (int i = 0; i < n; ++i) {
+      if (!active[i]) continue;
+      H[i] = frame_h(params, i);
+      if (slot[i] < 0) continue;
+      for (int k = 0; k < np; ++k) {
+        std::vector<double> a(params.begin() + size_t(slot[i]) * np, params.begin() + size_t(slot[i] + 1) * np), b = a;
+        const double eps = 1e-6;
+        a[k] += eps;
+        b[k] -= eps;
+        dH[size_t(i) * np + k] = (params_to_h(a.data(), model, K, Kinv) - params_to_h(b.data(), model, K, Kinv)) * (0.5 / eps);
+      }
+    }
+    cv::Mat JtJ = cv::Mat::zeros(m * np, m * np, CV_64F), Jtr = cv::Mat::zeros(m * np, 1, CV_64F);
+    double* A = JtJ.ptr<double>();
+    double* g = Jtr.ptr<double>();
+    const int stride = m * np;
+    std::vector<double> jx(2 * np), jy(2 * np);
+    for (const auto& o : obs) {
+      if (!active[o.i] || !active[o.j]) continue;
+      const int si = slot[o.i], sj = slot[o.j];
+      for (size_t k = 0; k < o.p.size(); ++k) {
+        const cv::Point2d e = project(H[o.i], o.p[k]) - project(H[o.j], o.q[k]);
+        const double r = std::sqrt(e.dot(e));
+        const double w = r <= huber_px ? 1.0 : huber_px / r;  // IRLS weight of the Huber loss
+        // Columns: frame i's parameters (+), frame j's (-).
+        int cols[2] = {si, sj};
+        for (int side = 0; side < 2; ++side) {
+          if (cols[side] < 0) continue;
+          const int f = side == 0 ? o.i : o.j;
+          const cv::Point2f& x = side == 0 ? o.p[k] : o.q[k];
+          const double sign = side == 0 ? 1.0 : -1.0;
+          for (int a = 0; a < np; ++a) {
+            const cv::Point2d d = project_derivative(H[f], dH[size_t(f) * np + a], x) * sign;
+            jx[side * np + a] = d.x;
+            jy[side * np + a] = d.y;
+          }
+        }
+        for (int s1 = 0; s1 < 2; ++s1) {
+          if (cols[s1] < 0) continue;
+          for (int a = 0; a < np; ++a) {
+            const int ra = cols[s1] * np + a;
+            g[ra] += w * (jx[s1 * np + a] * e.x + jy[s1 * np + a] * e.y);
+            for (int s2 = 0; s2 < 2; ++s2) {
+              if (cols[s2] < 0) continue;
+              for (int b = 0; b < np; ++b)
+                A[size_t(ra) * stride + cols[s2] * np + b] += w * (jx[s1 * np + a] * jx[s2 * np + b] + jy[s1 * np + a] * jy[s2 * np + b]);
+            }
+          }
+        }
+      }
+    }
+    bool improved = false;
+    for (int tries = 0; tries < 8 && !improved; ++tries) {
+      cv::Mat Ad = JtJ.clone();
+      for (int d = 0; d < stride; ++d) Ad.at<double>(d, d) += lambda * (JtJ.at<double>(d, d) + 1e-9);
+      cv::Mat delta;
+      if (!cv::solve(Ad, -Jtr, delta, cv::DECOMP_CHOLESKY)) {
+        lambda *= 10;
+        continue;
+      }
+      std::vector<double> trial = params;
+      for (int d = 0; d < stride; ++d) trial[d] += delta.at<double>(d);
+      double trial_rms = 0;
+      const double c = cost(trial, trial_rms);
+      if (std::isfinite(c) && c < current) {
+        const double gain = (current - c) / std::max(current, 1e-30);
+        params = trial;
+        current = c;
+        rms = trial_rms;
+        lambda = std::max(lambda * 0.3, 1e-9);
+        improved = true;
+        if (gain < 1e-9) it = iterations;  // converged
+      } else {
+        lambda *= 10;
+      }
+    }
+    if (!improved) break;
+  }
+  for (int i = 0; i < n; ++i)
+    if (slot[i] >= 0) to_ref[i] = params_to_h(&params[size_t(slot[i]) * np], model, K, Kinv);
+  cost(params, rms);
+  return rms;
+}
+
+// ---- the method ----
+
+static double pair_rms(const PairObservations& o, const std::vector<cv::Matx33d>& to_ref) {
+  double sq = 0;
+  for (size_t k = 0; k < o.p.size(); ++k) {
+    const cv::Point2d e = project(to_ref[o.i], o.p[k]) - project(to_ref[o.j], o.q[k]);
+    sq += e.dot(e);
+  }
+  return o.p.empty() ? 0 : std::sqrt(sq / o.p.size());
+}
+
+// Fraction of a grid over frame j that lands inside frame i under the current chain.
+static double predicted_overlap(const cv::Matx33d& j_to_i, cv::Size size) {
+  int inside = 0, total = 0;
+  for (int gy = 0; gy < 5; ++gy)
+    for (int gx = 0; gx < 5; ++gx) {
+      const cv::Vec3d p = j_to_i * cv::Vec3d((gx + 0.5) * size.width / 5, (gy + 0.5) * size.height / 5, 1);
+      ++total;
+      if (p[2] > 0 && p[0] / p[2] >= 0 && p[0] / p[2] < size.width && p[1] / p[2] >= 0 && p[1] / p[2] < size.height) ++inside;
+    }
+  return double(inside) / total;
+}
+
+struct PairFit {
+  int matches = 0, inliers = 0;
+  cv::Matx33d H;  // frame j -> frame i
+  PairObservations obs;
+};
+
+static PairFit fit_pair(int i, int j, const std::vector<Features>& f, const MosaicOptions& o, double px_scale) {
+  PairFit fit;
+  fit.obs.i = i;
+  fit.obs.j = j;
+  const PointPairs p = match_frames(f[i], f[j], o.features);
+  fit.matches = int(p.a.size());
+  if (p.a.size() < 8) return fit;
+  cv::Mat mask;
+  cv::Mat H = cv::findHomography(p.b, p.a, cv::RANSAC, 2.0 * px_scale, mask, 4000, 0.999);
+  if (H.empty()) return fit;
+  fit.H = cv::Matx33d(H);
+  for (size_t k = 0; k < p.a.size(); ++k)
+    if (mask.at<uchar>(int(k))) {
+      fit.obs.p.push_back(p.a[k]);
+      fit.obs.q.push_back(p.b[k]);
+    }
+  fit.inliers = int(fit.obs.p.size());
+  // Enough observations for the adjustment; an even subsample keeps its cost bounded.
+  const size_t cap = 200;
+  if (fit.obs.p.size() > cap) {
+    PairObservations s;
+    s.i = i;
+    s.j = j;
+    for (size_t k = 0; k < cap; ++k) {
+      const size_t idx = k * fit.obs.p.size() / cap;
+      s.p.push_back(fit.obs.p[idx]);
+      s.q.push_back(fit.obs.q[idx]);
+    }
+    fit.obs = s;
+  }
+  return fit;
+}
+
+static std::string model_name(MotionModel m) {
+  return m == MotionModel::kRotation ? "rotation" : m == MotionModel::kAffine ? "affine" : "homography";
+}
+
+// Brown & Lowe's gain compensation, per channel, in linear light, from the colours at the inlier
+// matches (the same scene points seen by both frames, inside both masks).
+static std::vector<cv::Vec3d> compensate_gains(const MosaicInput& input, const std::vector<PairObservations>& obs,
+                                               const std::vector<bool>& active) {
+  const int n = int(input.frames.size());
+  std::vector<cv::Mat3b> blurred(n);
+  for (int i = 0; i < n; ++i)
+    if (active[i]) cv::blur(input.frames[i].image, blurred[i], cv::Size(5, 5));
+  std::vector<float> lut(256);
+  for (int v = 0; v < 256; ++v) lut[v] = srgb_to_linear(v / 255.0f);
+  const double sigma_n = 0.02, sigma_g = 0.1;
+  std::vector<cv::Vec3d> gains(n, cv::Vec3d(1, 1, 1));
+  for (int c = 0; c < 3; ++c) {
+    cv::Mat A = cv::Mat::zeros(n, n, CV_64F), b = cv::Mat::zeros(n, 1, CV_64F);
+    for (int i = 0; i < n; ++i) {
+      A.at<double>(i, i) = 1e-6;
+      if (active[i]) {
+        A.at<double>(i, i) += 1 / (sigma_g * sigma_g);
+        b.at<double>(i) += 1 / (sigma_g * sigma_g);
+      } else {
+        A.at<double>(i, i) = 1;
+        b.at<double>(i) = 1;
+      }
+    }
+    for (const auto& o : obs) {
+      if (!active[o.i] || !active[o.j] || o.p.empty()) continue;
+      double Ii = 0, Ij = 0;
+      for (size_t k = 0; k < o.p.size(); ++k) {
+        const cv::Point pi(std::clamp(int(o.p[k].x), 0, blurred[o.i].cols - 1), std::clamp(int(o.p[k].y), 0, blurred[o.i].rows - 1));
+        const cv::Point pj(std::clamp(int(o.q[k].x), 0, blurred[o.j].cols - 1), std::clamp(int(o.q[k].y), 0, blurred[o.j].rows - 1));
+        Ii += lut[blurred[o.i](pi)[c]];
+        Ij += lut[blurred[o.j](pj)[c]];
+      }
+      const double N = double(o.p.size());
+      Ii /= N;
+      Ij /= N;
+      // N (g_i Ii - g_j Ij)^2 / sigma_n^2, differentiated.
+      const double s = N / (sigma_n * sigma_n);
+      A.at<double>(o.i, o.i) += s * Ii * Ii;
+      A.at<double>(o.j, o.j) += s * Ij * Ij;
+      A.at<double>(o.i, o.j) -= s * Ii * Ij;
+      A.at<double>(o.j, o.i) -= s * Ii * Ij;
+    }
+    cv::Mat g;
+    if (!cv::solve(A, b, g, cv::DECOMP_CHOLESKY)) continue;
+    for (int i = 0; i < n; ++i) gains[i][c] = std::clamp(g.at<double>(i), 0.25, 4.0);
+  }
+  return gains;
+}
+
+MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
+  MosaicResult r;
+  const int n = int(input.frames.size());
+  const cv::Size size = input.frames[0].image.size();
+  const double px_scale = size.width / 640.0;
+  const double bound = o.max_residual_px * px_scale;
+  r.dropped.assign(n, "");
+  r.to_ref.assign(n, cv::Matx33d::eye());
+  r.reference = 0;
+
+  auto t = Clock::now();
+  const std::vector<Features> features = detect_frame_features(input, o);
+  r.times["features"] = since(t);
+
+  // 1. The chain: each frame against the nearest earlier registered frame that fits.
+  t = Clock::now();
+  std::vector<PairObservations> obs;
+  std::vector<std::vector<bool>> tried(n, std::vector<bool>(n, false));
+  std::vector<cv::Matx33d> chain_h;
+  int first = -1;
+  for (int i = 0; i < n; ++i) {
+    if (first < 0) {
+      first = i;
+      r.reference = i;
+      continue;
+    }
+    std::string why;
+    bool linked = false;
+    for (int back = 1; back <= 3 && i - back >= first && !linked; ++back) {
+      const int j = i - back;
+      if (!r.dropped[j].empty()) continue;
+      tried[j][i] = true;
+      PairFit fit = fit_pair(j, i, features, o, px_scale);
+      PairReport pr{j, i, fit.matches, fit.inliers, -1, "chain"};
+      std::string bad;
+      if (fit.inliers < o.min_inliers) bad = "too_few_inliers: " + std::to_string(fit.inliers) + " homography inliers with " + input.frames[j].name;
+      else bad = implausible_transform(fit.H, size, o);
+      if (bad.empty()) {
+        r.to_ref[i] = r.to_ref[j] * fit.H;
+        chain_h.push_back(fit.H);
+        obs.push_back(fit.obs);
+        linked = true;
+      } else {
+        pr.note = "rejected: " + bad;
+        if (why.empty()) why = bad;
+      }
+      r.pairs.push_back(pr);
+    }
+    if (!linked) r.dropped[i] = why.empty() ? "no_registration: no earlier frame to match" : why;
+  }
+  if (r.used_count() < 2) {
+    r.failure = "too_few_frames: fewer than 2 frames could be registered (" +
+                (n > 1 && !r.dropped[1].empty() ? r.dropped[1] : std::string("see frames_rejected")) + ")";
+    r.times["matching"] = since(t);
+    return r;
+  }
+
+  // 2. Loop closures: every other pair the chain says overlaps. They hold the chain's drift.
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 2; j < n; ++j) {
+      if (!r.dropped[i].empty() || !r.dropped[j].empty() || tried[i][j]) continue;
+      const cv::Matx33d j_to_i = r.to_ref[i].inv() * r.to_ref[j];
+      if (predicted_overlap(j_to_i, size) < 0.3) continue;
+      PairFit fit = fit_pair(i, j, features, o, px_scale);
+      PairReport pr{i, j, fit.matches, fit.inliers, -1, "overlap"};
+      if (fit.inliers < o.min_inliers) {
+        pr.note = "unused: too few inliers";
+      } else {
+        // The pair's own homography must agree with the chain, else the match is a false one.
+        double dev = 0;
+        for (const cv::Vec3d& c : frame_corners(size)) {
+          const cv::Vec3d a = fit.H * c, b = j_to_i * c;
+          dev = std::max(dev, std::hypot(a[0] / a[2] - b[0] / b[2], a[1] / a[2] - b[1] / b[2]));
+        }
+        if (dev > 0.15 * size.width) pr.note = "unused: disagrees with the chain by " + std::to_string(int(dev)) + " px";
+        else obs.push_back(fit.obs);
+      }
+      r.pairs.push_back(pr);
+    }
+  r.times["matching"] = since(t);
+
+  // 3. The focal length and the model.
+  t = Clock::now();
+  if (input.camera_known) {
+    r.focal_px = input.camera.fx;
+  } else {
+    std::string how;
+    r.focal_px = estimate_focal(chain_h, size, how);
+    r.focal_estimated = true;
+    r.notes.push_back(how);
+  }
+  const cv::Matx33d K = camera_matrix(input, r.focal_px);
+  MotionModel model = o.model;
+  if (model == MotionModel::kAuto) model = input.camera_known ? MotionModel::kRotation : MotionModel::kHomography;
+
+  // 4. Bundle adjustment; frames that stay implausible or misfit are dropped and it runs again.
+  std::vector<bool> active(n);
+  for (int i = 0; i < n; ++i) active[i] = r.dropped[i].empty();
+  const double huber = 2.0 * px_scale;
+  std::vector<cv::Matx33d> est;
+  for (int round = 0; round < n; ++round) {
+    est = r.to_ref;
+    r.residual_px = bundle_adjust(est, active, r.reference, obs, model, K, huber, 50);
+    if (o.model == MotionModel::kAuto && model == MotionModel::kRotation && r.residual_px > 0.5 * bound) {
+      // The numbers decide: a pivoting scope fits a rotation; a translating one may need the
+      // homography. Take it when it halves the residual.
+      std::vector<cv::Matx33d> alt = est;
+      const double alt_rms = bundle_adjust(alt, active, r.reference, obs, MotionModel::kHomography, K, huber, 50);
+      if (alt_rms < 0.5 * r.residual_px) {
+        r.notes.push_back("rotation model residual " + std::to_string(r.residual_px) + " px; homography model " +
+                          std::to_string(alt_rms) + " px: using the homography model");
+        model = MotionModel::kHomography;
+        est = alt;
+        r.residual_px = alt_rms;
+      }
+    }
+    // The worst frame by plausibility, then by its own residual.
+    int worst = -1;
+    std::string worst_why;
+    double worst_rms = bound;
+    for (int i = 0; i < n && worst < 0; ++i) {
+      if (!active[i] || i == r.reference) continue;
+      const std::string bad = implausible_transform(est[i], size, o);
+      if (!bad.empty()) { worst = i; worst_why = bad; }
+    }
+    if (worst < 0) {
+      std::vector<double> sq(n, 0), cnt(n, 0);
+      for (const auto& ob : obs) {
+        if (!active[ob.i] || !active[ob.j]) continue;
+        const double e = pair_rms(ob, est);
+        for (int f : {ob.i, ob.j}) { sq[f] += e * e * ob.p.size(); cnt[f] += ob.p.size(); }
+      }
+      for (int i = 0; i < n; ++i) {
+        if (!active[i] || i == r.reference || cnt[i] == 0) continue;
+        const double e = std::sqrt(sq[i] / cnt[i]);
+        if (e > worst_rms) { worst_rms = e; worst = i; }
+      }
+      if (worst >= 0) {
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "residual_too_high: %.2f px RMS after adjustment (bound %.2f px)", worst_rms, bound);
+        worst_why = buf;
+      }
+    }
+    if (worst < 0) break;
+    r.dropped[worst] = worst_why;
+    active[worst] = false;
+    // Frames registered only through the dropped one lose their link: they go too.
+    std::vector<bool> reached(n, false);
+    reached[r.reference] = true;
+    for (bool grew = true; grew;) {
+      grew = false;
+      for (const auto& ob : obs)
+        if (active[ob.i] && active[ob.j] && reached[ob.i] != reached[ob.j]) { reached[ob.i] = reached[ob.j] = true; grew = true; }
+    }
+    for (int i = 0; i < n; ++i)
+      if (active[i] && !reached[i]) {
+        active[i] = false;
+        r.dropped[i] = "disconnected: registered only through a dropped frame";
+      }
+    if (r.used_count() < 2) {
+      r.failure = "too_few_frames: " + std::to_string(r.used_count()) + " frame left after dropping implausible ones (last: " + worst_why + ")";
+      r.times["adjustment"] = since(t);
+      return r;
+    }
+  }
+  r.to_ref = est;
+  r.model = model_name(model);
+  for (auto& pr : r.pairs)
+    for (const auto& ob : obs)
+      if (ob.i == pr.i && ob.j == pr.j && active[ob.i] && active[ob.j]) pr.residual_px = pair_rms(ob, est);
+  if (r.residual_px > bound) {
+    r.failure = "residual_too_high: " + std::to_string(r.residual_px) + " px RMS (bound " + std::to_string(bound) + " px)";
+    return r;
+  }
+  r.times["adjustment"] = since(t);
+
+  // 5. Gains.
+  t = Clock::now();
+  const std::vector<cv::Vec3d> gains = compensate_gains(input, obs, active);
+  r.gains.assign(n, 1.0);
+  for (int i = 0; i < n; ++i) r.gains[i] = (gains[i][0] + gains[i][1] + gains[i][2]) / 3;
+  r.times["gain"] = since(t);
+
+  // 6. Canvas and blending.
+  t = Clock::now();
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  for (int i = 0; i < n; ++i) {
+    if (!active[i]) continue;
+    for (const cv::Vec3d& c : frame_corners(size)) {
+      const cv::Vec3d p = r.to_ref[i] * c;
+      x0 = std::min(x0, p[0] / p[2]); x1 = std::max(x1, p[0] / p[2]);
+      y0 = std::min(y0, p[1] / p[2]); y1 = std::max(y1, p[1] / p[2]);
+    }
+  }
+  if ((x1 - x0) * (y1 - y0) > o.max_canvas_factor * r.used_count() * double(size.area()) || x1 - x0 > 16384 || y1 - y0 > 16384) {
+    r.failure = "canvas_blowup: the registered frames span " + std::to_string(int(x1 - x0)) + "x" + std::to_string(int(y1 - y0)) + " px";
+    return r;
+  }
+  r.canvas_from_ref = translation(-std::floor(x0), -std::floor(y0));
+  const cv::Size canvas(int(std::ceil(x1 - std::floor(x0))) + 1, int(std::ceil(y1 - std::floor(y0))) + 1);
+  std::vector<float> lut(256);
+  for (int v = 0; v < 256; ++v) lut[v] = srgb_to_linear(v / 255.0f);
+  cv::Mat3f sum(canvas, cv::Vec3f(0, 0, 0));
+  cv::Mat1f wsum(canvas, 0.0f);
+  cv::Ptr<cv::detail::MultiBandBlender> mb;
+  if (o.blend == BlendMode::kMultiband) {
+    mb = cv::makePtr<cv::detail::MultiBandBlender>(false, 5);
+    mb->prepare(cv::Rect(0, 0, canvas.width, canvas.height));
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!active[i]) continue;
+    const cv::Matx33d H = r.canvas_from_ref * r.to_ref[i];
+    const cv::Rect roi = warped_bounds(H, size, canvas);
+    if (roi.empty()) continue;
+    const cv::Matx33d Hroi = translation(-roi.x, -roi.y) * H;
+    // Gain-corrected frame (in linear light, back to sRGB 8-bit).
+    cv::Mat3b corrected(size);
+    for (int y = 0; y < size.height; ++y)
+      for (int x = 0; x < size.width; ++x)
+        for (int c = 0; c < 3; ++c) {
+          const float v = lut[input.frames[i].image(y, x)[c]] * float(gains[i][c]);
+          corrected(y, x)[c] = cv::saturate_cast<uchar>(linear_to_srgb(v) * 255.0f + 0.5f);
+        }
+    // Feather weight: distance to the mask's edge (the frame border counts as an edge).
+    cv::Mat1b m = input.frames[i].mask.clone();
+    m.row(0).setTo(0); m.row(m.rows - 1).setTo(0); m.col(0).setTo(0); m.col(m.cols - 1).setTo(0);
+    cv::Mat1f dist;
+    cv::distanceTransform(m, dist, cv::DIST_L2, 3);
+    cv::Mat3b wimg;
+    cv::Mat1f wdist;
+    cv::warpPerspective(corrected, wimg, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+    cv::warpPerspective(dist, wdist, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    if (mb) {
+      cv::Mat1b wm = wdist > 0.5f;
+      cv::Mat3s s16;
+      wimg.convertTo(s16, CV_16S);
+      mb->feed(s16, wm, roi.tl());
+      continue;
+    }
+    cv::Mat3f s = sum(roi);
+    cv::Mat1f ws = wsum(roi);
+    for (int y = 0; y < roi.height; ++y)
+      for (int x = 0; x < roi.width; ++x) {
+        const float w = wdist(y, x);
+        if (w <= 0.5f) continue;
+        const cv::Vec3b px = wimg(y, x);
+        s(y, x) += cv::Vec3f(px[0], px[1], px[2]) * w;
+        ws(y, x) += w;
+      }
+  }
+  r.raw = cv::Mat3b(canvas, cv::Vec3b(0, 0, 0));
+  r.coverage = cv::Mat1b(canvas, 0);
+  if (mb) {
+    cv::Mat dst, dst_mask;
+    mb->blend(dst, dst_mask);
+    dst.convertTo(r.raw, CV_8U);
+    r.coverage = dst_mask > 0;
+    r.raw.setTo(cv::Scalar::all(0), ~r.coverage);
+  } else {
+    for (int y = 0; y < canvas.height; ++y)
+      for (int x = 0; x < canvas.width; ++x)
+        if (wsum(y, x) > 0) {
+          const cv::Vec3f v = sum(y, x) / wsum(y, x);
+          r.raw(y, x) = cv::Vec3b(cv::saturate_cast<uchar>(v[0]), cv::saturate_cast<uchar>(v[1]), cv::saturate_cast<uchar>(v[2]));
+          r.coverage(y, x) = 255;
+        }
+  }
+  r.times["composite"] = since(t);
+  r.ok = true;
+  return r;
+}
+
+}  // namespace envmap

@@ -1,0 +1,198 @@
+#include "mosaic_seed.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "pose.h"
+
+namespace envmap {
+
+using Clock = std::chrono::steady_clock;
+static double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+static double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
+  MosaicResult r;
+  r.model = "translation";
+  const int n = int(input.frames.size());
+  const cv::Size size = input.frames[0].image.size();
+  const double px_scale = size.width / 640.0;  // bounds are given at 640 px width
+  const double bound = o.max_residual_px * px_scale;
+  r.dropped.assign(n, "");
+  r.to_ref.assign(n, cv::Matx33d::eye());
+
+  auto t = Clock::now();
+  const std::vector<Features> features = detect_frame_features(input, o);
+  r.times["features"] = since(t);
+
+  // Consecutive-pair matches (against the last placed frame).
+  t = Clock::now();
+  std::vector<PointPairs> matches(n);
+  std::vector<int> partner(n, -1);
+  // The focal length: given, or from the consecutive homographies.
+  if (input.camera_known) {
+    r.focal_px = input.camera.fx;
+  } else {
+    std::vector<cv::Matx33d> hs;
+    for (int i = 1; i < n; ++i) {
+      PointPairs p = match_frames(features[i - 1], features[i], o.features);
+      if (p.a.size() < 8) continue;
+      cv::Mat H = cv::findHomography(p.b, p.a, cv::RANSAC, 3.0 * px_scale);
+      if (!H.empty()) hs.push_back(cv::Matx33d(H));
+    }
+    std::string how;
+    r.focal_px = estimate_focal(hs, size, how);
+    r.focal_estimated = true;
+    r.notes.push_back(how);
+  }
+  const cv::Matx33d K = camera_matrix(input, r.focal_px);
+  r.times["matching"] = 0;
+
+  std::vector<cv::Point2d> offset(n, {0, 0});  // frame pixel + offset = reference pixel
+  double sq_sum = 0;
+  long sq_n = 0;
+  int prev = 0;
+  double t_match = 0, t_pose = 0;
+  for (int i = 1; i < n; ++i) {
+    auto tm = Clock::now();
+    const PointPairs p = match_frames(features[prev], features[i], o.features);
+    t_match += since(tm);
+    PairReport pr;
+    pr.i = prev;
+    pr.j = i;
+    pr.matches = int(p.a.size());
+    auto tp = Clock::now();
+    const RelativePose pose = estimate_relative_pose(p.a, p.b, K, 1.0 * px_scale);
+    t_pose += since(tp);
+    pr.inliers = pose.inliers;
+    if (!pose.ok || pose.inliers < o.min_inliers) {
+      r.dropped[i] = "too_few_inliers: " + std::to_string(pose.inliers) + " F inliers with " + input.frames[prev].name +
+                     " (need " + std::to_string(o.min_inliers) + ")";
+      pr.note = "no pose";
+      r.pairs.push_back(pr);
+      continue;
+    }
+    // Flow of the inliers, and the image direction of E's translation.
+    std::vector<cv::Point2d> d;
+    for (size_t k = 0; k < p.a.size(); ++k)
+      if (pose.inlier_mask[k]) d.emplace_back(p.b[k].x - p.a[k].x, p.b[k].y - p.a[k].y);
+    const cv::Point2d txy(pose.t[0], pose.t[1]);
+    const double tn2 = txy.dot(txy);
+    std::vector<double> s_k, res;
+    cv::Point2d step;
+    double s = 0;
+    if (tn2 > 0.09) {  // |t_xy| > 0.3: the motion is not mostly along the optical axis
+      for (const auto& dk : d) s_k.push_back(dk.dot(txy) / tn2);
+      s = median(s_k);
+      for (const auto& dk : d) res.push_back(cv::norm(dk - s * txy));
+    }
+    const double med_res = res.empty() ? 1e9 : median(res);
+    if (s > 0 && med_res <= bound) {
+      step = s * txy;
+      pr.note = "E translation (" + std::to_string(pose.t[0]).substr(0, 6) + ", " + std::to_string(pose.t[1]).substr(0, 6) +
+                ", " + std::to_string(pose.t[2]).substr(0, 6) + ") scaled by " + std::to_string(s).substr(0, 6) + " px";
+    } else {
+      // E's translation does not describe the image motion: a named fallback, not a silent one.
+      std::vector<double> dx, dy;
+      for (const auto& dk : d) { dx.push_back(dk.x); dy.push_back(dk.y); }
+      step = {median(dx), median(dy)};
+      res.clear();
+      for (const auto& dk : d) res.push_back(cv::norm(dk - step));
+      const double flow_res = median(res);
+      char buf[300];
+      std::snprintf(buf, sizeof buf,
+                    "frame %s: E's translation does not explain the image motion (%s); placed by the median flow of the F inliers",
+                    input.frames[i].name.c_str(),
+                    s <= 0 ? "its image direction opposes the flow" : (tn2 <= 0.09 ? "it points along the optical axis" : "median residual too high"));
+      pr.note = "fallback: median flow";
+      r.notes.push_back(buf);
+      if (flow_res > bound) {
+        std::snprintf(buf, sizeof buf, "translation_misfit: median residual %.2f px of a pure translation against %s (bound %.2f px)",
+                      flow_res, input.frames[prev].name.c_str(), bound);
+        r.dropped[i] = buf;
+        pr.residual_px = flow_res;
+        r.pairs.push_back(pr);
+        continue;
+      }
+    }
+    if (std::abs(step.x) >= size.width || std::abs(step.y) >= size.height) {
+      r.dropped[i] = "no_overlap: placement moves the frame by more than its size";
+      r.pairs.push_back(pr);
+      continue;
+    }
+    double pair_sq = 0;
+    for (const auto& dk : d) pair_sq += (dk - step).dot(dk - step);
+    pr.residual_px = std::sqrt(pair_sq / std::max<size_t>(1, d.size()));
+    sq_sum += pair_sq;
+    sq_n += long(d.size());
+    // A pixel b of frame i sees what pixel b - step of frame prev sees.
+    offset[i] = offset[prev] - step;
+    r.to_ref[i] = translation(offset[i].x, offset[i].y);
+    r.pairs.push_back(pr);
+    prev = i;
+  }
+  r.times["matching"] = t_match;
+  r.times["pose"] = t_pose;
+  r.residual_px = sq_n ? std::sqrt(sq_sum / sq_n) : -1;
+  if (r.used_count() < 2) {
+    r.failure = "too_few_frames: fewer than 2 frames could be registered";
+    return r;
+  }
+
+  // Canvas: the bounding box of the placed quads.
+  t = Clock::now();
+  double x0 = 0, y0 = 0, x1 = size.width, y1 = size.height;
+  for (int i = 0; i < n; ++i)
+    if (r.dropped[i].empty()) {
+      x0 = std::min(x0, offset[i].x); y0 = std::min(y0, offset[i].y);
+      x1 = std::max(x1, offset[i].x + size.width); y1 = std::max(y1, offset[i].y + size.height);
+    }
+  const double area = (x1 - x0) * (y1 - y0);
+  if (area > o.max_canvas_factor * r.used_count() * double(size.area()) || x1 - x0 > 16384 || y1 - y0 > 16384) {
+    r.failure = "canvas_blowup: the placement spans " + std::to_string(int(x1 - x0)) + "x" + std::to_string(int(y1 - y0)) + " px";
+    return r;
+  }
+  r.canvas_from_ref = translation(-std::floor(x0), -std::floor(y0));
+  const cv::Size canvas(int(std::ceil(x1 - std::floor(x0))), int(std::ceil(y1 - std::floor(y0))));
+  r.raw = cv::Mat3b(canvas, cv::Vec3b(0, 0, 0));
+  r.coverage = cv::Mat1b(canvas, 0);
+  // Textured quads, drawn in order, each alpha-blended over what is there ("over" with a
+  // constant alpha; an empty canvas pixel takes the quad as is).
+  for (int i = 0; i < n; ++i) {
+    if (!r.dropped[i].empty()) continue;
+    const cv::Matx33d H = r.canvas_from_ref * r.to_ref[i];
+    const cv::Rect roi = warped_bounds(H, size, canvas);
+    const cv::Matx23d A(1, 0, H(0, 2) - roi.x, 0, 1, H(1, 2) - roi.y);
+    cv::Mat3b img;
+    cv::Mat1b m;
+    cv::warpAffine(input.frames[i].image, img, A, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    cv::warpAffine(input.frames[i].mask, m, A, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    cv::Mat3b dst = r.raw(roi);
+    cv::Mat1b cov = r.coverage(roi);
+    for (int y = 0; y < roi.height; ++y)
+      for (int x = 0; x < roi.width; ++x) {
+        if (m(y, x) < 255) continue;  // partial pixels at the quad's edge would blend in black
+        if (!cov(y, x)) {
+          dst(y, x) = img(y, x);
+          cov(y, x) = 255;
+        } else {
+          for (int c = 0; c < 3; ++c)
+            dst(y, x)[c] = cv::saturate_cast<uchar>((1 - o.alpha) * dst(y, x)[c] + o.alpha * img(y, x)[c]);
+        }
+      }
+  }
+  r.times["composite"] = since(t);
+  r.ok = true;
+  return r;
+}
+
+}  // namespace envmap
