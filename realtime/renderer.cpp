@@ -174,7 +174,11 @@ glm::vec2 project_to_pixel(const Camera& camera, const glm::vec3& world, float z
 
 Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.ao) {
   glEnable(GL_TEXTURE_CUBE_MAP_SEAMLESS);
-  if (!data.base_texture.empty()) base_texture_ = Texture::from_image(data.base_texture, true);
+  if (!data.base_texture.empty()) {
+    base_texture_ = Texture::from_image(data.base_texture, true);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_REPEAT);  // as rt-reference's lookup
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_REPEAT);
+  }
   environment_ = Texture::from_cube(data.environment, true);
   if (data.ibl) {
     prefiltered_ = Texture::from_cube_levels(data.ibl->prefiltered);

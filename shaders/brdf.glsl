@@ -87,17 +87,20 @@ uniform sampler2D u_base_texture;
 uniform bool u_has_texture;
 uniform vec3 u_base_color;
 
-// OBJ texture coordinates have v = 0 at the bottom; our images have row 0 (t = 0) at the top.
+// OBJ texture coordinates have v = 0 at the bottom; our images have row 0 (t = 0) at the top. The
+// texture repeats, like rt-reference's lookup.
 vec3 base_albedo(vec2 uv) {
   return u_has_texture ? texture(u_base_texture, vec2(uv.x, 1.0 - uv.y)).rgb : u_base_color;
 }
 
-// Interpolated normal, turned to the viewer's side of the triangle. The side comes from the
-// triangle's own plane (screen derivatives of the position), not from its winding, which OBJ files
-// do not get consistently right; open meshes show both sides.
+// Interpolated normal, turned to the viewer's side of the triangle, as rt-reference does it: the side
+// comes from the triangle's own plane (screen derivatives of the position), not from its winding;
+// a shading normal that still faces away from the viewer gives way to the geometric one.
 vec3 shading_normal(vec3 n, vec3 p) {
-  vec3 ng = cross(dFdx(p), dFdy(p));
-  bool viewer_side = dot(ng, u_camera_position - p) >= 0.0;
+  vec3 v = u_camera_position - p;
+  vec3 ng = normalize(cross(dFdx(p), dFdy(p)));
+  if (dot(ng, v) < 0.0) ng = -ng;
   n = normalize(n);
-  return (dot(n, ng) >= 0.0) == viewer_side ? n : -n;
+  if (dot(n, ng) < 0.0) n = -n;
+  return dot(n, v) > 1e-6 * length(v) ? n : ng;
 }

@@ -1,0 +1,394 @@
+// Headless renders through EGL at 128^2: every mode, the furnace, the view against core's Camera,
+// the background against core's cube-map lookup, and the bad inputs the renderer must refuse.
+#include <gtest/gtest.h>
+
+#include <glm/trigonometric.hpp>
+
+#include "environment.h"
+#include "error.h"
+#include "gl_context.h"
+#include "renderer.h"
+#include "test_scene.h"
+
+namespace envmap {
+namespace {
+
+using namespace rt_test;
+
+Image render(const fs::path& scene_file, Mode mode, int msaa = 0) {
+  SceneData data = load_scene_data(load_scene(scene_file));
+  HeadlessContext context;
+  return render_image(data, mode, msaa);
+}
+
+struct Coverage {
+  int mesh = 0, background = 0;
+};
+Coverage coverage(const Image& img) {
+  Coverage c;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) (img.at(x, y, 3) > 0.5f ? c.mesh : c.background)++;
+  return c;
+}
+
+TEST(Render, EveryModeGivesPlausibleValues) {
+  fs::path dir = fresh_dir("modes");
+  fs::path scene = write_scene(dir, SceneSpec(), sphere_mesh(0.05f, 24), 0.8f);
+  for (Mode mode : kModes) {
+    SCOPED_TRACE(to_string(mode));
+    Image img = render(scene, mode);
+    ASSERT_EQ(img.width, 128);
+    ASSERT_EQ(img.height, 128);
+    Coverage c = coverage(img);
+    // The sphere (radius 0.05 at 0.25 under a 40 degree view) covers about a quarter of the image.
+    EXPECT_GT(c.mesh, 128 * 128 / 8);
+    EXPECT_GT(c.background, 128 * 128 / 3);
+    double mesh_sum = 0.0;
+    float mesh_max = 0.0f;
+    for (int y = 0; y < 128; ++y)
+      for (int x = 0; x < 128; ++x)
+        for (int k = 0; k < 3; ++k) {
+          float v = img.at(x, y, k);
+          ASSERT_TRUE(std::isfinite(v));
+          ASSERT_GE(v, 0.0f);
+          if (img.at(x, y, 3) > 0.5f) {
+            mesh_sum += v;
+            mesh_max = std::max(mesh_max, v);
+          } else {
+            ASSERT_NEAR(v, 0.3f, 2e-3f);  // constant environment in the background
+          }
+        }
+    double mean = mesh_sum / (3.0 * c.mesh);
+    // Lit tissue under a 0.3 environment and a weak scope light: well above black, below 1.
+    // The scope light alone gives about E albedo / pi ~ 0.25 * 0.4 / pi ~ 0.03 at the centre (local).
+    EXPECT_GT(mean, 0.005) << "mean over the mesh";
+    EXPECT_LT(mesh_max, 1.5f);
+    // The red base must show: red exceeds blue on average (albedo 0.7 vs 0.25).
+    double r = 0, b = 0;
+    for (int y = 0; y < 128; ++y)
+      for (int x = 0; x < 128; ++x)
+        if (img.at(x, y, 3) > 0.5f) {
+          r += img.at(x, y, 0);
+          b += img.at(x, y, 2);
+        }
+    EXPECT_GT(r, b * 1.1);
+  }
+}
+
+// White furnace: constant radiance 1 everywhere, albedo 1, no coat (IOR 1: F = 0), no lights. The
+// SH9 irradiance is pi, the diffuse term albedo/pi * pi = 1: every pixel reads 1.
+TEST(Render, IblFurnaceReadsOne) {
+  fs::path dir = fresh_dir("furnace");
+  SceneSpec spec;
+  spec.material = R"({"base_color": [1, 1, 1], "roughness": 0.3, "ior": 1.0})";
+  spec.lights = "[]";
+  // Radiance 0.5 at intensity 2: the IBL data are baked at intensity 1 and must be scaled.
+  spec.environment = R"({"constant": [0.5, 0.5, 0.5], "intensity": 2, "ibl": "ibl"})";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 24), 1.0f, glm::vec3(0.5f));
+  for (Mode mode : {Mode::kIbl, Mode::kIblNoAo}) {
+    Image img = render(scene, mode);
+    int mesh = 0;
+    double worst = 0.0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x) {
+        if (img.at(x, y, 3) < 0.5f) continue;
+        ++mesh;
+        for (int k = 0; k < 3; ++k) worst = std::max(worst, std::abs(double(img.at(x, y, k)) - 1.0));
+      }
+    EXPECT_GT(mesh, 1000);
+    EXPECT_LT(worst, 0.01) << to_string(mode);
+  }
+}
+
+// With the coat on, each pixel of the white furnace reads the directional albedo of the brdf.h
+// material at its n.v: the exact-Fresnel GGX lobe (integrated here) plus (1 - F(n.v)) T for the
+// base. The split sum is exact for a constant environment, so what differs is Schlick's Fresnel
+// against the exact one (bounded per pixel by their gap at n.v, the lobe being narrow), plus 0.01
+// for the DFG table and the tessellated sphere.
+TEST(Render, IblFurnaceWithCoatMatchesTheMaterialAlbedo) {
+  fs::path dir = fresh_dir("furnace_coat");
+  SceneSpec spec;
+  spec.material = R"({"base_color": [1, 1, 1], "roughness": 0.15, "ior": 1.38})";
+  spec.lights = "[]";
+  spec.environment = R"({"constant": [1, 1, 1], "ibl": "ibl"})";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 32), 1.0f, glm::vec3(1.0f));
+  Image img = render(scene, Mode::kIbl);
+  const Camera cam = load_scene(scene).camera;
+  const float eta = 1.38f, alpha = 0.15f, f0 = std::pow((eta - 1) / (eta + 1), 2.0f), t = coat_diffuse_transmission(eta);
+  int checked = 0;
+  float hi = 0.0f;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      if (img.at(x, y, 3) < 0.5f) continue;
+      hi = std::max(hi, img.at(x, y, 0));
+      // The pixel's ray against the ideal sphere (radius 0.05 at the origin).
+      glm::vec3 d = cam.ray_direction(x + 0.5f, y + 0.5f), o = cam.position;
+      float b = glm::dot(o, d), c = glm::dot(o, o) - 0.05f * 0.05f, disc = b * b - c;
+      if (disc <= 0.0f) continue;
+      glm::vec3 n = glm::normalize(o + (-b - std::sqrt(disc)) * d);
+      float nv = -glm::dot(n, d);
+      if (nv < 0.1f) continue;  // the silhouette: the polygon and the sphere part ways
+      double spec_albedo = ggx_albedo(nv, alpha, 1024, [&](float vh) { return fresnel_dielectric(vh, eta); });
+      double expect = spec_albedo + (1.0 - fresnel_dielectric(nv, eta)) * t;
+      double schlick_gap = std::abs(f0 + (1 - f0) * std::pow(1.0f - nv, 5.0f) - fresnel_dielectric(nv, eta));
+      EXPECT_NEAR(img.at(x, y, 0), expect, schlick_gap + 0.01) << "pixel " << x << "," << y << " n.v " << nv;
+      ++checked;
+    }
+  EXPECT_GT(checked, 1000);
+  EXPECT_LE(hi, 1.01f);  // never more light out than in
+}
+
+TEST(Render, AmbientOcclusionScalesOnlyTheEnvironment) {
+  fs::path dir = fresh_dir("ao");
+  SceneSpec spec;
+  spec.material = R"({"base_color": [1, 1, 1], "roughness": 0.3, "ior": 1.0})";
+  spec.lights = "[]";
+  spec.environment = R"({"constant": [1, 1, 1], "ibl": "ibl"})";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 24), 0.25f, glm::vec3(1.0f));
+  Image ao = render(scene, Mode::kIbl), noao = render(scene, Mode::kIblNoAo);
+  int x = 64, y = 64;
+  ASSERT_GT(ao.at(x, y, 3), 0.5f);
+  EXPECT_NEAR(ao.at(x, y, 0), 0.25f, 0.0025f);
+  EXPECT_NEAR(noao.at(x, y, 0), 1.0f, 0.01f);
+}
+
+// A square facing the camera, lit by the scope light only: the centre pixel has n = l = v, so each
+// mode's value follows from its formula at distance d.
+TEST(Render, CentrePixelMatchesTheFormulas) {
+  fs::path dir = fresh_dir("formulas");
+  SceneSpec spec;
+  spec.camera = {0.0f, 0.0f, 0.2f};
+  spec.material = R"({"base_color": [0.6, 0.4, 0.2], "roughness": 0.2, "ior": 1.5,
+                      "seed": {"ambient": 0.2, "diffuse": 0.4, "specular": 0.4, "phong_exponent": 80}})";
+  spec.lights = R"([{"type": "scope", "intensity": [0.004, 0.004, 0.004]}])";
+  spec.environment = R"({"constant": [0.1, 0.1, 0.1], "ibl": "ibl"})";
+  spec.width = spec.height = 65;  // odd: one pixel centre lies exactly on the axis
+  fs::path scene = write_scene(dir, spec, square_mesh(0, 0, 0, 0.1f), 1.0f, glm::vec3(0.0f));
+  const float d = 0.2f, e = 0.004f / (d * d), eta = 1.5f, alpha = 0.2f;
+  const glm::vec3 albedo(0.6f, 0.4f, 0.2f);
+  const float f0 = std::pow((eta - 1) / (eta + 1), 2.0f);
+
+  Image local = render(scene, Mode::kLocal);
+  glm::vec3 expect_local = e * (albedo / kPi + glm::vec3(f0 * (80.0f + 8.0f) / (8.0f * kPi)));
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(local.at(32, 32, k), expect_local[k], 1e-3f * expect_local[k]) << "local " << k;
+
+  // seed: the environment is 0.1 in every direction, so co = 0.1 + albedo; n.l = n.h = 1.
+  Image seed = render(scene, Mode::kSeed);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(seed.at(32, 32, k), (0.2f + 0.4f + 0.4f) * (0.1f + albedo[k]), 1e-3f) << "seed " << k;
+
+  // ibl with zero IBL data: only the analytic light, the full brdf.h BRDF at n = l = v.
+  Image ibl = render(scene, Mode::kIblNoAo);
+  float f = fresnel_dielectric(1.0f, eta);
+  float spec_term = ggx_d(1.0f, alpha) * ggx_g2(1.0f, 1.0f, alpha) * f / 4.0f;
+  for (int k = 0; k < 3; ++k) {
+    float expect = e * (spec_term + (1 - f) * (1 - f) * albedo[k] / kPi);
+    EXPECT_NEAR(ibl.at(32, 32, k), expect, 2e-3f * expect) << "ibl " << k;
+  }
+}
+
+// The camera: a world point on the ray through pixel (x+.5, y+.5) projects back to that pixel,
+// through the matrices the renderer draws with.
+TEST(Projection, MatchesCoreCameraRays) {
+  Camera cam;
+  cam.position = {0.1f, 0.05f, 0.3f};
+  cam.target = {0.0f, -0.01f, 0.0f};
+  cam.fov_y_deg = 50.0f;
+  cam.width = 160;
+  cam.height = 90;
+  float z_near, z_far;
+  clip_planes(cam, glm::vec3(0.0f), 0.1f, z_near, z_far);
+  for (auto [x, y] : {std::pair{0, 0}, {159, 0}, {0, 89}, {37, 71}, {80, 45}, {121, 3}}) {
+    for (float t : {z_near * 1.5f, 0.3f, z_far * 0.9f}) {
+      glm::vec3 p = cam.position + t * cam.ray_direction(x + 0.5f, y + 0.5f);
+      glm::vec2 px = project_to_pixel(cam, p, z_near, z_far);
+      EXPECT_NEAR(px.x, x + 0.5f, 2e-3f) << x << "," << y << " t " << t;
+      EXPECT_NEAR(px.y, y + 0.5f, 2e-3f) << x << "," << y << " t " << t;
+    }
+  }
+}
+
+// End to end on the GPU: a square much smaller than a pixel, centred on the ray of pixel (37, 21)
+// of a 64x48 image, lights exactly that pixel (row 0 at the top, as in rt-reference).
+TEST(Projection, TinySquareLandsOnItsPixel) {
+  fs::path dir = fresh_dir("pixel");
+  SceneSpec spec;
+  spec.camera = {0.02f, 0.01f, 0.3f};
+  spec.width = 64;
+  spec.height = 48;
+  Camera cam;
+  cam.position = spec.camera;
+  cam.target = spec.target;
+  cam.fov_y_deg = spec.fov;
+  cam.width = 64;
+  cam.height = 48;
+  glm::vec3 dir_px = cam.ray_direction(37.5f, 21.5f);
+  float t = (0.0f - cam.position.z) / dir_px.z;  // hit the z = 0 plane
+  glm::vec3 p = cam.position + t * dir_px;
+  float pixel_size = 2.0f * t * std::tan(glm::radians(spec.fov) / 2.0f) / 48.0f;
+  fs::path scene = write_scene(dir, spec, square_mesh(p.x, p.y, 0.0f, 0.3f * pixel_size));
+  Image img = render(scene, Mode::kSeed);
+  int lit = 0;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x)
+      if (img.at(x, y, 3) > 0.5f) {
+        ++lit;
+        EXPECT_EQ(x, 37);
+        EXPECT_EQ(y, 21);
+      }
+  EXPECT_EQ(lit, 1);
+}
+
+// Skybox and skydome show the environment exactly as the path tracer's escaping rays see it:
+// core's cube-map lookup along ray_direction, with the scene's rotation and intensity.
+TEST(Render, BackgroundMatchesCoreCubeLookup) {
+  fs::path dir = fresh_dir("background");
+  write_gradient_cube(dir / "cube", 32);
+  for (const char* bg : {"skybox", "skydome"}) {
+    SceneSpec spec;
+    spec.background = bg;
+    spec.camera = {0.15f, 0.1f, 0.2f};
+    spec.fov = 70.0f;
+    spec.environment = R"({"cube": "cube", "intensity": 1.5, "rotation_deg": 30})";
+    spec.mesh_extra = "";
+    fs::path scene = write_scene(dir, spec, sphere_mesh(0.01f, 8));
+    Scene s = load_scene(scene);
+    CubeMap cube = load_environment(s.environment);
+    Image img = render(scene, Mode::kLocal);
+    double err_sum = 0.0, err_max = 0.0;
+    int n = 0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x) {
+        if (img.at(x, y, 3) > 0.5f) continue;
+        glm::vec3 expect = cube.sample(environment_lookup_direction(s.environment, s.camera.ray_direction(x + 0.5f, y + 0.5f)));
+        for (int k = 0; k < 3; ++k) {
+          double e = std::abs(img.at(x, y, k) - expect[k]);
+          err_sum += e;
+          err_max = std::max(err_max, e);
+          ++n;
+        }
+      }
+    EXPECT_GT(n, 3 * 128 * 100);
+    // Radiance runs 0.15 .. 1.35. Away from face seams both are the same bilinear lookup (half-float
+    // texels: ~1e-3). At a seam GL filters across faces where core clamps to the edge texel: at most
+    // half a texel (1/32 of a face, 0.031 in direction) of the gradient 1.5 * 0.4 = 0.019.
+    EXPECT_LT(err_sum / n, 1e-3) << bg;
+    EXPECT_LT(err_max, 0.019 + 2e-3) << bg;
+  }
+}
+
+TEST(Render, ObjWithoutNormalsGetsComputedNormals) {
+  fs::path dir = fresh_dir("no_normals");
+  Mesh m = sphere_mesh(0.05f, 24);
+  fs::path with = write_scene(dir / "with", SceneSpec(), m);
+  // The same sphere written without vn lines: load_obj computes area-weighted normals.
+  std::string obj;
+  for (const auto& p : m.positions) obj += "v " + std::to_string(p.x) + " " + std::to_string(p.y) + " " + std::to_string(p.z) + "\n";
+  for (const auto& t : m.triangles) obj += "f " + std::to_string(t.x + 1) + " " + std::to_string(t.y + 1) + " " + std::to_string(t.z + 1) + "\n";
+  fs::path without = write_scene(dir / "without", SceneSpec(), m);
+  write_text(dir / "without" / "mesh.obj", obj);
+  Mesh loaded = load_obj(dir / "without" / "mesh.obj");
+  write_ao(dir / "without" / "mesh.ao.json", "mesh.obj", loaded.vertex_count(), 1.0f);
+  Image a = render(with, Mode::kIbl), b = render(without, Mode::kIbl);
+  double diff = 0.0;
+  int n = 0;
+  for (int y = 0; y < 128; ++y)
+    for (int x = 0; x < 128; ++x)
+      if (a.at(x, y, 3) > 0.5f && b.at(x, y, 3) > 0.5f) {
+        diff += std::abs(a.at(x, y, 0) - b.at(x, y, 0));
+        ++n;
+      }
+  ASSERT_GT(n, 1000);
+  EXPECT_LT(diff / n, 0.01);  // computed normals of a fine sphere are nearly radial
+}
+
+TEST(BadInput, MissingOrMismatchedCubeFaces) {
+  fs::path dir = fresh_dir("bad_cube");
+  write_gradient_cube(dir / "cube", 16);
+  SceneSpec spec;
+  spec.environment = R"({"cube": "cube"})";
+  spec.mesh_extra = "";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 8));
+  fs::remove(dir / "cube" / "nz.exr");
+  try {
+    load_scene_data(load_scene(scene));
+    FAIL() << "a missing face must be an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'nz' is missing"), std::string::npos) << e.what();
+  }
+  write_image(dir / "cube" / "nz.exr", Image(8, 8, 3, 0.5f));
+  try {
+    load_scene_data(load_scene(scene));
+    FAIL() << "mismatched face sizes must be an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("nz.exr"), std::string::npos) << e.what();
+  }
+}
+
+TEST(BadInput, UnreadableTextureNamesTheFile) {
+  fs::path dir = fresh_dir("bad_texture");
+  SceneSpec spec;
+  spec.material = R"({"base_texture": "albedo.png"})";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 8));
+  write_text(dir / "albedo.png", "this is not a PNG file");
+  try {
+    load_scene_data(load_scene(scene));
+    FAIL() << "an unreadable texture must be an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("albedo.png"), std::string::npos) << e.what();
+  }
+}
+
+TEST(BadInput, IblModesNeedTheirData) {
+  fs::path dir = fresh_dir("no_ibl");
+  SceneSpec spec;
+  spec.environment = R"({"constant": [0.3, 0.3, 0.3]})";
+  spec.mesh_extra = "";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 8));
+  SceneData data = load_scene_data(load_scene(scene));
+  EXPECT_NE(missing_ibl_data(data, Mode::kIbl).find("bake ibl"), std::string::npos);
+  EXPECT_NE(missing_ibl_data(data, Mode::kIblNoAo).find("environment.ibl"), std::string::npos);
+  EXPECT_EQ(missing_ibl_data(data, Mode::kSeed), "");
+  HeadlessContext context;
+  EXPECT_THROW(render_image(data, Mode::kIbl, 0), Error);
+  // With the IBL folder but no AO, ibl-noao works and ibl still refuses.
+  spec.environment = R"({"constant": [0.3, 0.3, 0.3], "ibl": "ibl"})";
+  write_text(scene, scene_text(spec));
+  data = load_scene_data(load_scene(scene));
+  EXPECT_NE(missing_ibl_data(data, Mode::kIbl).find("mesh.ao"), std::string::npos);
+  EXPECT_EQ(missing_ibl_data(data, Mode::kIblNoAo), "");
+}
+
+TEST(BadInput, AoForAnotherMeshIsRefused) {
+  fs::path dir = fresh_dir("bad_ao");
+  fs::path scene = write_scene(dir, SceneSpec(), sphere_mesh(0.05f, 8));
+  write_ao(dir / "mesh.ao.json", "mesh.obj", 7, 1.0f);
+  EXPECT_THROW(load_scene_data(load_scene(scene)), Error);
+  write_ao(dir / "mesh.ao.json", "other.obj", load_obj(dir / "mesh.obj").vertex_count(), 1.0f);
+  EXPECT_THROW(load_scene_data(load_scene(scene)), Error);
+}
+
+TEST(BadInput, IblFolderIsChecked) {
+  fs::path dir = fresh_dir("bad_ibl");
+  write_constant_ibl(dir / "ibl", glm::vec3(1.0f));
+  EXPECT_NO_THROW(load_ibl(dir / "ibl"));
+  fs::remove(dir / "ibl" / "prefiltered_2_py.exr");
+  try {
+    load_ibl(dir / "ibl");
+    FAIL() << "a missing prefiltered face must be an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("prefiltered_2_py.exr"), std::string::npos) << e.what();
+  }
+  write_image(dir / "ibl" / "prefiltered_2_py.exr", Image(3, 3, 3, 1.0f));  // level 2 of 16 px is 4 px
+  EXPECT_THROW(load_ibl(dir / "ibl"), Error);
+}
+
+TEST(BadInput, BlackOrNanImagesAreNotSuccess) {
+  EXPECT_THROW(check_rendered_image(Image(4, 4, 4, 0.0f), "x.exr"), Error);
+  Image nan(4, 4, 4, 0.5f);
+  nan.at(1, 2, 1) = std::nanf("");
+  EXPECT_THROW(check_rendered_image(nan, "x.exr"), Error);
+  EXPECT_NO_THROW(check_rendered_image(Image(4, 4, 4, 0.5f), "x.exr"));
+}
+
+}  // namespace
+}  // namespace envmap
