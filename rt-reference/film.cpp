@@ -37,10 +37,12 @@ bool Film::add(PixelSums& p, const glm::vec3& L, uint64_t& rejected_count) const
       ++rejected_count;
       return false;
     }
+  // In double both products are exact (a float times a power of two; a float squared has at most
+  // 48 significant bits), so the only rounding is the one to an integer.
   for (int c = 0; c < 3; ++c) {
-    long double v = L[c];
-    p.value[c] += Sum(std::nearbyint(v * kValueScale));
-    p.square[c] += Sum(std::nearbyint(v * v * kSquareScale));
+    double v = L[c];
+    p.value[c] += std::llrint(v * 0x1p40);  // < 2^60 for v <= kMaxSampleRadiance
+    p.square[c] += Sum(std::nearbyint(v * v * 0x1p60));
   }
   return true;
 }

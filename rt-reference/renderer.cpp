@@ -1,6 +1,7 @@
 #include "renderer.h"
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -10,6 +11,8 @@
 #include <thread>
 
 #include <unistd.h>
+
+#include <glm/trigonometric.hpp>
 
 namespace envmap {
 
@@ -33,6 +36,20 @@ uint64_t hash_file(const std::filesystem::path& p, uint64_t h) {
 }
 
 constexpr int kTile = 16;
+
+// Camera::ray_direction with its basis computed once: the same operations, so the same bits.
+struct CameraRays {
+  explicit CameraRays(const Camera& c)
+      : f(c.forward()), r(c.right()), u(c.true_up()), t(std::tan(glm::radians(c.fov_y_deg) * 0.5f)), aspect(c.aspect()),
+        w(float(c.width)), h(float(c.height)) {}
+  glm::vec3 operator()(float px, float py) const {
+    float sx = (2.0f * px / w - 1.0f) * t * aspect;
+    float sy = (1.0f - 2.0f * py / h) * t;
+    return glm::normalize(f + sx * r + sy * u);
+  }
+  glm::vec3 f, r, u;
+  float t, aspect, w, h;
+};
 
 // Runs fn(tile index) for every tile on `threads` workers.
 void parallel_tiles(int tiles, int threads, const std::function<void(int, int)>& fn) {
@@ -89,6 +106,7 @@ void shard_range(uint64_t spp, uint64_t i, uint64_t n, uint64_t& first, uint64_t
 
 RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job) {
   const Camera& cam = rs.scene.camera;
+  const CameraRays ray_dir(cam);
   const int w = film.key.width, h = film.key.height;
   const int tiles_x = (w + kTile - 1) / kTile, tiles = tiles_x * ((h + kTile - 1) / kTile);
   const int threads = std::max(1, job.threads);
@@ -137,7 +155,7 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
           for (uint64_t s = s0; s < s1; ++s) {
             Rng rng = sample_rng(job.seed, pixel, s);
             float jx = rng.uniform(), jy = rng.uniform();  // box filter over the pixel
-            glm::vec3 dir = cam.ray_direction(x + job.x0 + jx, y + job.y0 + jy);
+            glm::vec3 dir = ray_dir(x + job.x0 + jx, y + job.y0 + jy);
             film.add(sums, trace_path(rs, cam.position, dir, rng, counters[worker]), rejected[worker]);
           }
         }

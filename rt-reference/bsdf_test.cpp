@@ -1,0 +1,78 @@
+// The wet-tissue material: bounded energy, reciprocity, limits with known answers.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include <glm/trigonometric.hpp>
+
+#include "brdf.h"
+#include "bsdf.h"
+#include "sampling.h"
+
+namespace envmap {
+namespace {
+
+glm::vec3 dir_at(float theta_deg, float phi_deg = 0.0f) {
+  float t = glm::radians(theta_deg), p = glm::radians(phi_deg);
+  return {std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t)};
+}
+
+// Directional albedo of a white base under the coat, by importance sampling: it must stay below 1
+// for every roughness and view (energy is bounded), with a 4-sigma margin for the estimate.
+// (Albedo 1 makes all channels equal: the estimate uses the red one.)
+TEST(TissueBsdf, WhiteBaseReflectsAtMostAllEnergy) {
+  for (float alpha : {0.001f, 0.05f, 0.15f, 0.5f, 1.0f})
+    for (float theta : {0.0f, 30.0f, 60.0f, 85.0f, 89.0f}) {
+      TissueBsdf bsdf(glm::vec3(1.0f), alpha, 1.38f);
+      glm::vec3 v = dir_at(theta);
+      Rng rng(uint64_t(alpha * 1000 + theta), 1);
+      const int n = 100000;
+      double sum = 0, sum2 = 0;
+      for (int i = 0; i < n; ++i) {
+        BsdfSample s;
+        float a = rng.uniform(), b = rng.uniform(), c = rng.uniform();
+        double w = bsdf.sample(v, a, b, c, s) ? s.weight.x : 0.0;
+        sum += w;
+        sum2 += w * w;
+      }
+      double mean = sum / n, se = std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n);
+      EXPECT_LT(mean + 4 * se, 1.0) << "alpha " << alpha << " view " << theta;
+      // The base alone returns (1 - F(n.v)) T, T the coat's hemispherical transmission; the
+      // single-scattering coat adds to that (and loses energy at grazing, rough views).
+      double base = (1.0 - fresnel_dielectric(v.z, 1.38f)) * coat_diffuse_transmission(1.38f);
+      EXPECT_GT(mean + 4 * se, base) << "alpha " << alpha << " view " << theta;
+    }
+}
+
+TEST(TissueBsdf, IsReciprocal) {
+  TissueBsdf bsdf(glm::vec3(0.7f, 0.4f, 0.3f), 0.2f, 1.38f);
+  for (float a : {5.0f, 30.0f, 70.0f})
+    for (float b : {10.0f, 45.0f, 80.0f}) {
+      glm::vec3 v = dir_at(a, 20.0f), l = dir_at(b, 170.0f);
+      glm::vec3 f1 = bsdf.eval(v, l), f2 = bsdf.eval(l, v);
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(f1[c], f2[c], 1e-5f * std::max(1.0f, f1[c]));
+    }
+}
+
+TEST(TissueBsdf, IndexOneIsLambertian) {
+  TissueBsdf bsdf(glm::vec3(0.5f, 0.25f, 1.0f), 0.15f, 1.0f);
+  glm::vec3 f = bsdf.eval(dir_at(30), dir_at(60, 90));
+  EXPECT_NEAR(f.x, 0.5f / kPi, 1e-6f);
+  EXPECT_NEAR(f.z, 1.0f / kPi, 1e-6f);
+  EXPECT_EQ(bsdf.coat_probability(dir_at(30)), 0.0f);
+  EXPECT_EQ(bsdf.eval(dir_at(30), dir_at(100)), glm::vec3(0.0f));  // below the surface
+}
+
+TEST(Brdf, FresnelAndPhongTranslation) {
+  float f0 = (0.38f / 2.38f) * (0.38f / 2.38f);
+  EXPECT_NEAR(fresnel_dielectric(1.0f, 1.38f), f0, 1e-6f);
+  EXPECT_NEAR(fresnel_dielectric(0.0f, 1.38f), 1.0f, 1e-6f);
+  EXPECT_NEAR(phong_exponent_to_alpha(80.0f), 0.156f, 1e-3f);
+  // Transmission into the diffuse base: 1 - hemispherical Fresnel average (about 0.93 at 1.38).
+  float t = coat_diffuse_transmission(1.38f);
+  EXPECT_GT(t, 0.9f);
+  EXPECT_LT(t, 1.0f - f0);
+}
+
+}  // namespace
+}  // namespace envmap
