@@ -351,15 +351,18 @@ int run_ibl(Args& args) {
 
   t0 = std::chrono::steady_clock::now();
   const Sh9 sh = sh9_irradiance(cube);
-  // How well the 9 terms fit: relative error of luminance against brute force, over 384 normals.
+  // How well 9 terms fit this map: relative error of luminance against brute force over 384
+  // normals, measured on a 32 px copy (the fit error hardly depends on resolution; brute force does).
+  const CubeMap small = resample_cubemap(cube, std::min(cube.size, 32));
+  const Sh9 sh_small = sh9_irradiance(small);
   double err_sum = 0.0, err_max = 0.0;
   int err_n = 0;
   std::vector<double> errs(6 * 64);
   parallel_for(6 * 64, pre.threads, [&](int k) {
     glm::dvec3 n = cube_texel_direction(k / 64, k % 8, (k % 64) / 8, 8);
     auto lum = [](const glm::dvec3& c) { return 0.2126 * c.r + 0.7152 * c.g + 0.0722 * c.b; };
-    double ref = lum(irradiance_brute_force(cube, n));
-    errs[k] = ref > 0.0 ? std::abs(lum(sh9_eval(sh, n)) - ref) / ref : -1.0;
+    double ref = lum(irradiance_brute_force(small, n));
+    errs[k] = ref > 0.0 ? std::abs(lum(sh9_eval(sh_small, n)) - ref) / ref : -1.0;
   });
   for (double e : errs)
     if (e >= 0.0) {
