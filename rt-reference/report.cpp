@@ -1,0 +1,367 @@
+// rt-reference report DEMO_DIR --out report.html: one self-contained HTML page over the demo's
+// outputs (the folder layout of ./envmap demo). Images are linked relatively; the PNGs the page
+// needs that no stage wrote (tone-mapped renders, error maps, the equirect) go to <out>_files/.
+// A section whose inputs are missing says so.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "cli.h"
+#include "compare.h"
+#include "error.h"
+#include "json_reader.h"
+#include "metrics.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+
+namespace {
+
+const char* kUsage =
+    "DEMO_DIR --out REPORT.html\n"
+    "  DEMO_DIR   the demo's output folder (out/demo): camera.json, frames/, mosaic/, mosaic_seed/,\n"
+    "             cube/, reference.exr, realtime_<mode>.exr, chart/ ...; missing parts are reported\n"
+    "  --out F    the page; its images are linked relative to it, new ones are written to F_files/";
+
+const char* kModes[] = {"local", "seed", "ibl", "ibl-noao"};
+
+std::string esc(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '&': o += "&amp;"; break;
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '"': o += "&quot;"; break;
+      default: o += c;
+    }
+  }
+  return o;
+}
+
+std::string fmt(double v, const char* f = "%.4f") {
+  if (!std::isfinite(v)) return "-";
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+bool present(const fs::path& p) {
+  std::error_code ec;
+  return fs::exists(p, ec);
+}
+
+// Arrays longer than a dozen entries are shortened so that summaries stay readable.
+nlohmann::json shorten(const nlohmann::json& j) {
+  if (j.is_array() && j.size() > 12) {
+    nlohmann::json a = nlohmann::json::array();
+    for (size_t i = 0; i < 6; ++i) a.push_back(shorten(j[i]));
+    a.push_back("... " + std::to_string(j.size() - 6) + " more");
+    return a;
+  }
+  if (j.is_object()) {
+    nlohmann::json o = nlohmann::json::object();
+    for (auto it = j.begin(); it != j.end(); ++it) o[it.key()] = shorten(it.value());
+    return o;
+  }
+  if (j.is_array()) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const auto& v : j) a.push_back(shorten(v));
+    return a;
+  }
+  return j;
+}
+
+class Page {
+ public:
+  Page(fs::path demo, fs::path out) : demo_(std::move(demo)), out_(std::move(out)) {
+    files_ = out_.parent_path() / (out_.stem().string() + "_files");
+  }
+
+  std::ostringstream html;
+
+  std::string link(const fs::path& file) const { return fs::relative(file, out_.parent_path()).generic_string(); }
+
+  void missing(const std::string& what) { html << "<p class=\"missing\">Not available: " << esc(what) << "</p>\n"; }
+
+  // A figure of an existing image, or a note that it is missing.
+  void figure(const fs::path& file, const std::string& caption) {
+    if (!present(file)) {
+      html << "<figure class=\"missing\"><div>missing</div><figcaption>" << esc(caption) << "<br><code>"
+           << esc(fs::relative(file, demo_).generic_string()) << "</code></figcaption></figure>\n";
+      return;
+    }
+    html << "<figure><a href=\"" << esc(link(file)) << "\"><img src=\"" << esc(link(file)) << "\" alt=\"" << esc(caption)
+         << "\"></a><figcaption>" << esc(caption) << "</figcaption></figure>\n";
+  }
+
+  void json_block(const fs::path& file, const std::string& title) {
+    if (!present(file)) {
+      missing(title + " (" + fs::relative(file, demo_).generic_string() + ")");
+      return;
+    }
+    try {
+      html << "<details open><summary>" << esc(title) << " <code>" << esc(fs::relative(file, demo_).generic_string())
+           << "</code></summary><pre>" << esc(shorten(read_json_file(file)).dump(2)) << "</pre></details>\n";
+    } catch (const Error& e) {
+      missing(title + ": " + e.what());
+    }
+  }
+
+  // A PNG written for the page (never into the demo's own stage folders).
+  fs::path new_png(const std::string& name) {
+    fs::create_directories(files_);
+    return files_ / name;
+  }
+
+  const fs::path& demo() const { return demo_; }
+
+ private:
+  fs::path demo_, out_, files_;
+};
+
+void write_tone_mapped(const Image& rgb, const fs::path& file) {
+  Image png = rgb;
+  for (float& v : png.pixels) v = flip_tone_map(v);
+  write_image(file, png);
+}
+
+void section_calibration(Page& p) {
+  p.html << "<section><h2>Calibration</h2>\n";
+  const fs::path cam = p.demo() / "camera.json";
+  p.json_block(cam, "bake calibrate result (camera.json)");
+  const fs::path truth = p.demo() / "sequence" / "camera.json";
+  if (present(truth)) p.json_block(truth, "the synthetic camera's true intrinsics");
+  std::vector<fs::path> boards;
+  std::error_code ec;
+  if (fs::is_directory(p.demo() / "chessboard", ec))
+    for (const auto& e : fs::directory_iterator(p.demo() / "chessboard", ec))
+      if (e.path().extension() == ".png") boards.push_back(e.path());
+  std::sort(boards.begin(), boards.end());
+  if (boards.empty()) p.missing("chessboard photos (chessboard/*.png)");
+  p.html << "<div class=\"row\">\n";
+  for (size_t i = 0; i < std::min<size_t>(boards.size(), 4); ++i) p.figure(boards[i], boards[i].filename().string());
+  p.html << "</div></section>\n";
+}
+
+void section_bake(Page& p) {
+  p.html << "<section><h2>Bake: frames, mosaic, cube map</h2>\n<h3>Selected frames and their validity masks</h3>\n";
+  const fs::path frames_json = p.demo() / "frames" / "frames.json";
+  if (!present(frames_json)) {
+    p.missing("bake frames output (frames/frames.json)");
+  } else {
+    try {
+      nlohmann::json j = read_json_file(frames_json);
+      const auto& list = j.at("frames");
+      p.html << "<p>" << list.size() << " frames selected, " << (j.contains("rejected") ? j["rejected"].size() : 0)
+             << " rejected.</p><div class=\"row\">\n";
+      // Up to 4 frames, spread over the sequence.
+      size_t n = list.size(), shown = std::min<size_t>(n, 4);
+      for (size_t k = 0; k < shown; ++k) {
+        const auto& f = list[shown > 1 ? k * (n - 1) / (shown - 1) : 0];
+        p.figure(p.demo() / "frames" / f.at("file").get<std::string>(), f.at("file").get<std::string>());
+        p.figure(p.demo() / "frames" / f.at("mask").get<std::string>(), f.at("mask").get<std::string>());
+      }
+      p.html << "</div>\n";
+    } catch (const std::exception& e) {
+      p.missing(frames_json.string() + ": " + e.what());
+    }
+  }
+  for (const auto& [folder, title] : {std::pair<std::string, std::string>{"mosaic", "Mosaic (global method)"},
+                                      {"mosaic_seed", "Mosaic (seed method, the thesis)"}}) {
+    p.html << "<h3>" << esc(title) << "</h3><div class=\"row\">\n";
+    for (const char* stage : {"mosaic_raw", "mosaic_cropped", "mosaic_inpainted"})
+      p.figure(p.demo() / folder / (std::string(stage) + ".png"), stage);
+    p.html << "</div>\n";
+    p.json_block(p.demo() / folder / "summary.json", folder + "/summary.json");
+  }
+  p.html << "<h3>Cube map and skydome</h3><div class=\"row\">\n";
+  for (const char* folder : {"cube", "cube_seed"}) {
+    p.figure(p.demo() / folder / "cross.png", std::string(folder) + ": cube cross");
+    const fs::path eq = p.demo() / folder / "equirect.exr";
+    if (present(eq)) {
+      try {
+        fs::path png = p.new_png(std::string(folder) + "_equirect.png");
+        write_tone_mapped(rgb_channels(read_compare_input(eq), eq.string()), png);
+        p.figure(png, std::string(folder) + ": equirect (skydome), tone mapped");
+      } catch (const Error& e) {
+        p.missing(e.what());
+      }
+    } else {
+      p.figure(eq, std::string(folder) + ": equirect");
+    }
+  }
+  const fs::path pano = p.demo() / "sequence" / "panorama.exr";
+  if (present(pano)) {
+    fs::path png = p.new_png("true_panorama.png");
+    write_tone_mapped(rgb_channels(read_compare_input(pano), pano.string()), png);
+    p.figure(png, "the synthetic sequence's true environment (equirect)");
+  }
+  p.html << "</div></section>\n";
+}
+
+void section_renders(Page& p) {
+  p.html << "<section><h2>Reference and realtime modes</h2>\n";
+  const fs::path ref_file = p.demo() / "reference.exr";
+  if (!present(ref_file)) {
+    p.missing("the path-traced reference (reference.exr)");
+    p.html << "</section>\n";
+    return;
+  }
+  Image ref;
+  try {
+    ref = read_compare_input(ref_file);
+  } catch (const Error& e) {
+    p.missing(e.what());
+    p.html << "</section>\n";
+    return;
+  }
+  fs::path ref_png = p.new_png("reference.png");
+  write_tone_mapped(rgb_channels(ref, ref_file.string()), ref_png);
+  std::string spp;
+  if (present(p.demo() / "reference.json")) {
+    try {
+      spp = " (" + std::to_string(read_json_file(p.demo() / "reference.json").value("spp", 0)) + " spp)";
+    } catch (const Error&) {
+    }
+  }
+  p.html << "<p>All images tone mapped with the ACES curve HDR-FLIP uses. Error maps: HDR-FLIP against the reference; "
+            "figures over the object's pixels (reference depth &gt; 0), background dimmed.</p>\n"
+            "<div class=\"row\">\n";
+  p.figure(ref_png, "path-traced reference" + spp);
+  p.html << "</div>\n<table><tr><th>mode</th><th>image</th><th>HDR-FLIP map</th><th>mean FLIP</th><th>median</th>"
+            "<th>RMSE</th><th>PSNR dB</th><th>SSIM</th></tr>\n";
+  CompareOptions options;
+  options.mask = true;
+  for (const char* mode : kModes) {
+    const fs::path exr = p.demo() / ("realtime_" + std::string(mode) + ".exr");
+    if (!present(exr)) {
+      p.html << "<tr><td>" << mode << "</td><td colspan=\"7\" class=\"missing\">not rendered (" << esc(exr.filename().string())
+             << " missing)</td></tr>\n";
+      continue;
+    }
+    try {
+      Image img = read_compare_input(exr);
+      CompareResult r = compare_images(ref, img, ref_file.string(), exr.string(), options);
+      fs::path png = p.new_png(std::string("realtime_") + mode + ".png"), map = p.new_png(std::string("flip_") + mode + ".png");
+      write_tone_mapped(rgb_channels(img, exr.string()), png);
+      write_image(map, flip_picture(r));
+      p.html << "<tr><td>" << mode << "</td><td>";
+      p.figure(png, mode);
+      p.html << "</td><td>";
+      p.figure(map, std::string("FLIP ") + mode);
+      p.html << "</td><td>" << fmt(r.flip.mean) << "</td><td>" << fmt(r.flip.median) << "</td><td>" << fmt(r.rmse, "%.5f")
+             << "</td><td>" << fmt(r.psnr, "%.2f") << "</td><td>" << fmt(r.ssim) << "</td></tr>\n";
+    } catch (const Error& e) {
+      p.html << "<tr><td>" << mode << "</td><td colspan=\"7\" class=\"missing\">" << esc(e.what()) << "</td></tr>\n";
+    }
+  }
+  p.html << "</table></section>\n";
+}
+
+void section_chart(Page& p) {
+  p.html << "<section><h2>Speed against accuracy</h2>\n";
+  const fs::path dir = p.demo() / "chart", json = dir / "chart.json";
+  if (!present(json)) {
+    p.missing("the chart (chart/chart.json: rt-reference chart did not run)");
+    p.html << "</section>\n";
+    return;
+  }
+  p.html << "<div class=\"row\">\n";
+  p.figure(dir / "chart.svg", "mean HDR-FLIP against time per image (log-log)");
+  p.figure(dir / "chart_rmse.svg", "RMSE against time per image (log-log)");
+  p.html << "</div>\n";
+  try {
+    nlohmann::json j = read_json_file(json);
+    if (j.contains("truth"))
+      p.html << "<p>Truth: " << j["truth"].value("spp", 0) << " spp path-traced, "
+             << fmt(j["truth"].value("wall_seconds", 0.0), "%.1f") << " s. Figures over the object's pixels.</p>\n";
+    p.html << "<table><tr><th>row</th><th>kind</th><th>spp</th><th>time per image (s)</th><th>mean FLIP</th><th>median FLIP</th>"
+              "<th>RMSE</th><th>PSNR dB</th><th>SSIM</th><th>error map</th></tr>\n";
+    for (const auto& r : j.at("rows")) {
+      p.html << "<tr><td>" << esc(r.value("name", "")) << "</td><td>" << esc(r.value("kind", "")) << "</td><td>"
+             << (r.contains("spp") ? std::to_string(r["spp"].get<long long>()) : "") << "</td>";
+      if (!r.contains("compare")) {
+        p.html << "<td colspan=\"7\" class=\"missing\">" << esc(r.value("problem", "no figures")) << "</td></tr>\n";
+        continue;
+      }
+      const auto& c = r["compare"];
+      double psnr = c["psnr_db"].is_number() ? c["psnr_db"].get<double>() : INFINITY;
+      p.html << "<td>" << fmt(r.value("seconds", 0.0), "%.4g") << "</td><td>" << fmt(c["flip"]["mean"].get<double>()) << "</td><td>"
+             << fmt(c["flip"]["median"].get<double>()) << "</td><td>" << fmt(c["rmse"].get<double>(), "%.5f") << "</td><td>"
+             << fmt(psnr, "%.2f") << "</td><td>" << fmt(c["ssim"].get<double>()) << "</td><td>";
+      const fs::path map = dir / r.value("flip_map", "");
+      if (present(map)) p.html << "<img class=\"thumb\" src=\"" << esc(p.link(map)) << "\" alt=\"FLIP map\">";
+      p.html << "</td></tr>\n";
+    }
+    p.html << "</table>\n";
+    const auto& g = j.value("goal", nlohmann::json::object());
+    if (g.contains("met") && g["met"].is_boolean())
+      p.html << "<p class=\"goal\">Goal (ibl &le; 0.05 mean FLIP, &le; 1/3 of seed's, at &le; 1.5&times; seed's frame time): <b>"
+             << (g["met"].get<bool>() ? "met" : "missed") << "</b> &mdash; ibl FLIP " << fmt(g.value("ibl_flip", 0.0))
+             << ", ratio to seed " << fmt(g.value("flip_ratio_to_seed", 0.0), "%.3f") << ", time ratio "
+             << fmt(g.value("time_ratio_to_seed", 0.0), "%.3f") << ".</p>\n";
+  } catch (const std::exception& e) {
+    p.missing(json.string() + ": " + e.what());
+  }
+  p.html << "</section>\n";
+}
+
+void section_timings(Page& p) {
+  p.html << "<section><h2>Timings and summaries</h2>\n";
+  p.json_block(p.demo() / "reference.json", "path-traced reference");
+  p.json_block(p.demo() / "mosaic" / "summary.json", "mosaic (global)");
+  p.json_block(p.demo() / "mosaic_seed" / "summary.json", "mosaic (seed)");
+  p.json_block(p.demo() / "ibl" / "ibl.json", "IBL bake");
+  p.json_block(p.demo() / "chart" / "truth.json", "chart truth render");
+  p.html << "</section>\n";
+}
+
+int run_report(Args& args) {
+  if (args.positional().size() != 1) throw Error("report", "expected one DEMO_DIR (see --help)");
+  const fs::path demo = fs::absolute(args.positional()[0]);
+  const fs::path out = fs::absolute(args.require("--out"));
+  args.finish();
+  std::error_code ec;
+  if (!fs::is_directory(demo, ec)) throw Error(demo.string(), "no such folder (run ./envmap demo first)");
+  if (out.extension() != ".html") throw Error(out.string(), "the report must be an .html file");
+  require_writable_parent(out);
+
+  Page p(demo, out);
+  p.html << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>envmap demo report</title>\n<style>\n"
+            "body{font-family:sans-serif;margin:1.5em;max-width:1500px;color:#222}\n"
+            "section{border-top:1px solid #ccc;margin-top:1.5em}\n"
+            ".row{display:flex;flex-wrap:wrap;gap:10px}\n"
+            "figure{margin:0;text-align:center}\nfigure img{max-width:300px;max-height:300px;display:block}\n"
+            "figcaption{font-size:80%;color:#555;max-width:300px}\n"
+            "figure.missing div{width:200px;height:120px;background:#eee;display:flex;align-items:center;justify-content:center;color:#999}\n"
+            ".missing{color:#a33}\ntable{border-collapse:collapse}\ntd,th{border:1px solid #ccc;padding:4px 8px;text-align:right}\n"
+            "img.thumb{width:96px}\npre{background:#f6f6f6;padding:8px;font-size:80%;max-height:320px;overflow:auto}\n"
+            "#broken{background:#fdd;padding:6px;display:none}\n"
+            "</style></head><body>\n<h1>envmap demo report</h1>\n<p>Folder: <code>" << esc(demo.string()) << "</code></p>\n"
+            "<p id=\"broken\"></p>\n";
+  section_calibration(p);
+  section_bake(p);
+  section_renders(p);
+  section_chart(p);
+  section_timings(p);
+  // After loading, count the images that failed to decode: the report test reads data-broken-images.
+  p.html << "<script>window.addEventListener('load',function(){var n=0;for(const i of document.images)"
+            "if(!i.complete||i.naturalWidth===0)n++;document.body.setAttribute('data-broken-images',n);"
+            "if(n){var b=document.getElementById('broken');b.style.display='block';b.textContent=n+' image(s) failed to load';}});"
+            "</script>\n</body></html>\n";
+  write_text_file(out, p.html.str());
+  std::cout << out.string() << "\n";
+  return 0;
+}
+
+CommandRegistration reg{{"report", "one HTML page over the demo's outputs (bake stages, renders, errors, chart, timings)",
+                         kUsage, {}, run_report}};
+
+}  // namespace
+
+}  // namespace envmap
