@@ -9,7 +9,7 @@
 
 namespace envmap {
 
-// Image files (.png .jpg .jpeg .tif .tiff .bmp .exr, case-insensitive) directly in `folder`, sorted by name.
+// Image files (.png .jpg .jpeg .tif .tiff .bmp, case-insensitive; not .exr) directly in `folder`, sorted by name.
 std::vector<std::filesystem::path> list_images(const std::filesystem::path& folder);
 
 // Expands files and folders into image files, in order. Throws Error naming the input when a path
@@ -37,7 +37,10 @@ struct FramesResult {
   std::vector<FrameRejection> rejected;
   int source_frames = 0;   // frames read from the input
   int width = 0, height = 0;
-  bool rim_found = false;  // a field stop was detected (on the chosen frames)
+  bool rim_found = false;  // a field stop was detected (one circle for the whole input)
+  int rim_frames = 0;      // analysed frames where the rim was detected on its own
+  int analysed = 0;        // frames analysed (every k-th of a long video)
+  double travel_px = 0;    // summed frame-to-frame camera shift (full-resolution pixels)
   std::string note;        // e.g. "--count 12 > 8 usable frames: using all 8"
   nlohmann::json to_json() const;
 };

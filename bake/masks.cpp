@@ -54,8 +54,9 @@ bool fit_circle(const std::vector<cv::Point2d>& pts, Circle& out) {
 FieldStop detect_field_stop(const cv::Mat3b& frame) {
   FieldStop none;
   if (frame.empty()) return none;
-  // Analyse at about 320 px on the long side: the circle needs no more, and it keeps video fast.
-  double scale = std::min(1.0, 320.0 / std::max(frame.cols, frame.rows));
+  // Analyse at about 640 px on the long side: the edge lands within ~1 px of full resolution on
+  // 720p, and a ray walk at this size is cheap enough for every frame of a clip.
+  double scale = std::min(1.0, 640.0 / std::max(frame.cols, frame.rows));
   cv::Mat3b small;
   cv::resize(frame, small, cv::Size(), scale, scale, cv::INTER_AREA);
   cv::Mat1b gray;
@@ -124,10 +125,19 @@ FieldStop detect_field_stop(const cv::Mat3b& frame) {
       best = c;
     }
   }
-  if (best_inliers < std::max<size_t>(12, pts.size() / 2)) return none;
+  // Dark tissue touching the rim pulls some rays inwards, so a third of the rays on the circle is
+  // enough, provided they surround it (3 of 4 quadrants): a short arc could fit anything.
+  if (best_inliers < std::max<size_t>(12, pts.size() * 35 / 100)) return none;
   std::vector<cv::Point2d> inl;
+  int quadrants[4] = {0, 0, 0, 0};
   for (const auto& p : pts)
-    if (std::abs(std::hypot(p.x - best.c.x, p.y - best.c.y) - best.r) < tol) inl.push_back(p);
+    if (std::abs(std::hypot(p.x - best.c.x, p.y - best.c.y) - best.r) < tol) {
+      inl.push_back(p);
+      ++quadrants[(p.x >= best.c.x ? 1 : 0) + (p.y >= best.c.y ? 2 : 0)];
+    }
+  int covered = 0;
+  for (int q : quadrants) covered += q >= 3;
+  if (covered < 3) return none;
   Circle fine;
   if (fit_circle(inl, fine)) best = fine;
 
@@ -150,8 +160,9 @@ FieldStop detect_field_stop(const cv::Mat3b& frame) {
 cv::Mat1b field_stop_mask(const cv::Size& size, const FieldStop& stop) {
   if (!stop.found) return cv::Mat1b(size, uchar(255));
   cv::Mat1b m(size, uchar(0));
-  // The rim edge is blurred and vignetted: keep a margin of 2% of the radius (at least 2 px).
-  float r = stop.radius - std::max(2.0f, 0.02f * stop.radius);
+  // The rim edge is blurred and carries a bright flare ring a few pixels wide: keep a margin of
+  // 1.5% of the radius (at least 3 px), which also covers the fit's own error.
+  float r = stop.radius - std::max(3.0f, 0.015f * stop.radius);
   if (r > 0) cv::circle(m, cv::Point(int(std::lround(stop.centre.x)), int(std::lround(stop.centre.y))), int(std::lround(r)), cv::Scalar(255), cv::FILLED);
   return m;
 }
