@@ -52,22 +52,20 @@ Mesh load_obj(const fs::path& path) {
   if (fs::file_size(path, ec) == 0) throw Error(name, "empty file (0 bytes)");
 
   check_vertex_numbers(path);
-  tinyobj::ObjReaderConfig config;
-  config.triangulate = true;
-  config.vertex_color = false;
-  // Parsed from memory with no material library: materials come from the scene, and an
-  // `mtllib` line could otherwise name /dev/zero or a pipe and never return.
+  // Streamed (a string copy would hold a 1M-triangle OBJ three times over) with no material
+  // reader: materials come from the scene, and an `mtllib` line could otherwise name /dev/zero
+  // or a pipe and never return. Triangulated, no vertex colours.
   std::ifstream file(path, std::ios::binary);
-  std::ostringstream text;
-  text << file.rdbuf();
-  tinyobj::ObjReader reader;
-  if (!reader.ParseFromString(text.str(), "", config)) {
-    std::string msg = reader.Error();
+  tinyobj::attrib_t attrib;
+  std::vector<tinyobj::shape_t> shapes;
+  std::vector<tinyobj::material_t> materials;
+  std::string warn, error;
+  if (!tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &error, &file, nullptr, true, false)) {
+    std::string msg = error;
     while (!msg.empty() && msg.back() == '\n') msg.pop_back();
     std::replace(msg.begin(), msg.end(), '\n', ' ');
     throw Error(name, "cannot parse OBJ: " + (msg.empty() ? std::string("unknown error") : msg));
   }
-  const tinyobj::attrib_t& attrib = reader.GetAttrib();
   const size_t np = attrib.vertices.size() / 3, nn = attrib.normals.size() / 3, nt = attrib.texcoords.size() / 2;
   for (float v : attrib.vertices)
     if (!std::isfinite(v)) throw Error(name, "vertex position is NaN or infinite");
@@ -79,7 +77,7 @@ Mesh load_obj(const fs::path& path) {
   Mesh mesh;
   bool all_normals = true, any_uv = false;
   std::map<std::tuple<int, int, int>, uint32_t> remap;
-  for (const auto& shape : reader.GetShapes()) {
+  for (const auto& shape : shapes) {
     const auto& idx = shape.mesh.indices;
     size_t offset = 0;
     for (size_t f = 0; f < shape.mesh.num_face_vertices.size(); ++f) {
