@@ -5,56 +5,21 @@
 #include <random>
 #include <sstream>
 
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "bake_test_util.h"
 #include "error.h"
 #include "frames.h"
 #include "intrinsics.h"
 #include "json_reader.h"
 
 using namespace envmap;
+using namespace bake_test;
 namespace fs = std::filesystem;
 
 namespace {
-
-fs::path fresh_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("envmap_calib_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-struct RunResult {
-  int code = 0;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-RunResult run_bake(const std::string& args, const fs::path& scratch) {
-  fs::path o = scratch / "stdout.txt", e = scratch / "stderr.txt";
-  std::string cmd = std::string("'") + ENVMAP_BIN_DIR + "/bake' " + args + " >'" + o.string() + "' 2>'" + e.string() + "'";
-  int rc = std::system(cmd.c_str());
-  RunResult r;
-  r.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  r.out = slurp(o);
-  r.err = slurp(e);
-  fs::remove(o);
-  fs::remove(e);
-  return r;
-}
-
-int lines(const std::string& s) { return int(std::count(s.begin(), s.end(), '\n')); }
 
 // A fronto-parallel board of (cols+1) x (rows+1) squares on white: enough for the detector. The
 // bad-input cases fail before any calibration, so no pose variety is needed.
@@ -120,7 +85,7 @@ TEST(Calibrate, FindsDrawnBoard) {
 TEST(Calibrate, MirocamEndoscopeSet) {
   fs::path dir = fs::path(ENVMAP_SHARED_DIR) / "data/chessboard/mirocam";
   if (!fs::exists(dir)) GTEST_SKIP() << "shared data absent: " << dir;
-  fs::path scratch = fresh_dir("mirocam");
+  fs::path scratch = fresh_dir("calib_mirocam");
   fs::path cam = scratch / "camera.json", sum = scratch / "summary.json";
   auto r = run_bake("calibrate --board 7x6 --square 2 --out '" + cam.string() + "' --json '" + sum.string() + "' '" + dir.string() + "'", scratch);
   ASSERT_EQ(r.code, 0) << r.err;
@@ -151,7 +116,7 @@ TEST(Calibrate, MirocamEndoscopeSet) {
 
 // The synthetic laparoscope from `bake synth --chessboard` (9x6, 10 mm) with its true camera.json.
 TEST(Calibrate, SyntheticBoardsRecoverTheKnownCamera) {
-  fs::path scratch = fresh_dir("synth");
+  fs::path scratch = fresh_dir("calib_synth");
   fs::path boards = scratch / "boards";
   auto g = run_bake("synth --chessboard --out '" + boards.string() + "'", scratch);
   if (g.code != 0 && g.err.find("unknown command") != std::string::npos) GTEST_SKIP() << "bake synth not built";
@@ -190,7 +155,7 @@ class CalibrateBadInput : public ::testing::Test {
     fs::path cam = dir / "out_camera.json";
     auto r = run_bake("calibrate --board " + board + " --square 10 --out '" + cam.string() + "' " + inputs, dir);
     EXPECT_NE(r.code, 0);
-    EXPECT_EQ(lines(r.err), 1) << r.err;
+    EXPECT_EQ(line_count(r.err), 1) << r.err;
     EXPECT_NE(r.err.find("bake calibrate: error: "), std::string::npos) << r.err;
     for (const auto& n : needles) EXPECT_NE(r.err.find(n), std::string::npos) << "missing '" << n << "' in: " << r.err;
     EXPECT_FALSE(fs::exists(cam));
@@ -240,7 +205,7 @@ TEST_F(CalibrateBadInput, OutputWouldOverwriteAnInput) {
   write_board("a.png");
   auto r = run_bake("calibrate --board 9x6 --square 10 --out '" + (dir / "a.png").string() + "' '" + (dir / "a.png").string() + "'", dir);
   EXPECT_NE(r.code, 0);
-  EXPECT_EQ(lines(r.err), 1) << r.err;
+  EXPECT_EQ(line_count(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("overwrite"), std::string::npos) << r.err;
   EXPECT_FALSE(cv::imread((dir / "a.png").string()).empty());
 }

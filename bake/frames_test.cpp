@@ -5,54 +5,21 @@
 #include <random>
 #include <sstream>
 
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "bake_test_util.h"
 #include "error.h"
 #include "json_reader.h"
 #include "masks.h"
 
 using namespace envmap;
+using namespace bake_test;
 namespace fs = std::filesystem;
 
 namespace {
-
-fs::path fresh_dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("envmap_frames_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-struct RunResult {
-  int code = 0;
-  std::string out, err;
-};
-
-RunResult run_bake(const std::string& args, const fs::path& scratch) {
-  fs::path o = scratch / "stdout.txt", e = scratch / "stderr.txt";
-  std::string cmd = std::string("'") + ENVMAP_BIN_DIR + "/bake' " + args + " >'" + o.string() + "' 2>'" + e.string() + "'";
-  int rc = std::system(cmd.c_str());
-  RunResult r;
-  r.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  r.out = slurp(o);
-  r.err = slurp(e);
-  fs::remove(o);
-  fs::remove(e);
-  return r;
-}
 
 // Reddish tissue-like texture: smoothed noise, deterministic.
 cv::Mat3b tissue(cv::Size size, uint32_t seed) {
@@ -205,7 +172,7 @@ TEST_F(FramesSynthetic, ReadsAVideoToo) {
 TEST(FramesReal, LapcholeVideoSpreadAndRimMasked) {
   fs::path video = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/endo.mp4";
   if (!fs::exists(video)) GTEST_SKIP() << "shared data absent: " << video;
-  fs::path dir = fresh_dir("lapchole_mp4");
+  fs::path dir = fresh_dir("frames_lapchole_mp4");
   auto r = run_bake("frames '" + video.string() + "' --out '" + (dir / "out").string() + "' --json '" + (dir / "s.json").string() + "'", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   std::cout << r.out;
@@ -249,7 +216,7 @@ TEST(FramesReal, LapcholeVideoSpreadAndRimMasked) {
 TEST(FramesReal, LapcholeFramesWithoutRimKeepMostOfTheFrame) {
   fs::path in = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/frames";
   if (!fs::exists(in)) GTEST_SKIP() << "shared data absent: " << in;
-  fs::path dir = fresh_dir("lapchole_frames");
+  fs::path dir = fresh_dir("frames_lapchole_frames");
   FramesResult r = extract_frames(in, dir / "out", FramesOptions{});
   EXPECT_FALSE(r.rim_found);
   ASSERT_EQ(r.frames.size(), 10u);
@@ -272,7 +239,7 @@ class FramesBadInput : public ::testing::Test {
     fs::path out = dir / "out";
     auto r = run_bake("frames '" + input + "' --out '" + out.string() + "'" + extra, dir);
     EXPECT_NE(r.code, 0);
-    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_EQ(line_count(r.err), 1) << r.err;
     EXPECT_NE(r.err.find("bake frames: error: "), std::string::npos) << r.err;
     for (const auto& n : needles) EXPECT_NE(r.err.find(n), std::string::npos) << "missing '" << n << "' in: " << r.err;
     EXPECT_FALSE(fs::exists(out / "frames.json"));
