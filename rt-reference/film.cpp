@@ -42,7 +42,8 @@ bool Film::add(PixelSums& p, const glm::vec3& L, uint64_t& rejected_count) const
   for (int c = 0; c < 3; ++c) {
     double v = L[c];
     p.value[c] += std::llrint(v * 0x1p40);  // < 2^60 for v <= kMaxSampleRadiance
-    p.square[c] += Sum(std::nearbyint(v * v * 0x1p60));
+    double q = v * v * 0x1p60;
+    p.square[c] += q < 0x1p62 ? Sum(std::llrint(q)) : Sum(std::nearbyint(q));  // same rounding, int64 fast path
   }
   return true;
 }

@@ -90,5 +90,32 @@ TEST_F(Furnace, WhiteSphereInUniformEnvironmentReadsOne) {
   check_furnace(render_scene(f, 1024, 8), 1.0, "white sphere, constant environment");
 }
 
+// Direct light only (one bounce) from a scope light at the camera in the centre of the room:
+// a wall point in direction d reads Kd / pi * I * cone(forward . d) / 1^2 = 0.5 cone(forward . d).
+// Expected pixel values average that over a 16x16 grid of the pixel's footprint.
+TEST_F(Furnace, ScopeLightConeDirectLighting) {
+  auto f = scene("scope.json", scene_json("room.obj", "[0, 0, 0]", "[0, 0, -1]", 32, kGreyLambert,
+                                          "[{\"type\": \"scope\", \"intensity\": [3.14159265, 3.14159265, 3.14159265], "
+                                          "\"inner_deg\": 10, \"outer_deg\": 22}]", kBlack));
+  Rendered r = render_scene(f, 256, 1);
+  Scene s = load_scene(f);
+  const LightDesc& light = s.lights[0];
+  double worst = 0;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) {
+      double expect = 0;
+      for (int a = 0; a < 16; ++a)
+        for (int b = 0; b < 16; ++b)
+          expect += 0.5 * cone_falloff(light, glm::dot(s.camera.forward(), s.camera.ray_direction(x + (a + 0.5f) / 16, y + (b + 0.5f) / 16)));
+      expect /= 256;
+      double dev = std::abs(r.image.at(x, y, 1) - expect) / (std::sqrt(r.image.at(x, y, 11)) + 2e-3);
+      worst = std::max(worst, dev);
+    }
+  std::printf("scope cone: worst pixel %.2f sigma\n", worst);
+  EXPECT_LT(worst, 6.0);
+  EXPECT_NEAR(r.image.at(16, 16, 0), 0.5, 2e-3);  // inside the inner cone
+  EXPECT_EQ(r.image.at(0, 0, 0), 0.0f);           // outside the outer cone (about 40 degrees off axis)
+}
+
 }  // namespace
 }  // namespace envmap

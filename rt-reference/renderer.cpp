@@ -121,7 +121,7 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
   };
 
   if (film.done == 0) {
-    parallel_tiles(tiles, threads, [&](int t, int) {
+    parallel_tiles(tiles, threads, [&](int t, int worker) {
       int x0, y0, x1, y1;
       tile_bounds(t, x0, y0, x1, y1);
       for (int y = y0; y < y1; ++y)
@@ -133,6 +133,7 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
             o[3 + k] = a.normal[k];
           }
           o[6] = a.depth;
+          ++counters[worker].rays;
         }
     });
   }
