@@ -1,6 +1,7 @@
 // pbrt-style furnaces: closed or convex scenes whose every pixel has a known value.
 #include <gtest/gtest.h>
 
+#include "image.h"
 #include "renderer.h"
 #include "scene.h"
 #include "test_scenes.h"
@@ -88,6 +89,14 @@ TEST_F(Furnace, WhiteSphereInUniformEnvironmentReadsOne) {
   auto f = scene("white.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 32, "{\"base_color\": [1, 1, 1], \"ior\": 1.0}",
                                           "[]", "{\"constant\": [1, 1, 1]}"));
   check_furnace(render_scene(f, 1024, 8), 1.0, "white sphere, constant environment");
+}
+
+// The same furnace lit by an equirect file (resampled to a cube by core), rotated: still 1.
+TEST_F(Furnace, WhiteSphereInUniformEquirectReadsOne) {
+  write_image(dir_ / "sky.exr", Image(64, 32, 3, 1.0f));
+  auto f = scene("equirect.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16, "{\"base_color\": [1, 1, 1], \"ior\": 1.0}",
+                                             "[]", "{\"equirect\": \"sky.exr\", \"rotation_deg\": 75}"));
+  check_furnace(render_scene(f, 1024, 8), 1.0, "white sphere, equirect environment");
 }
 
 // Direct light only (one bounce) from a scope light at the camera in the centre of the room:
