@@ -6,6 +6,8 @@
 #include <iostream>
 #include <numeric>
 
+#include <time.h>
+
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
@@ -23,7 +25,9 @@ int run_bench(Args& args) {
   const int frames = int(args.get_int("--frames", 200, 1, 100000));
   const int width = int(args.get_int("--width", 1280, 16, 8192)), height = int(args.get_int("--height", 720, 16, 8192));
   const int msaa = int(args.get_int("--msaa", 0, 0, 16));
+  const std::string format = args.get("--format", "rgba16f");
   args.finish();
+  if (format != "rgba16f" && format != "rgba32f") throw Error("--format", "expected rgba16f or rgba32f, got '" + format + "'");
 
   SceneData data = load_scene_data(load_scene(scene_file));
   std::string missing = missing_ibl_data(data, mode);
@@ -31,28 +35,37 @@ int run_bench(Args& args) {
   HeadlessContext context;
   Renderer renderer(data);
   renderer.prepare(mode);
-  Framebuffer fb(width, height, msaa);
+  Framebuffer fb(width, height, msaa, format == "rgba16f" ? GL_RGBA16F : GL_RGBA32F);
   Camera camera = data.scene.camera;  // same view, bench resolution (the vertical field of view is kept)
   camera.width = width;
   camera.height = height;
 
   for (int i = 0; i < 5; ++i) renderer.draw(mode, camera, data.scene.background);  // warm-up: JIT, uploads
   glFinish();
+  // Process CPU time as well: on a shared machine wall time includes other programs' turns, while
+  // llvmpipe's CPU time per frame is the work itself (wall ~ cpu / cores on an idle machine).
+  auto cpu_now = [] {
+    timespec t{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return double(t.tv_sec) * 1e3 + double(t.tv_nsec) * 1e-6;
+  };
   std::vector<double> ms;
   ms.reserve(frames);
+  const double cpu0 = cpu_now();
   for (int i = 0; i < frames; ++i) {
     auto t0 = std::chrono::steady_clock::now();
     renderer.draw(mode, camera, data.scene.background);
     glFinish();
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
+  const double cpu_ms = (cpu_now() - cpu0) / frames;
   check_rendered_image(fb.read_rgba(), scene_file);
   std::vector<double> sorted = ms;
   std::sort(sorted.begin(), sorted.end());
   const double mean = std::accumulate(ms.begin(), ms.end(), 0.0) / frames;
   const double p95 = sorted[std::min(sorted.size() - 1, size_t(std::ceil(0.95 * frames)) - 1)];
   nlohmann::json j = {{"mode", to_string(mode)}, {"width", width}, {"height", height}, {"frames", frames},
-                      {"mean_ms", mean}, {"p95_ms", p95}, {"msaa", msaa}, {"gl_renderer", context.info().renderer},
+                      {"mean_ms", mean}, {"p95_ms", p95}, {"cpu_ms", cpu_ms}, {"msaa", msaa}, {"format", format}, {"gl_renderer", context.info().renderer},
                       {"gl_version", context.info().version}, {"triangles", renderer.triangles()}};
   std::cout << j.dump() << std::endl;
   return 0;
@@ -60,8 +73,9 @@ int run_bench(Args& args) {
 
 CommandRegistration reg{{"bench", "frame time of one mode at 1280x720, headless: one JSON line",
                          "SCENE.json --mode local|seed|ibl|ibl-noao [--frames N] [--width W --height H] [--msaa N]\n"
+                         "           [--format rgba16f|rgba32f]   (the colour target; render writes rgba32f)\n"
                          "  Draws N frames (default 200) after 5 warm-up frames, glFinish after each, and prints\n"
-                         "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"msaa\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
+                         "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
                          {}, run_bench}};
 
 }  // namespace

@@ -353,18 +353,19 @@ void MeshBuffers::draw() const {
 // ---------------------------------------------------------------------------------------------
 // Framebuffers
 
-Framebuffer::Framebuffer(int width, int height, int samples) : width_(width), height_(height), samples_(samples) {
+Framebuffer::Framebuffer(int width, int height, int samples, GLenum color_format)
+    : width_(width), height_(height), samples_(samples), format_(color_format) {
   glGenFramebuffers(1, &fbo_);
   glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
   if (samples > 0) {
     glGenRenderbuffers(1, &color_);
     glBindRenderbuffer(GL_RENDERBUFFER, color_);
-    glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples, GL_RGBA32F, width, height);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, samples, format_, width, height);
     glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color_);
   } else {
     glGenTextures(1, &color_);
     glBindTexture(GL_TEXTURE_2D, color_);
-    glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, width, height, 0, GL_RGBA, GL_FLOAT, nullptr);
+    glTexImage2D(GL_TEXTURE_2D, 0, GLint(format_), width, height, 0, GL_RGBA, GL_FLOAT, nullptr);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
     glFramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, color_, 0);
@@ -376,13 +377,13 @@ Framebuffer::Framebuffer(int width, int height, int samples) : width_(width), he
   glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_);
   GLenum status = glCheckFramebufferStatus(GL_FRAMEBUFFER);
   if (status != GL_FRAMEBUFFER_COMPLETE)
-    throw Error("OpenGL", "RGBA32F framebuffer " + std::to_string(width) + "x" + std::to_string(height) + " is incomplete (status " + std::to_string(status) + ")");
+    throw Error("OpenGL", "float framebuffer " + std::to_string(width) + "x" + std::to_string(height) + " is incomplete (status " + std::to_string(status) + ")");
   if (samples > 0) {
     glGenFramebuffers(1, &resolve_fbo_);
     glBindFramebuffer(GL_FRAMEBUFFER, resolve_fbo_);
     glGenRenderbuffers(1, &resolve_color_);
     glBindRenderbuffer(GL_RENDERBUFFER, resolve_color_);
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA32F, width, height);
+    glRenderbufferStorage(GL_RENDERBUFFER, format_, width, height);
     glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, resolve_color_);
   }
   check_gl("creating a " + std::to_string(width) + "x" + std::to_string(height) + " framebuffer");

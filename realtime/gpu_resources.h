@@ -88,11 +88,12 @@ class MeshBuffers {
   GLsizei index_count_ = 0;
 };
 
-// Float colour (RGBA32F) plus depth; optionally multisampled, resolved on read. Without
-// multisampling the colour is a texture (color_texture()) that a display pass can sample.
+// Float colour (RGBA32F, or RGBA16F: the usual HDR target, half the memory traffic) plus depth;
+// optionally multisampled, resolved on read. Without multisampling the colour is a texture
+// (color_texture()) that a display pass can sample.
 class Framebuffer {
  public:
-  Framebuffer(int width, int height, int samples = 0);
+  Framebuffer(int width, int height, int samples = 0, GLenum color_format = GL_RGBA32F);
   ~Framebuffer();
   Framebuffer(const Framebuffer&) = delete;
   Framebuffer& operator=(const Framebuffer&) = delete;
@@ -105,6 +106,7 @@ class Framebuffer {
 
  private:
   int width_, height_, samples_;
+  GLenum format_;
   GLuint fbo_ = 0, color_ = 0, depth_ = 0, resolve_fbo_ = 0, resolve_color_ = 0;
 };
 

@@ -84,11 +84,11 @@ TEST(GlslBrdf, AgreesWithCoreBrdf) {
         expect_close(terms.at(x, y, 1), ggx_d(h.z, alpha), "D " + at);
         expect_close(terms.at(x, y, 2), ggx_g2(cl, cv, alpha), "G2 " + at);
         expect_close(terms.at(x, y, 3), cone_falloff(cone, cl), "cone " + at);
-        // The full BRDF from brdf.h's terms as its header comment defines it.
+        // The full BRDF: brdf.h's coat term plus its weighted base albedo.
         glm::vec3 albedo(0.9f, 0.5f, 0.1f);
-        float spec = ggx_d(h.z, alpha) * ggx_g2(cl, cv, alpha) * fresnel_dielectric(glm::dot(v, h), eta) / (4 * cl * cv);
-        float trans = (1 - fresnel_dielectric(cl, eta)) * (1 - fresnel_dielectric(cv, eta));
-        for (int k = 0; k < 3; ++k) expect_close(full.at(x, y, k), spec + trans * albedo[k] / kPi, "f " + at);
+        float spec = coat_specular(cl, cv, h.z, glm::dot(v, h), alpha, eta);
+        float base = base_diffuse_weight(cl, cv, eta);
+        for (int k = 0; k < 3; ++k) expect_close(full.at(x, y, k), spec + base * albedo[k], "f " + at);
       }
   }
 }

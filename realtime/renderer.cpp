@@ -267,30 +267,14 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background) {
   const glm::mat3 env_rotation = environment_rotation(scene.environment);
   glViewport(0, 0, camera.width, camera.height);
   glClearColor(0, 0, 0, 0);
+  glClearDepth(1.0);
+  glDepthMask(GL_TRUE);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   glDisable(GL_CULL_FACE);  // open meshes and the inside of the background both show
 
-  // Background: only the rotation of the view, with planes that hold the unit cube or sphere.
-  glDisable(GL_DEPTH_TEST);
-  glDepthMask(GL_FALSE);
-  Program& bg = background_program(background);
-  bg.use();
-  glm::mat4 rot_view = glm::mat4(glm::mat3(camera.view_matrix()));
-  bg.set("u_view_rotation_projection", camera.projection_matrix(0.05f, 10.0f) * rot_view);
-  bg.set("u_env_rotation", env_rotation);
-  bg.set("u_environment", 0);
-  environment_.bind(0);
-  if (background == Background::kSkybox) {
-    glBindVertexArray(empty_vao_);
-    glDrawArrays(GL_TRIANGLES, 0, 36);
-  } else {
-    glBindVertexArray(dome_vao_);
-    glDrawArrays(GL_TRIANGLES, 0, dome_vertices_);
-  }
-
+  // The mesh first, so that the background shades only the pixels it leaves (early depth test).
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
-  glDepthMask(GL_TRUE);
   float z_near, z_far;
   clip_planes(camera, data_.bounds_center, data_.bounds_radius, z_near, z_far);
   Program& p = program(mode);
@@ -334,6 +318,29 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background) {
     p.set("u_use_ao", mode == Mode::kIbl ? 1 : 0);
   }
   mesh_.draw();
+
+  // Background: its geometry is clipped as usual but lands at depth 1 (the depth range), so it only
+  // shades the pixels where the mesh left the clear depth.
+  glDepthFunc(GL_LEQUAL);
+  glDepthMask(GL_FALSE);
+  glDepthRange(1.0, 1.0);
+  Program& bg = background_program(background);
+  bg.use();
+  glm::mat4 rot_view = glm::mat4(glm::mat3(camera.view_matrix()));
+  bg.set("u_view_rotation_projection", camera.projection_matrix(0.05f, 10.0f) * rot_view);
+  bg.set("u_env_rotation", env_rotation);
+  bg.set("u_environment", 0);
+  environment_.bind(0);
+  if (background == Background::kSkybox) {
+    glBindVertexArray(empty_vao_);
+    glDrawArrays(GL_TRIANGLES, 0, 36);
+  } else {
+    glBindVertexArray(dome_vao_);
+    glDrawArrays(GL_TRIANGLES, 0, dome_vertices_);
+  }
+  glDepthRange(0.0, 1.0);
+  glDepthMask(GL_TRUE);
+  glDepthFunc(GL_LESS);
   glBindVertexArray(0);
   check_gl(std::string("drawing mode ") + to_string(mode));
 }

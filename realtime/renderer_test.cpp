@@ -138,6 +138,36 @@ TEST(Render, IblFurnaceWithCoatMatchesTheMaterialAlbedo) {
   EXPECT_LE(hi, 1.01f);  // never more light out than in
 }
 
+// The same furnace with the data the real baker writes (`bake ibl` on a white cube, AO traced on
+// the convex sphere, so 1): the contract between the two, end to end.
+TEST(Render, IblFurnaceWithBakeIblOutput) {
+  const fs::path bake = fs::path(ENVMAP_BIN_DIR) / "bake";
+  if (!fs::exists(bake)) GTEST_SKIP() << bake << " is not built";
+  fs::path dir = fresh_dir("furnace_bake");
+  CubeMap white = constant_cubemap(glm::vec3(1.0f), 16);
+  save_cubemap(dir / "cube", white);
+  write_obj(dir / "mesh.obj", sphere_mesh(0.05f, 24));
+  std::string cmd = bake.string() + " ibl " + (dir / "cube").string() + " --mesh " + (dir / "mesh.obj").string() + " --ao-out " +
+                    (dir / "mesh.ao.json").string() + " --out " + (dir / "ibl").string() + " --samples 64 >/dev/null 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  SceneSpec spec;
+  spec.material = R"({"base_color": [1, 1, 1], "roughness": 0.3, "ior": 1.0})";
+  spec.lights = "[]";
+  spec.environment = R"({"cube": "cube", "ibl": "ibl"})";
+  write_text(dir / "scene.json", scene_text(spec));
+  Image img = render(dir / "scene.json", Mode::kIbl);
+  int mesh = 0;
+  double worst = 0.0;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x)
+      if (img.at(x, y, 3) > 0.5f) {
+        ++mesh;
+        worst = std::max(worst, std::abs(double(img.at(x, y, 1)) - 1.0));
+      }
+  EXPECT_GT(mesh, 1000);
+  EXPECT_LT(worst, 0.01);
+}
+
 TEST(Render, AmbientOcclusionScalesOnlyTheEnvironment) {
   fs::path dir = fresh_dir("ao");
   SceneSpec spec;

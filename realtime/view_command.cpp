@@ -165,7 +165,7 @@ int run_view(Args& args) {
       continue;
     }
     if (!fb || fb->width() != w || fb->height() != h) {
-      fb = std::make_unique<Framebuffer>(w, h, 0);
+      fb = std::make_unique<Framebuffer>(w, h, 0, GL_RGBA16F);
       s.controls.set_viewport(w, h);
     }
     auto now = std::chrono::steady_clock::now();

@@ -34,15 +34,20 @@ float ggx_g2(float n_dot_l, float n_dot_v, float alpha) {
 }
 
 // f(l, v) of core/brdf.h: GGX coat plus the diffuse base seen through the coat twice. Zero below
-// the horizon on either side. alpha is already roughness_to_alpha(roughness).
-vec3 tissue_brdf(vec3 n, vec3 l, vec3 v, vec3 albedo, float alpha, float eta) {
+// the horizon on either side. alpha is already roughness_to_alpha(roughness). `view_transmission`
+// is 1 - F(n.v), the same for every light, so a light loop computes it once.
+vec3 tissue_brdf_t(vec3 n, vec3 l, vec3 v, vec3 albedo, float alpha, float eta, float view_transmission) {
   float n_dot_l = dot(n, l), n_dot_v = dot(n, v);
   if (n_dot_l <= 0.0 || n_dot_v <= 0.0) return vec3(0.0);
   vec3 h = normalize(l + v);
   float spec = ggx_d(dot(n, h), alpha) * ggx_g2(n_dot_l, n_dot_v, alpha) * fresnel_dielectric(dot(v, h), eta) /
                (4.0 * n_dot_l * n_dot_v);
-  float transmission = (1.0 - fresnel_dielectric(n_dot_l, eta)) * (1.0 - fresnel_dielectric(n_dot_v, eta));
+  float transmission = (1.0 - fresnel_dielectric(n_dot_l, eta)) * view_transmission;
   return vec3(spec) + transmission * albedo / PI;
+}
+
+vec3 tissue_brdf(vec3 n, vec3 l, vec3 v, vec3 albedo, float alpha, float eta) {
+  return tissue_brdf_t(n, l, v, albedo, alpha, eta, 1.0 - fresnel_dielectric(dot(n, v), eta));
 }
 
 // Irradiance from the `bake ibl` coefficients: E(n) = sum_i sh[i] p_i(n), n in the environment frame.

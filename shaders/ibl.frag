@@ -35,8 +35,9 @@ void main() {
   vec3 albedo = base_albedo(v_uv);
   float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
 
+  float view_transmission = 1.0 - fresnel_dielectric(n_dot_v, u_eta);
   vec3 irradiance = max(sh9_irradiance(u_sh9, u_env_rotation * n), vec3(0.0));
-  vec3 diffuse = irradiance * albedo / PI * ((1.0 - fresnel_dielectric(n_dot_v, u_eta)) * u_coat_transmission);
+  vec3 diffuse = irradiance * albedo / PI * (view_transmission * u_coat_transmission);
 
   float sqrt_alpha = sqrt(u_alpha);
   vec3 r = u_env_rotation * reflect(-v, n);
@@ -49,7 +50,7 @@ void main() {
     vec3 l;
     vec3 e = light_arriving(i, v_position, l);
     float n_dot_l = dot(n, l);
-    if (n_dot_l > 0.0) color += tissue_brdf(n, l, v, albedo, u_alpha, u_eta) * e * n_dot_l;
+    if (n_dot_l > 0.0) color += tissue_brdf_t(n, l, v, albedo, u_alpha, u_eta, view_transmission) * e * n_dot_l;
   }
   out_color = vec4(color, 1.0);
 }
