@@ -200,6 +200,8 @@ std::vector<CubeMap> prefilter_ggx(const CubeMap& cube, const PrefilterOptions& 
       float lod = float(std::max(0.0, 0.5 * std::log2(sample_sr / texel_sr) + 1.0));
       samples.push_back({l, l.z, lod});
     }
+    // Too few samples can all fall below the horizon: keep at least the mirror direction.
+    if (samples.empty()) samples.push_back({glm::vec3(0.0f, 0.0f, 1.0f), 1.0f, 0.0f});
     double total = 0.0;
     for (const auto& s : samples) total += s.weight;
     CubeMap dst;

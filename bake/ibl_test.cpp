@@ -249,7 +249,16 @@ TEST(IblPrefilter, MatchesBruteForceGgxConvolution) {
         }
     // Filtered importance sampling blurs slightly more than the exact lobe: allow 3% mean.
     EXPECT_LT(err_sum / count, 0.03) << "level " << level << " alpha " << alpha;
+    std::cout << "prefilter level " << level << " (alpha " << alpha << "): mean relative error " << err_sum / count << "\n";
   }
+}
+
+TEST(IblPrefilter, OneSampleStaysFinite) {
+  // A single Hammersley sample at alpha = 1 reflects exactly onto the horizon.
+  auto mips = prefilter_ggx(constant_cubemap(glm::vec3(0.5f), 16), {1, 1});
+  for (const auto& m : mips)
+    for (int f = 0; f < 6; ++f)
+      for (float v : m.faces[f].pixels) ASSERT_NEAR(v, 0.5f, 1e-6f);
 }
 
 TEST(IblPrefilter, ResampleKeepsConstantAndIdentity) {
