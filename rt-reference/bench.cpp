@@ -295,7 +295,7 @@ int run_bench(Args& args) {
     j["env_source"] = "scene";
   }
   CropResult env_ref = render_crop(*rs_is, cx, cy, cs, 303, uint64_t(std::max(256.0, 1e6 / (cs * cs))), threads);
-  const double budget = std::max(0.5, 64 * env_ref.seconds / env_ref.spp);  // the time of about 64 spp with IS
+  const double budget = std::max(2.0, 64 * env_ref.seconds / env_ref.spp);  // >= 2 s: timer noise stays small
   CropResult a = render_crop(*rs_is, cx, cy, cs, 404, 1u << 30, 1, budget);
   CropResult b = render_crop(*rs_bsdf, cx, cy, cs, 505, 1u << 30, 1, budget);
   double rmse_is = rmse_against(a.image, env_ref.image), rmse_bsdf = rmse_against(b.image, env_ref.image);
