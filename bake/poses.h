@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "intrinsics.h"
 
 namespace envmap {
@@ -34,6 +36,11 @@ struct SequenceTruth {
   std::filesystem::path panorama;  // resolved
 };
 
+// Strict: errors name the file and the key ("frames[2].R: expected 9 numbers"); R must be a
+// rotation. Other top-level keys (the options) are allowed.
 SequenceTruth read_poses(const std::filesystem::path& path);
+// Writes poses.json atomically; `extra` holds further top-level keys ("motion", options).
+// truth.panorama is written relative to the file's folder.
+void write_poses(const std::filesystem::path& path, const SequenceTruth& truth, const nlohmann::json& extra);
 
 }  // namespace envmap

@@ -31,6 +31,25 @@ Common options:
   --seed S         random seed (default 1)
   --threads T      worker threads, 0 = all (default 0); the output does not depend on it
 
+Sequence options (see bake/synth.h for the cavity and why every homography is exact):
+  --frames N        frame count (default 10)
+  --motion M        pan (default): sideways over the cavity's flat wall, slight yaw/roll drift;
+                    rotate: pure rotation about the cavity centre (cone of at most 20 deg + roll);
+                    forward: along the optical axis towards the flat wall;
+                    shake: the pan at half speed plus hand tremor (rotation and translation);
+                    static: a still camera (with --instruments 2 unless given)
+  --overlap F       consecutive-frame overlap, 0.05..0.98 (default 0.65; rotate caps its cone)
+  --noise SIGMA     Gaussian sensor noise on the 8-bit [0, 1] scale (default 0.01)
+  --blur PX         motion-blur length in pixels along the image motion (default 0)
+  --exposure X      gain on the radiance; < 1 darker (default 1)
+  --highlights X    specular strength of the wet surface (default 1; 0 = none)
+  --contrast X      texture contrast about the mean tissue colour (default 1)
+  --instruments N   grey tool shafts crossing the view, 0..8 (default 0)
+  --width W --height H   frame size (default 640x480); K scales with it
+  --panorama-width W     panorama.exr width, height W/2 (default 512)
+  --panorama-only FILE   write only the cavity panorama (half-float EXR) to FILE, no frames
+  Homographies map undistorted pixels of a frame to undistorted pixels of frame 0.
+
 --liver options:
   --grid N         quads per cube face edge: 12 N^2 triangles (default 32: 12288)
   --texture-tile T albedo atlas tile size: the PNG is 3T x 2T (default 320)
@@ -53,7 +72,6 @@ int run_synth(Args& a) {
     int tile = int(a.get_int("--texture-tile", 320, 16, 2048));
     a.finish();
     ensure_dir(out);
-    (void)threads;
     Mesh m = make_liver_mesh(seed, grid);
     write_obj(out / "liver.obj", m);
     write_image(out / "liver_albedo.png", make_liver_albedo(seed, tile));
@@ -61,7 +79,40 @@ int run_synth(Args& a) {
               << (out / "liver_albedo.png").string() << " (" << 3 * tile << "x" << 2 * tile << ")\n";
     return 0;
   }
-  throw Error("bake synth", "only --liver is built so far");
+  if (chessboard) throw Error("--chessboard", "not built yet");
+  SequenceOptions o;
+  fs::path out = a.get("--out", "synth");
+  o.frames = int(a.get_int("--frames", o.frames, 1, 1000));
+  o.motion = a.get("--motion", o.motion);
+  o.overlap = a.get_double("--overlap", o.overlap, 0.05, 0.98);
+  o.noise = a.get_double("--noise", o.noise, 0.0, 0.5);
+  o.blur = a.get_double("--blur", o.blur, 0.0, 200.0);
+  o.exposure = a.get_double("--exposure", o.exposure, 0.0, 100.0);
+  o.highlights = a.get_double("--highlights", o.highlights, 0.0, 100.0);
+  o.contrast = a.get_double("--contrast", o.contrast, 0.0, 10.0);
+  o.instruments = int(a.get_int("--instruments", o.motion == "static" ? 2 : 0, 0, 8));
+  o.width = int(a.get_int("--width", o.width, 64, 4096));
+  o.height = int(a.get_int("--height", o.height, 48, 4096));
+  o.panorama_width = int(a.get_int("--panorama-width", o.panorama_width, 16, 8192)) / 2 * 2;
+  o.seed = seed;
+  o.threads = threads;
+  const std::string pano_only = a.get("--panorama-only", "");
+  a.finish();
+  if (!pano_only.empty()) {
+    // Only the cavity's environment (e.g. scenes/liver/cavity.exr), half float.
+    require_writable_parent(pano_only);
+    Image pano = make_cavity_panorama(o, o.panorama_width);
+    write_image(pano_only, pano, WriteOptions{true});
+    std::cout << "wrote " << pano_only << " (" << pano.width << "x" << pano.height << ")\n";
+    return 0;
+  }
+  ensure_dir(out);
+  Sequence s = make_sequence(o);
+  write_sequence(out.string(), s);
+  std::cout << "wrote " << s.frames.size() << " frames (" << o.width << "x" << o.height << ", motion " << o.motion
+            << "), camera.json, poses.json, panorama.exr (" << s.panorama.width << "x" << s.panorama.height << ") to "
+            << out.string() << "\n";
+  return 0;
 }
 
 CommandRegistration reg{{"synth", "synthetic ground truth: liver mesh, laparoscope sequence, chessboards", kUsage,

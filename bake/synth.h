@@ -51,7 +51,7 @@ struct SequenceOptions {
   double contrast = 1.0;       // texture contrast about the mean tissue colour
   int instruments = 0;         // grey tool shafts crossing the view (any motion)
   int width = 640, height = 480;
-  int panorama_width = 1024;   // equirect, height = width / 2
+  int panorama_width = 512;    // equirect, height = width / 2
   uint32_t seed = 1;
   int threads = 0;             // 0 = all
 };

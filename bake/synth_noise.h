@@ -57,9 +57,24 @@ inline float fbm(glm::vec3 p, uint32_t seed, int octaves) {
   return sum / norm;
 }
 
+// fbm with every octave's domain rotated (no lattice-aligned streaks on axis-aligned planes).
+inline float fbm_rotated(glm::vec3 p, uint32_t seed, int octaves) {
+  float sum = 0.0f, amp = 0.5f, norm = 0.0f;
+  for (int i = 0; i < octaves; ++i) {
+    // A fixed rotation (about (1, 1, 1)-ish, ~50 degrees), applied before each octave.
+    p = glm::vec3(0.60f * p.x - 0.48f * p.y + 0.64f * p.z, 0.80f * p.x + 0.36f * p.y - 0.48f * p.z,
+                  0.00f * p.x + 0.80f * p.y + 0.60f * p.z);
+    sum += amp * value_noise(p, seed + uint32_t(i) * 1013U);
+    norm += amp;
+    amp *= 0.5f;
+    p = p * 2.03f + glm::vec3(17.1f, 5.3f, 11.7f);
+  }
+  return sum / norm;
+}
+
 // Thin branching lines: 1 on the ridge where the noise crosses zero, falling to 0 at `width`.
-inline float ridge_lines(const glm::vec3& p, uint32_t seed, float width) {
-  float n = std::abs(fbm(p, seed, 3));
+inline float ridge_lines(const glm::vec3& p, uint32_t seed, float width, bool rotated = false) {
+  float n = std::abs(rotated ? fbm_rotated(p, seed, 3) : fbm(p, seed, 3));
   float t = 1.0f - n / width;
   return t > 0.0f ? t * t : 0.0f;
 }

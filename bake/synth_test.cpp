@@ -1,9 +1,13 @@
 // Tests of `bake synth`: the committed default scene, determinism, the ground truth's geometry.
+#include <iostream>
 #include <map>
 #include <tuple>
 
 #include <gtest/gtest.h>
 
+#include "cubemap.h"
+#include "error.h"
+#include "json_reader.h"
 #include "mesh.h"
 #include "scene.h"
 #include "synth.h"
@@ -76,4 +80,147 @@ TEST(SynthLiver, AlbedoDeterministicAndDarkRed) {
   EXPECT_GT(mean.r, 2.0f * mean.g);
   EXPECT_GT(mean.r, 2.0f * mean.b);
   EXPECT_LT(mean.r, 0.5f);
+}
+
+// ---- the sequence --------------------------------------------------------------------------------
+
+#include <opencv2/calib3d.hpp>
+
+namespace {
+
+SequenceOptions small_sequence(const std::string& motion, int frames = 3) {
+  SequenceOptions o;
+  o.motion = motion;
+  o.frames = frames;
+  o.width = 160;
+  o.height = 120;
+  o.panorama_width = 64;
+  return o;
+}
+
+cv::Matx33d matx(const std::array<double, 9>& a) { return cv::Matx33d(a.data()); }
+
+cv::Mat camera_matrix(const Intrinsics& k) { return (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1); }
+cv::Mat dist_coeffs(const Intrinsics& k) { return cv::Mat(std::vector<double>(k.distortion.begin(), k.distortion.end()), true); }
+
+cv::Point2d undistort(const Intrinsics& k, const cv::Point2d& p) {
+  std::vector<cv::Point2d> in{p}, out;
+  cv::Mat K = camera_matrix(k);
+  cv::undistortPoints(in, out, K, dist_coeffs(k), cv::noArray(), K,
+                      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 200, 1e-14));
+  return out[0];
+}
+
+}  // namespace
+
+TEST(SynthSequence, DeterministicForSeedAndThreads) {
+  SequenceOptions o = small_sequence("pan", 2);
+  o.threads = 1;
+  Sequence a = make_sequence(o);
+  o.threads = 3;
+  Sequence b = make_sequence(o);
+  o.seed = 2;
+  Sequence c = make_sequence(o);
+  ASSERT_EQ(a.frames.size(), 2u);
+  EXPECT_EQ(a.frames[1].pixels, b.frames[1].pixels);
+  EXPECT_EQ(a.panorama.pixels, b.panorama.pixels);
+  EXPECT_NE(a.frames[1].pixels, c.frames[1].pixels);
+  EXPECT_NE(a.panorama.pixels, c.panorama.pixels);
+  // The field stop: black corners, lit centre.
+  EXPECT_EQ(a.frames[0].rgb(0, 0), glm::vec3(0.0f));
+  EXPECT_GT(a.frames[0].rgb(80, 60).r, 0.02f);
+}
+
+TEST(SynthSequence, PosesRoundTrip) {
+  Sequence s = make_sequence(small_sequence("shake", 3));
+  fs::path dir = fs::temp_directory_path() / "envmap_synth_poses_test";
+  fs::create_directories(dir);
+  write_poses(dir / "poses.json", s.truth, s.options);
+  SequenceTruth t = read_poses(dir / "poses.json");
+  ASSERT_EQ(t.frames.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(t.frames[i].file, s.truth.frames[i].file);
+    EXPECT_EQ(t.frames[i].R, s.truth.frames[i].R);
+    EXPECT_EQ(t.frames[i].t, s.truth.frames[i].t);
+    EXPECT_EQ(t.frames[i].homography_to_ref, s.truth.frames[i].homography_to_ref);
+  }
+  EXPECT_EQ(t.camera.fx, s.truth.camera.fx);
+  EXPECT_EQ(t.camera.distortion, s.truth.camera.distortion);
+  EXPECT_EQ(t.panorama, dir / "panorama.exr");
+  // A reflection is not a rotation.
+  nlohmann::json j = read_json_file(dir / "poses.json");
+  j["frames"][1]["R"] = {1, 0, 0, 0, 1, 0, 0, 0, -1};
+  write_json_file(dir / "bad.json", j);
+  EXPECT_THROW(read_poses(dir / "bad.json"), Error);
+  fs::remove_all(dir);
+}
+
+// Cast a ray through a pixel of frame i (the renderer's own ray cast), project the surface point
+// into frame 0 with OpenCV's camera model, and check that homography_to_ref maps the undistorted
+// pixel of frame i onto the undistorted pixel of frame 0.
+TEST(SynthSequence, HomographyToRefIsExact) {
+  for (const char* motion : {"pan", "rotate", "forward", "shake"}) {
+    SequenceOptions o = small_sequence(motion, 3);
+    Sequence s = make_sequence(o);
+    const Intrinsics& k = s.truth.camera;
+    cv::Matx33d R0 = matx(s.truth.frames[0].R);
+    cv::Vec3d t0(s.truth.frames[0].t.data());
+    int checked = 0;
+    double worst = 0;
+    for (size_t i = 1; i < s.truth.frames.size(); ++i) {
+      cv::Matx33d Ri = matx(s.truth.frames[i].R), H = matx(s.truth.frames[i].homography_to_ref);
+      cv::Vec3d ti(s.truth.frames[i].t.data()), C = -(Ri.t() * ti);
+      for (int y = 10; y < o.height; y += 15)
+        for (int x = 10; x < o.width; x += 15) {
+          cv::Vec3d hit;
+          if (!cavity_hit(o, C, Ri.t() * pixel_to_ray(k, x, y), hit)) continue;
+          cv::Vec3d pc = R0 * hit + t0;
+          if (pc[2] <= 0) continue;
+          std::vector<cv::Point3d> obj{cv::Point3d(hit[0], hit[1], hit[2])};
+          std::vector<cv::Point2d> img;
+          cv::Mat rvec;
+          cv::Rodrigues(cv::Mat(R0), rvec);
+          cv::projectPoints(obj, rvec, cv::Mat(t0), camera_matrix(k), dist_coeffs(k), img);
+          if (img[0].x < 0 || img[0].y < 0 || img[0].x > o.width - 1 || img[0].y > o.height - 1) continue;
+          cv::Point2d ui = undistort(k, {double(x), double(y)}), u0 = undistort(k, img[0]);
+          cv::Vec3d m = H * cv::Vec3d(ui.x, ui.y, 1.0);
+          double err = std::hypot(m[0] / m[2] - u0.x, m[1] / m[2] - u0.y);
+          worst = std::max(worst, err);
+          ++checked;
+        }
+    }
+    EXPECT_GT(checked, 10) << motion;
+    EXPECT_LT(worst, 0.01) << motion;
+    std::cout << motion << ": " << checked << " points, worst " << worst << " px\n";
+  }
+}
+
+TEST(SynthSequence, TranslationBeyondTheFlatWallIsRefused) {
+  SequenceOptions o = small_sequence("pan", 40);
+  o.overlap = 0.1;
+  EXPECT_THROW(make_sequence(o), Error);
+}
+
+// Seen from the cavity centre, a frame and the panorama show the same radiance (the frame divided
+// by the scope's cos^2 beam).
+TEST(SynthSequence, PanoramaMatchesFrameFromTheCentre) {
+  SequenceOptions o = small_sequence("rotate", 1);
+  o.noise = 0;
+  o.highlights = 0;
+  o.panorama_width = 512;
+  Sequence s = make_sequence(o);
+  const Intrinsics& k = s.truth.camera;
+  cv::Matx33d R = matx(s.truth.frames[0].R);
+  double sum_rel = 0;
+  int n = 0;
+  for (int y = 30; y < 90; y += 6)
+    for (int x = 40; x < 120; x += 6) {
+      cv::Vec3d rc = pixel_to_ray(k, x, y), d = R.t() * rc;
+      glm::vec2 uv = equirect_uv(glm::vec3(float(d[0]), float(d[1]), float(d[2])));
+      glm::vec3 pano = s.panorama.bilinear_rgb(uv.x * s.panorama.width, uv.y * s.panorama.height);
+      glm::vec3 frame = s.frames[0].rgb(x, y) / float(rc[2] * rc[2]);
+      sum_rel += std::abs(frame.r - pano.r) / pano.r;
+      ++n;
+    }
+  EXPECT_LT(sum_rel / n, 0.05);
 }
