@@ -63,6 +63,8 @@ int run_render(Args& args) {
   if (fs::equivalent(out, scene_file, ec)) throw Error(out.string(), "refusing to overwrite the scene file");
 
   const Scene scene = load_scene(scene_file);
+  for (const fs::path& input : {scene.mesh.obj, scene.material.base_texture, scene.environment.path})
+    if (!input.empty() && fs::equivalent(out, input, ec)) throw Error(out.string(), "refusing to overwrite an input of the scene");
   const auto rs = load_render_scene(scene, settings);
   RenderKey key{scene.camera.width, scene.camera.height, job.seed, render_hash(scene, settings), spp};
   uint64_t first, end;
