@@ -252,6 +252,23 @@ TEST_F(FramesBadInput, VideoThatDoesNotOpen) {
   expect_refused((dir / "broken.mp4").string(), {(dir / "broken.mp4").string(), "cannot open as a video"});
 }
 
+TEST_F(FramesBadInput, VideoWithZeroFrames) {
+  fs::path video = dir / "empty.avi";
+  {
+    cv::VideoWriter w(video.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 25, cv::Size(320, 240));
+    if (!w.isOpened()) GTEST_SKIP() << "no MJPG writer in this OpenCV";
+  }
+  ASSERT_TRUE(fs::exists(video));
+  fs::path out = dir / "out";
+  auto r = run_bake("frames '" + video.string() + "' --out '" + out.string() + "'", dir);
+  EXPECT_NE(r.code, 0);
+  EXPECT_EQ(line_count(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find(video.string()), std::string::npos) << r.err;
+  // Depending on the demuxer, an empty container either does not open or yields no frame.
+  EXPECT_TRUE(r.err.find("holds no frames") != std::string::npos || r.err.find("cannot open") != std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out / "frames.json"));
+}
+
 TEST_F(FramesBadInput, MissingInputAndEmptyFolder) {
   expect_refused((dir / "nope.mp4").string(), {(dir / "nope.mp4").string(), "no such"});
   fs::create_directories(dir / "empty");
