@@ -73,7 +73,7 @@ std::vector<cv::Point2f> find_board(const cv::Mat1b& gray, cv::Size board) {
 namespace {
 
 struct Detected {
-  std::string file;
+  size_t view = 0;  // index into Calibration::views
   std::vector<cv::Point2f> corners;
 };
 
@@ -157,7 +157,7 @@ Calibration calibrate_photos(const std::vector<fs::path>& photos, const Calibrat
     v.file = photos[i].string();
     auto corners = find_board(grays[i], opt.board);
     v.found = !corners.empty();
-    if (v.found) found.push_back({v.file, std::move(corners)});
+    if (v.found) found.push_back({i, std::move(corners)});
     cal.views.push_back(v);
   }
   const std::string board = std::to_string(opt.board.width) + "x" + std::to_string(opt.board.height);
@@ -167,7 +167,7 @@ Calibration calibrate_photos(const std::vector<fs::path>& photos, const Calibrat
                     " photos: check --board");
   if (found.size() < 3) {
     std::string names;
-    for (const auto& d : found) names += (names.empty() ? "" : ", ") + d.file;
+    for (const auto& d : found) names += (names.empty() ? "" : ", ") + cal.views[d.view].file;
     throw Error(set_name, "the " + board + " board was found in only " + std::to_string(found.size()) +
                                                       " photo(s) (" + names + "); calibration needs at least 3 views");
   }
@@ -176,11 +176,6 @@ Calibration calibrate_photos(const std::vector<fs::path>& photos, const Calibrat
   for (const auto& d : found) used.push_back(&d);
   Solve s = run_calibration(used, opt, size);
   cal.iterations = 1;
-  auto view_of = [&](const std::string& file) -> CalibrationView& {
-    for (auto& v : cal.views)
-      if (v.file == file) return v;
-    throw Error(file, "internal: view missing");
-  };
   // Reject and recalibrate until no view stands out (bounded: each round removes at least one).
   for (int round = 0; round < 5; ++round) {
     auto out = outlier_views(s.per_view);
@@ -188,7 +183,7 @@ Calibration calibrate_photos(const std::vector<fs::path>& photos, const Calibrat
     std::vector<const Detected*> keep;
     for (size_t i = 0; i < used.size(); ++i) {
       if (std::find(out.begin(), out.end(), i) != out.end()) {
-        auto& v = view_of(used[i]->file);
+        auto& v = cal.views[used[i]->view];
         v.rejected = true;
         v.error_px = s.per_view[i];
       } else {
@@ -199,7 +194,7 @@ Calibration calibrate_photos(const std::vector<fs::path>& photos, const Calibrat
     s = run_calibration(used, opt, size);
     ++cal.iterations;
   }
-  for (size_t i = 0; i < used.size(); ++i) view_of(used[i]->file).error_px = s.per_view[i];
+  for (size_t i = 0; i < used.size(); ++i) cal.views[used[i]->view].error_px = s.per_view[i];
 
   Intrinsics& k = cal.camera;
   k.width = size.width;

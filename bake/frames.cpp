@@ -272,7 +272,7 @@ FramesResult extract_frames(const fs::path& input, const fs::path& out_dir, cons
 
   // Pass 1: analyse every k-th frame at low resolution.
   const long long announced = src.announced();
-  const int step = announced > kMaxAnalysed ? int((announced + kMaxAnalysed - 1) / kMaxAnalysed) : 1;
+  int step = announced > kMaxAnalysed ? int((announced + kMaxAnalysed - 1) / kMaxAnalysed) : 1;
   std::vector<Analysed> an;
   FramesResult res;
   cv::Mat3b frame;
@@ -299,6 +299,15 @@ FramesResult extract_frames(const fs::path& input, const fs::path& out_dir, cons
     a.stop = detect_field_stop(frame);
     a.glare_ok = highlight_mask(small);
     an.push_back(std::move(a));
+    // A header that under-announces its length must not grow the analysis without bound: thin
+    // to every other analysed frame and double the step.
+    if (an.size() >= size_t(2 * kMaxAnalysed)) {
+      step *= 2;
+      std::vector<Analysed> kept;
+      for (auto& x : an)
+        if (x.index % step == 0) kept.push_back(std::move(x));
+      an = std::move(kept);
+    }
   }
   res.source_frames = int(src.position());
   if (an.empty()) throw Error(input.string(), src.is_video() ? "video holds no frames" : "no frames");
