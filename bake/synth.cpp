@@ -50,6 +50,12 @@ Sequence options (see bake/synth.h for the cavity and why every homography is ex
   --panorama-only FILE   write only the cavity panorama (half-float EXR) to FILE, no frames
   Homographies map undistorted pixels of a frame to undistorted pixels of frame 0.
 
+--chessboard options:
+  --views N         photos, 3..100 (default 14), varied tilts (up to 35 deg) and placements
+  --noise SIGMA     Gaussian noise on the 8-bit [0, 1] scale (default 0.01)
+  --supersample S   S x S samples on pixels crossed by an edge (default 4)
+  --width W --height H   photo size (default 640x480), the same camera as the sequence
+
 --liver options:
   --grid N         quads per cube face edge: 12 N^2 triangles (default 32: 12288)
   --texture-tile T albedo atlas tile size: the PNG is 3T x 2T (default 320)
@@ -79,7 +85,24 @@ int run_synth(Args& a) {
               << (out / "liver_albedo.png").string() << " (" << 3 * tile << "x" << 2 * tile << ")\n";
     return 0;
   }
-  if (chessboard) throw Error("--chessboard", "not built yet");
+  if (chessboard) {
+    ChessboardOptions c;
+    fs::path out = a.get("--out", "synth_chessboard");
+    c.views = int(a.get_int("--views", c.views, 3, 100));
+    c.noise = a.get_double("--noise", c.noise, 0.0, 0.5);
+    c.supersample = int(a.get_int("--supersample", c.supersample, 1, 16));
+    c.width = int(a.get_int("--width", c.width, 64, 4096));
+    c.height = int(a.get_int("--height", c.height, 48, 4096));
+    c.seed = seed;
+    c.threads = threads;
+    a.finish();
+    ensure_dir(out);
+    ChessboardSet set = make_chessboards(c);
+    write_chessboards(out.string(), set, c);
+    std::cout << "wrote " << set.photos.size() << " chessboard photos (" << c.width << "x" << c.height
+              << ", 9x6 inner corners, 10 mm), camera.json and views.json to " << out.string() << "\n";
+    return 0;
+  }
   SequenceOptions o;
   fs::path out = a.get("--out", "synth");
   o.frames = int(a.get_int("--frames", o.frames, 1, 1000));

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "color.h"
 #include "cubemap.h"
 #include "error.h"
 #include "json_reader.h"
@@ -223,4 +224,53 @@ TEST(SynthSequence, PanoramaMatchesFrameFromTheCentre) {
       ++n;
     }
   EXPECT_LT(sum_rel / n, 0.05);
+}
+
+// ---- chessboards ---------------------------------------------------------------------------------
+
+#include <opencv2/imgproc.hpp>
+
+TEST(SynthChessboard, DeterministicAndSeedDependent) {
+  ChessboardOptions o;
+  o.views = 2;
+  o.width = 320;
+  o.height = 240;
+  o.supersample = 2;
+  ChessboardSet a = make_chessboards(o), b = make_chessboards(o);
+  o.seed = 9;
+  ChessboardSet c = make_chessboards(o);
+  EXPECT_EQ(a.photos[1].pixels, b.photos[1].pixels);
+  EXPECT_NE(a.photos[1].pixels, c.photos[1].pixels);
+}
+
+// The true camera projects the board corners where OpenCV's detector finds them.
+TEST(SynthChessboard, CornersWhereTheTrueCameraProjectsThem) {
+  ChessboardOptions o;
+  o.views = 6;
+  ChessboardSet s = make_chessboards(o);
+  const cv::Size pattern(o.cols, o.rows);
+  std::vector<cv::Point3f> obj = board_corners(o);
+  int good = 0;
+  for (size_t v = 0; v < s.photos.size(); ++v) {
+    const Image& im = s.photos[v];
+    cv::Mat grey(im.height, im.width, CV_8U);
+    for (int y = 0; y < im.height; ++y)
+      for (int x = 0; x < im.width; ++x) grey.at<uint8_t>(y, x) = uint8_t(std::lround(255.0f * linear_to_srgb(im.at(x, y, 1))));
+    std::vector<cv::Point2f> found;
+    if (!cv::findChessboardCorners(grey, pattern, found, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) continue;
+    cv::cornerSubPix(grey, found, cv::Size(5, 5), cv::Size(-1, -1),
+                     cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 50, 1e-3));
+    std::vector<cv::Point2f> truth;
+    cv::projectPoints(obj, s.rvecs[v], s.tvecs[v], camera_matrix(s.camera), dist_coeffs(s.camera), truth);
+    // The detector may start from either end of the (symmetric) board.
+    double fwd = 0, rev = 0;
+    for (size_t i = 0; i < truth.size(); ++i) {
+      fwd = std::max(fwd, double(cv::norm(found[i] - truth[i])));
+      rev = std::max(rev, double(cv::norm(found[truth.size() - 1 - i] - truth[i])));
+    }
+    double worst = std::min(fwd, rev);
+    std::cout << "view " << v << ": worst corner " << worst << " px\n";
+    good += worst < 0.3;
+  }
+  EXPECT_GE(good, 5);
 }
