@@ -24,11 +24,13 @@ namespace envmap {
 namespace {
 
 const char* kUsage =
-    "SCENE.json --out DIR [--truth-spp N] [--spp-list 1,4,16,64,256,1024] [--modes local,seed,ibl,ibl-noao]\n"
+    "SCENE.json --out DIR [--truth-spp N] [--spp-list 1,4,16,64,256] [--modes local,seed,ibl,ibl-noao]\n"
     "                   [--bench-frames N] [--threads T]\n"
-    "  --truth-spp N     samples per pixel of the truth (default 4096: its FLIP noise floor is far\n"
-    "                    below the errors being measured, and it renders in minutes on 2 cores)\n"
-    "  --spp-list L      the path tracer's curve (default 1,4,16,64,256,1024; seed 2, the truth uses 1)\n"
+    "  --truth-spp N     samples per pixel of the truth (default 1024: about 8 minutes for the 512^2\n"
+    "                    default scene on 2 cores; its noise is 4x below the 64-spp curve point, and\n"
+    "                    the pt_256 row bounds it: FLIP(pt_256, truth) >= the truth's own share)\n"
+    "  --spp-list L      the path tracer's curve (default 1,4,16,64,256; seed 2, the truth uses 1).\n"
+    "                    The full study: --truth-spp 4096 --spp-list 1,4,16,64,256,1024\n"
     "  --modes L         realtime modes, each rendered and benched (default local,seed,ibl,ibl-noao)\n"
     "  --bench-frames N  frames per realtime bench (default 30)\n"
     "Writes DIR/truth.exr, pt_<spp>.exr, realtime_<mode>.exr, a tone-mapped PNG and a FLIP map PNG of\n"
@@ -122,7 +124,7 @@ void write_gnuplot(const fs::path& dir, const std::string& metric, const std::st
   gp << "set datafile separator ','\n"
         "set logscale xy\n"
         "set grid\n"
-        "set key outside right top\n"
+        "set key top right box opaque\n"
         "set xlabel 'time per image (s)'\n"
         "set ylabel '" << label << " against the truth (object pixels)'\n"
         "set title 'Speed against accuracy'\n";
@@ -130,7 +132,8 @@ void write_gnuplot(const fs::path& dir, const std::string& metric, const std::st
   const std::string pt_x = "(strcol(2) eq 'path tracer' ? $4 : 1/0)", pt_y = "(strcol(2) eq 'path tracer' ? $" + metric + " : 1/0)";
   const std::string rt_x = "(strcol(2) eq 'realtime' ? $4 : 1/0)", rt_y = "(strcol(2) eq 'realtime' ? $" + metric + " : 1/0)";
   std::string plot = "plot ";
-  if (with_curve) plot += "'chart.csv' using " + pt_x + ":" + pt_y + " with linespoints lw 2 pt 7 title 'path tracer (1 to N spp)'";
+  if (with_curve) plot += "'chart.csv' using " + pt_x + ":" + pt_y + " with linespoints lw 2 pt 7 title 'path tracer (labels: spp)', \\\n"
+            "     '' using " + pt_x + ":" + pt_y + ":3 with labels offset 0,-1 notitle";
   if (with_curve && with_points) plot += ", \\\n     ";
   if (with_points)
     plot += "'chart.csv' using " + rt_x + ":" + rt_y + " with points pt 5 ps 1.5 title 'realtime modes', \\\n"
@@ -155,8 +158,8 @@ int run_chart(Args& args) {
   if (args.positional().size() != 1) throw Error("chart", "expected one SCENE.json (see --help)");
   const fs::path scene = fs::absolute(args.positional()[0]);
   const fs::path dir = fs::absolute(args.require("--out"));
-  const long long truth_spp = args.get_int("--truth-spp", 4096, 1, 1LL << 24);
-  const auto spp_text = split_list(args.get("--spp-list", "1,4,16,64,256,1024"), "--spp-list");
+  const long long truth_spp = args.get_int("--truth-spp", 1024, 1, 1LL << 24);
+  const auto spp_text = split_list(args.get("--spp-list", "1,4,16,64,256"), "--spp-list");
   const auto modes = split_list(args.get("--modes", "local,seed,ibl,ibl-noao"), "--modes");
   const long long frames = args.get_int("--bench-frames", 30, 1, 100000);
   const std::string threads = std::to_string(thread_count(args));

@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Regenerates the image-diff test inputs (scenes/small/: mesh, cube map, IBL data, AO) and the
 # goldens (tests/golden/) with the project's own programs. The one documented command:
-#   tests/golden/regenerate.sh [BUILD_DIR]        (default: build; it must hold bin/ with every program)
+#   tests/golden/regenerate.sh [--realtime-only] [BUILD_DIR]   (default: build, with bin/ holding every program)
+# --realtime-only keeps the scene inputs and the path-traced golden (2.5 minutes) and redoes the realtime ones.
 # Review the new images (e.g. rt-reference compare OLD NEW --map diff.png) before committing them.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+REALTIME_ONLY=0
+if [ "${1:-}" = "--realtime-only" ]; then REALTIME_ONLY=1; shift; fi
 BIN="$(cd "${1:-$ROOT/build}" && pwd)/bin"
 SMALL="$ROOT/scenes/small"
 GOLD="$ROOT/tests/golden"
@@ -13,6 +16,7 @@ GOLD="$ROOT/tests/golden"
 GOLDEN_SPP=${GOLDEN_SPP:-4096}
 GOLDEN_SEED=7
 
+if [ "$REALTIME_ONLY" = 0 ]; then
 "$SMALL/make_blob.sh"
 
 # A small HDR cube map: bright overhead, warm and cool sides fading to a dark red floor.
@@ -29,10 +33,12 @@ face nz 0.8,0.6,0.5 0.25,0.1,0.08
 
 rm -rf "$SMALL/ibl"
 "$BIN/bake" ibl "$SMALL/cube" --mesh "$SMALL/blob.obj" --ao-out "$SMALL/blob.ao.json" --out "$SMALL/ibl" --seed 1
+fi
 
 for m in local seed ibl ibl-noao; do
   "$BIN/realtime" render "$SMALL/scene.json" --mode "$m" --out "$GOLD/realtime_$m.exr"
 done
+[ "$REALTIME_ONLY" = 1 ] && { echo "regenerated the realtime goldens with $BIN" >&2; exit 0; }
 "$BIN/rt-reference" render "$SMALL/scene.json" --spp "$GOLDEN_SPP" --seed "$GOLDEN_SEED" \
   --out "$GOLD/reference_full.exr" --json "$GOLD/reference.json"
 # Keep what the z-test reads (radiance, the object mask, the variance of the mean), at full precision.
