@@ -147,20 +147,11 @@ TEST_F(ReferenceGolden, PassesTheZTestAgainstTheHighSppGolden) {
   std::cout << "z-test: " << 100 * fraction << "% of pixels pass\n";
   EXPECT_GE(fraction, 0.9975) << "z-test: " << 100 * fraction << "% of pixels pass (need 99.75%); images kept in "
                               << keep_failure("reference", t.file, kGolden / "reference.exr", z);
-}
 
-TEST_F(ReferenceGolden, TheZTestCatchesALightingError) {
   // The test has power: the same render with its radiance 20% too high (a wrong light intensity or
   // a lost normalisation) must fail it.
-  E2E_REQUIRE("rt-reference", "render");
-  Image g_rgb, g_var;
-  double spp_ratio = 0;
-  ASSERT_NO_FATAL_FAILURE(load(g_rgb, g_var, spp_ratio));
-  fs::path d = scratch();
-  Reference t = render(d);
-  ASSERT_FALSE(t.rgb.empty());
   for (float& v : t.rgb.pixels) v *= 1.2f;
-  EXPECT_LT(z_test_pass_fraction(g_rgb, g_var, t.rgb, spp_ratio, nullptr), 0.9975);
+  EXPECT_LT(z_test_pass_fraction(g_rgb, g_var, t.rgb, spp_ratio, nullptr), 0.9975) << "a 20% error passed the z-test";
 }
 
 }  // namespace
