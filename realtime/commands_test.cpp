@@ -65,6 +65,20 @@ TEST(RenderCommand, BadInputIsOneLineAndWritesNothing) {
   EXPECT_FALSE(fs::exists(exr)) << "no image after any failure";
 }
 
+TEST(RenderCommand, NeverOverwritesAnInput) {
+  fs::path dir = fresh_dir("cmd_inputs");
+  write_gradient_cube(dir / "cube", 16);
+  SceneSpec spec;
+  spec.environment = R"({"cube": "cube"})";
+  spec.mesh_extra = "";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 8));
+  const std::string before = slurp(dir / "cube" / "px.exr");
+  std::string out, err;
+  EXPECT_EQ(run_realtime("render " + scene.string() + " --mode seed --out " + (dir / "cube" / "px.exr").string(), out, err), 1);
+  EXPECT_NE(err.find("refusing to overwrite"), std::string::npos) << err;
+  EXPECT_EQ(slurp(dir / "cube" / "px.exr"), before);
+}
+
 TEST(BenchCommand, PrintsOneJsonLine) {
   fs::path dir = fresh_dir("cmd_bench");
   Mesh mesh = sphere_mesh(0.05f, 16);

@@ -1,6 +1,8 @@
 // `realtime render SCENE --mode MODE --out IMAGE.exr [--png IMAGE.png] [--msaa N]`: the scene's view,
 // headless through EGL, linear radiance without tone mapping.
 #include <iostream>
+#include <system_error>
+#include <vector>
 
 #include "cli.h"
 #include "error.h"
@@ -11,6 +13,19 @@ namespace fs = std::filesystem;
 
 namespace envmap {
 namespace {
+
+// Outputs never replace an input: the scene file, its mesh, texture or environment images.
+void refuse_overwriting_inputs(const fs::path& out, const Scene& scene) {
+  std::vector<fs::path> inputs = {scene.file, scene.mesh.obj, scene.mesh.ao, scene.material.base_texture};
+  if (scene.environment.kind == EnvironmentKind::kEquirect) inputs.push_back(scene.environment.path);
+  if (scene.environment.kind == EnvironmentKind::kCube)
+    for (const char* f : kFaceNames)
+      for (const char* ext : {".exr", ".png", ".hdr", ".jpg"}) inputs.push_back(scene.environment.path / (std::string(f) + ext));
+  std::error_code ec;
+  for (const auto& in : inputs)
+    if (!in.empty() && fs::exists(in, ec) && fs::exists(out, ec) && fs::equivalent(in, out, ec))
+      throw Error(out.string(), "is an input of the scene; refusing to overwrite it");
+}
 
 int run_render(Args& args) {
   if (args.positional().size() != 1) throw Error("realtime render", "expected one scene file, got " + std::to_string(args.positional().size()));
@@ -26,6 +41,8 @@ int run_render(Args& args) {
   if (!png.empty()) require_writable_parent(png);
 
   SceneData data = load_scene_data(load_scene(scene_file));
+  refuse_overwriting_inputs(out, data.scene);
+  if (!png.empty()) refuse_overwriting_inputs(png, data.scene);
   std::string missing = missing_ibl_data(data, mode);
   if (!missing.empty()) throw Error(scene_file.string(), missing);
   HeadlessContext context;
