@@ -62,7 +62,8 @@ CommandRegistration reg{{"render", "headless render of the scene's view (EGL): l
                          "SCENE.json --mode local|seed|ibl|ibl-noao --out IMAGE.exr [--png IMAGE.png] [--msaa N]\n"
                          "  Same view and resolution as rt-reference render, linear radiance, no tone mapping.\n"
                          "  --msaa N   multisample anti-aliasing samples (default 4, 0 = off)\n"
-                         "  ibl needs environment.ibl and mesh.ao from `bake ibl`; ibl-noao only environment.ibl.",
+                         "  ibl needs environment.ibl and mesh.ao from `bake ibl`; ibl-noao only environment.ibl.\n"
+                         "  The shaders are built in; ENVMAP_SHADER_DIR=DIR reads DIR/*.vert|frag|glsl instead.",
                          {}, run_render}};
 
 }  // namespace
