@@ -26,9 +26,10 @@ namespace {
 const char* kUsage =
     "SCENE.json --out DIR [--truth-spp N] [--spp-list 1,4,16,64,256] [--modes local,seed,ibl,ibl-noao]\n"
     "                   [--bench-frames N] [--threads T]\n"
-    "  --truth-spp N     samples per pixel of the truth (default 1024: about 8 minutes for the 512^2\n"
-    "                    default scene on 2 cores; its noise is 4x below the 64-spp curve point, and\n"
-    "                    the pt_256 row bounds it: FLIP(pt_256, truth) >= the truth's own share)\n"
+    "  --truth-spp N     samples per pixel of the truth (default 512: about 4 minutes for the 512^2\n"
+    "                    default scene on 2 idle cores. Measured there against a 1024-spp truth, a\n"
+    "                    256-spp render scores mean FLIP 0.008, so the truth's own noise stays\n"
+    "                    several times below the errors compared (ibl 0.033, seed 0.69); raise it for a study)\n"
     "  --spp-list L      the path tracer's curve (default 1,4,16,64,256; seed 2, the truth uses 1).\n"
     "                    The full study: --truth-spp 4096 --spp-list 1,4,16,64,256,1024\n"
     "  --modes L         realtime modes, each rendered and benched (default local,seed,ibl,ibl-noao)\n"
@@ -158,7 +159,7 @@ int run_chart(Args& args) {
   if (args.positional().size() != 1) throw Error("chart", "expected one SCENE.json (see --help)");
   const fs::path scene = fs::absolute(args.positional()[0]);
   const fs::path dir = fs::absolute(args.require("--out"));
-  const long long truth_spp = args.get_int("--truth-spp", 1024, 1, 1LL << 24);
+  const long long truth_spp = args.get_int("--truth-spp", 512, 1, 1LL << 24);
   const auto spp_text = split_list(args.get("--spp-list", "1,4,16,64,256"), "--spp-list");
   const auto modes = split_list(args.get("--modes", "local,seed,ibl,ibl-noao"), "--modes");
   const long long frames = args.get_int("--bench-frames", 30, 1, 100000);
