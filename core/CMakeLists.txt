@@ -7,6 +7,7 @@ target_link_libraries(envmap_core PUBLIC
   OpenImageIO::OpenImageIO embree glm::glm tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json
   ${OpenCV_LIBS} Threads::Threads)
 target_include_directories(envmap_core SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(envmap_core PRIVATE OpenEXR::OpenEXRCore)  # image.cpp: EXR header validation
 
 file(GLOB CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 envmap_add_tests(core_tests SOURCES ${CORE_TESTS} LIBS envmap_core)

@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
@@ -90,6 +91,56 @@ TEST_F(Hardening, PipesAndDevicesAreRejectedWithoutOpening) {
   std::string text = scene_with_camera("[0, 0, 3]", "[0, 0, 0]");
   text.replace(text.find("mesh.obj"), 8, "pipe");
   expect_error([&] { parse_scene(text, dir_ / "s.json"); }, "mesh.obj: " + fifo.string() + " is not a regular file");
+}
+
+// An EXR header with 9000 channels of 256 x 256 pixels: within the pixel limit, but 2.4 GB of
+// floats; the reader must refuse before allocating.
+TEST_F(Hardening, ExrHeaderWithThousandsOfChannelsIsRefused) {
+  std::string h("\x76\x2f\x31\x01\x02\x00\x00\x00", 8);  // magic, version 2, scanline
+  auto i32 = [](int v) { return std::string{char(v), char(v >> 8), char(v >> 16), char(v >> 24)}; };
+  auto attr = [&](const std::string& name, const std::string& type, const std::string& value) {
+    h += name + '\0' + type + '\0' + i32(int(value.size())) + value;
+  };
+  std::string channels;
+  char cname[8];
+  for (int c = 0; c < 9000; ++c) {
+    std::snprintf(cname, sizeof cname, "c%04d", c);
+    channels += std::string(cname) + '\0' + i32(2) + std::string(4, '\0') + i32(1) + i32(1);  // FLOAT
+  }
+  channels += '\0';
+  std::string box = i32(0) + i32(0) + i32(255) + i32(255);
+  attr("channels", "chlist", channels);
+  attr("compression", "compression", std::string(1, '\0'));
+  attr("dataWindow", "box2i", box);
+  attr("displayWindow", "box2i", box);
+  attr("lineOrder", "lineOrder", std::string(1, '\0'));
+  attr("pixelAspectRatio", "float", std::string("\x00\x00\x80\x3f", 4));
+  attr("screenWindowCenter", "v2f", std::string(8, '\0'));
+  attr("screenWindowWidth", "float", std::string("\x00\x00\x80\x3f", 4));
+  h += '\0';
+  h += std::string(256 * 8, '\0');  // an offset table of zeros: no pixel data follows
+  std::ofstream(dir_ / "wide.exr", std::ios::binary) << h;
+  expect_error([&] { read_image(dir_ / "wide.exr"); }, "9000 channels");
+}
+
+// image_fuzz timeout-25ae65c1 (and -6371c453, -8dc9df2e): a malformed channel list made OpenEXR's
+// C++ reader misparse the rest of the header and allocate (and clear) 3.5 GB for a 437-byte file.
+TEST_F(Hardening, ExrHeaderThatAsksForGigabytesIsRefused) {
+  const std::string hex =
+      "762f3101020000006361704461746500737472696e670013000000323032363a31323a31332031303a32383a35346368"
+      "616e6e656c730063686c69737400490000004100010000000000000001004d4d4d4d0000420001000000000000000100"
+      "000001000000470001000000000000000100000001696e654f72646572006c696e654f7264657200000000000000000f"
+      "656c4173706563745261ffffff61666c6f617400040000000000803f73637265656e0100007457696e646f7743656e74"
+      "657200763201000074660008000000000000000000000073637265656e57696e646f77576964ffffffffffffffffffff"
+      "ffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffff"
+      "ffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffffff"
+      "ffffffffffffffff746800666c6f617400040000000000803f007901000000000000000000003b000000785e6368b8aa"
+      "7df5dad5ab0d0dda60568316840524c12c1013c44af6d8da5edae9b6b3a1a21dcc6aa86e01b31a6a9ac0ac869dcd6016"
+      "00255326b2";
+  std::string bytes;
+  for (size_t i = 0; i + 1 < hex.size(); i += 2) bytes += char(std::stoi(hex.substr(i, 2), nullptr, 16));
+  std::ofstream(dir_ / "claims.exr", std::ios::binary) << bytes;
+  expect_error([&] { read_image(dir_ / "claims.exr"); }, "claims.exr: corrupt EXR header");
 }
 
 }  // namespace

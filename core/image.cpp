@@ -8,6 +8,7 @@
 
 #include <unistd.h>
 
+#include <OpenEXR/openexr.h>
 #include <OpenImageIO/imageio.h>
 
 #include "color.h"
@@ -44,17 +45,83 @@ static bool is_integer_format(const OIIO::TypeDesc& t) {
          t.basetype != OIIO::TypeDesc::DOUBLE;
 }
 
+// OpenEXR's C++ header reader (used by OIIO) allocates each attribute at whatever size the file
+// claims, and misparses on from a malformed channel list: a 400-byte file can make it clear
+// gigabytes. OpenEXRCore's reader validates the headers against the file first (fuzzed upstream),
+// so an EXR must pass it before OIIO opens it.
+static thread_local std::string exr_core_message;
+static void check_exr_header(const fs::path& path, uintmax_t file_size) {
+  unsigned char magic[4] = {0, 0, 0, 0};
+  std::ifstream(path, std::ios::binary).read(reinterpret_cast<char*>(magic), 4);
+  if (!(magic[0] == 0x76 && magic[1] == 0x2f && magic[2] == 0x31 && magic[3] == 0x01)) return;
+  exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+  init.max_image_width = int(kMaxImageSide);
+  init.max_image_height = int(kMaxImageSide);
+  init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char* msg) { exr_core_message = msg ? msg : ""; };
+  exr_core_message.clear();
+  exr_context_t ctx = nullptr;
+  exr_result_t rv = exr_start_read(&ctx, path.c_str(), &init);
+  if (ctx) exr_finish(&ctx);
+  if (rv != EXR_ERR_SUCCESS) {
+    std::string msg = exr_core_message.empty() ? exr_get_default_error_message(rv) : exr_core_message;
+    std::replace(msg.begin(), msg.end(), '\n', ' ');
+    throw Error(path.string(), "corrupt EXR header: " + msg);
+  }
+  // OpenEXRCore does not stop everything the C++ reader trips on: every attribute must lie inside
+  // the file, and a channel list must end where its size says (the C++ reader reads it up to its
+  // terminating empty name, whatever the size, and then misreads the rest of the header).
+  std::ifstream f(path, std::ios::binary);
+  f.seekg(8);
+  auto read_string = [&](std::string& out) {
+    out.clear();
+    for (int c; (c = f.get()) != EOF;) {
+      if (c == 0) return true;
+      if (out.size() >= 255) return false;
+      out += char(c);
+    }
+    return false;
+  };
+  std::string name, type;
+  while (read_string(name) && !name.empty() && read_string(type)) {
+    unsigned char b[4];
+    if (!f.read(reinterpret_cast<char*>(b), 4)) break;
+    const uint32_t size = uint32_t(b[0]) | uint32_t(b[1]) << 8 | uint32_t(b[2]) << 16 | uint32_t(b[3]) << 24;
+    if (type.empty() || uintmax_t(f.tellg()) + size > file_size)
+      throw Error(path.string(), "corrupt EXR header: attribute '" + name + "' runs past the end of the file");
+    if (type != "chlist") {
+      f.seekg(size, std::ios::cur);
+      continue;
+    }
+    const std::streamoff end = f.tellg() + std::streamoff(size);
+    std::string channel;
+    while (read_string(channel) && !channel.empty()) f.seekg(16, std::ios::cur);
+    if (!f || f.tellg() != end)
+      throw Error(path.string(), "corrupt EXR header: the channel list does not end where its size says");
+  }  // the first header only: further parts of a multi-part file are left to OpenEXRCore
+}
+
 Image read_image(const fs::path& path, const ReadOptions& options) {
   const std::string name = path.string();
   std::error_code ec;
   if (!fs::exists(path, ec)) throw Error(name, "no such file");
   if (fs::is_directory(path, ec)) throw Error(name, "is a directory, expected an image file");
   if (!fs::is_regular_file(path, ec)) throw Error(name, "not a regular file (a device or a pipe)");
-  if (fs::file_size(path, ec) == 0) throw Error(name, "empty file (0 bytes)");
+  const uintmax_t file_size = fs::file_size(path, ec);
+  if (file_size == 0) throw Error(name, "empty file (0 bytes)");
+  check_exr_header(path, file_size);
 
-  auto in = OIIO::ImageInput::open(name);
+  // Only the reader the extension names: ImageInput::open would otherwise hand a file it cannot
+  // read to every format OIIO knows (video, camera raw, DICOM...), slow and a wide attack surface.
+  auto in = OIIO::ImageInput::create(name);
   if (!in) {
     std::string msg = OIIO::geterror();
+    std::replace(msg.begin(), msg.end(), '\n', ' ');
+    throw Error(name, "cannot open image: " + (msg.empty() ? "unsupported format '" + path.extension().string() + "'" : msg));
+  }
+  OIIO::ImageSpec opened;
+  if (!in->open(name, opened)) {
+    std::string msg = in->geterror();
+    if (msg.empty()) msg = OIIO::geterror();
     if (msg.empty()) msg = "not a readable image";
     std::replace(msg.begin(), msg.end(), '\n', ' ');
     throw Error(name, "cannot open image: " + msg);
@@ -67,6 +134,10 @@ Image read_image(const fs::path& path, const ReadOptions& options) {
     throw Error(name, "image is " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
                           ", larger than the supported " + std::to_string(kMaxImageSide) + " per side");
   if (spec.depth > 1) throw Error(name, "volume images are not supported");
+  // The pixel limit alone would let a header with thousands of channels ask for terabytes.
+  if ((long long)spec.width * spec.height * spec.nchannels > 4 * kMaxImagePixels)
+    throw Error(name, "image has " + std::to_string(spec.nchannels) + " channels of " + std::to_string(spec.width) + "x" +
+                          std::to_string(spec.height) + ", more data than the supported " + std::to_string(4 * kMaxImagePixels) + " values");
 
   Image img(spec.width, spec.height, spec.nchannels);
   for (int c = 0; c < spec.nchannels; ++c) img.channel_names.push_back(spec.channel_name(c));

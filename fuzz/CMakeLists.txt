@@ -15,6 +15,7 @@ endif()
 
 find_package(embree 3 REQUIRED)
 find_package(OpenImageIO REQUIRED)
+find_package(OpenEXR REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc)
 find_package(glm REQUIRED)
 find_package(tinyobjloader REQUIRED)
@@ -29,7 +30,7 @@ add_library(core_fuzz STATIC ${CORE_SOURCES})
 target_include_directories(core_fuzz PUBLIC ${CORE})
 target_include_directories(core_fuzz SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_compile_options(core_fuzz PUBLIC ${SAN} -fsanitize=fuzzer-no-link)
-target_link_libraries(core_fuzz PUBLIC OpenImageIO::OpenImageIO embree glm::glm
+target_link_libraries(core_fuzz PUBLIC OpenImageIO::OpenImageIO OpenEXR::OpenEXRCore embree glm::glm
   tinyobjloader::tinyobjloader nlohmann_json::nlohmann_json ${OpenCV_LIBS} Threads::Threads)
 
 file(GLOB TARGETS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)

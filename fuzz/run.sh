@@ -23,16 +23,21 @@ if [ "$TARGET" = make_corpus ]; then
   exit 0
 fi
 
+EXTRA=()
 case "$TARGET" in
-  image_fuzz) MAX_LEN=65536 ;;
+  # OIIO 2.4's PNG reader leaks its error string when libpng longjmps out of a truncated file
+  # (PNGInput::PngReadCallback -> geterror): a third-party leak, so leaks are not findings here.
+  image_fuzz) MAX_LEN=65536; EXTRA=(-detect_leaks=0) ;;
   *) MAX_LEN=16384 ;;
 esac
 WORK="$BUILD/corpus/$TARGET"
 FINDINGS="$BUILD/findings/$TARGET"
 mkdir -p "$WORK" "$FINDINGS"
 # UBSan findings abort (the build uses -fno-sanitize-recover); leaks are findings too.
+# The targets write each input to a temporary file: keep those in memory when possible.
+[ -d /dev/shm ] && [ -w /dev/shm ] && export TMPDIR="${TMPDIR:-/dev/shm}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=0}"
 exec "$BUILD/$TARGET" -max_total_time="$SECONDS_TO_RUN" -max_len="$MAX_LEN" -rss_limit_mb=2048 \
   -malloc_limit_mb=2048 -timeout=10 -print_final_stats=1 -artifact_prefix="$FINDINGS/" \
-  "$@" "$WORK" "$ROOT/fuzz/corpus/$TARGET"
+  "${EXTRA[@]}" "$@" "$WORK" "$ROOT/fuzz/corpus/$TARGET"

@@ -173,17 +173,23 @@ class Hostile : public ::testing::Test {
   }
   fs::path obj(const std::string& name, const std::string& text) { return file(name, text); }
   fs::path good_obj() { return obj("mesh.obj", "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n"); }
-  fs::path camera_file(const std::string& name, double fx, double cx = 8) {
+  // A camera for 64 x 64 frames.
+  fs::path camera_file(const std::string& name, double fx, double cx = 32) {
     envmap::Intrinsics k;
-    k.width = 16;
-    k.height = 16;
+    k.width = 64;
+    k.height = 64;
     k.fx = fx;
-    k.fy = 20;
+    k.fy = 60;
     k.cx = cx;
-    k.cy = 8;
+    k.cy = 32;
     fs::path p = in() / name;
     envmap::write_json_file(p, k.to_json());
     return p;
+  }
+  // bake mosaic of two frames a.png, b.png of size n x n.
+  Case mosaic(const fs::path& cam, const std::string& method, int n, const std::string& culprit, const std::string& cause) {
+    fs::path a = image("a.png", n, n), b = image("b.png", n, n);
+    return {"bake", "mosaic", {"--camera", cam.string(), "--method", method, "--out", (out() / "m").string(), a.string(), b.string()}, culprit, cause};
   }
   fs::path video_without_frames(const std::string& name) {
     fs::path p = in() / name;
@@ -421,9 +427,7 @@ TEST_F(Hostile, UnknownSubcommandInEveryProgram) {
 // ---- bake inputs ------------------------------------------------------------------------------
 
 TEST_F(Hostile, CameraWithNonPositiveFocalLength) {
-  fs::path cam = camera_file("camera.json", 0.0);
-  fs::path a = image("a.png", 64, 64), b = image("b.png", 64, 64);
-  expect_rejected({"bake", "mosaic", {"--camera", cam.string(), "--method", "seed", "--out", (out() / "m").string(), a.string(), b.string()}, "camera.json", "fx"});
+  expect_rejected(mosaic(camera_file("camera.json", 0.0), "seed", 64, "camera.json", "fx"));
 }
 
 TEST_F(Hostile, CameraWithNegativeFocalLength) {
@@ -433,15 +437,11 @@ TEST_F(Hostile, CameraWithNegativeFocalLength) {
 }
 
 TEST_F(Hostile, CameraPrincipalPointOutsideTheImage) {
-  fs::path cam = camera_file("camera.json", 20.0, 500.0);
-  fs::path a = image("a.png", 64, 64), b = image("b.png", 64, 64);
-  expect_rejected({"bake", "mosaic", {"--camera", cam.string(), "--method", "global", "--out", (out() / "m").string(), a.string(), b.string()}, "camera.json", "cx"});
+  expect_rejected(mosaic(camera_file("camera.json", 60.0, 500.0), "global", 64, "camera.json", "cx"));
 }
 
 TEST_F(Hostile, CameraFileIsNotJson) {
-  fs::path cam = file("camera.json", "fx = 500\n");
-  fs::path a = image("a.png", 64, 64), b = image("b.png", 64, 64);
-  expect_rejected({"bake", "mosaic", {"--camera", cam.string(), "--method", "seed", "--out", (out() / "m").string(), a.string(), b.string()}, "camera.json", "JSON"});
+  expect_rejected(mosaic(file("camera.json", "fx = 500\n"), "seed", 64, "camera.json", "JSON"));
 }
 
 TEST_F(Hostile, VideoWithZeroFrames) {
@@ -462,15 +462,11 @@ TEST_F(Hostile, FramesFromATruncatedJpeg) {
 }
 
 TEST_F(Hostile, MosaicOfOneByOneFrames) {
-  fs::path cam = camera_file("camera.json", 20.0);
-  fs::path a = image("a.png", 1, 1), b = image("b.png", 1, 1);
-  expect_rejected({"bake", "mosaic", {"--camera", cam.string(), "--method", "seed", "--out", (out() / "m").string(), a.string(), b.string()}, "a.png", "small|size|1x1|match"});
+  expect_rejected(mosaic(camera_file("camera.json", 60.0), "seed", 1, "a.png", "small|size|1x1|match"));
 }
 
 TEST_F(Hostile, MosaicWithUnknownMethod) {
-  fs::path cam = camera_file("camera.json", 20.0);
-  fs::path a = image("a.png", 64, 64), b = image("b.png", 64, 64);
-  expect_rejected({"bake", "mosaic", {"--camera", cam.string(), "--method", "magic", "--out", (out() / "m").string(), a.string(), b.string()}, "--method", "seed|global"});
+  expect_rejected(mosaic(camera_file("camera.json", 60.0), "magic", 64, "--method", "seed|global"));
 }
 
 TEST_F(Hostile, CubemapOfAOneByOneMosaic) {
