@@ -89,13 +89,13 @@ class Page {
   void missing(const std::string& what) { html << "<p class=\"missing\">Not available: " << esc(what) << "</p>\n"; }
 
   // A figure of an existing image, or a note that it is missing.
-  void figure(const fs::path& file, const std::string& caption) {
+  void figure(const fs::path& file, const std::string& caption, const std::string& css_class = "") {
     if (!present(file)) {
       html << "<figure class=\"missing\"><div>missing</div><figcaption>" << esc(caption) << "<br><code>"
            << esc(fs::relative(file, demo_).generic_string()) << "</code></figcaption></figure>\n";
       return;
     }
-    html << "<figure><a href=\"" << esc(link(file)) << "\"><img src=\"" << esc(link(file)) << "\" alt=\"" << esc(caption)
+    html << "<figure" << (css_class.empty() ? "" : " class=\"" + css_class + "\"") << "><a href=\"" << esc(link(file)) << "\"><img src=\"" << esc(link(file)) << "\" alt=\"" << esc(caption)
          << "\"></a><figcaption>" << esc(caption) << "</figcaption></figure>\n";
   }
 
@@ -233,14 +233,14 @@ void section_renders(Page& p) {
             "figures over the object's pixels (reference depth &gt; 0), background dimmed.</p>\n"
             "<div class=\"row\">\n";
   p.figure(ref_png, "path-traced reference" + spp);
-  p.html << "</div>\n<table><tr><th>mode</th><th>image</th><th>HDR-FLIP map</th><th>mean FLIP</th><th>median</th>"
+  p.html << "</div>\n<table><tr><th>mode</th><th>reference</th><th>image</th><th>HDR-FLIP map</th><th>mean FLIP</th><th>median</th>"
             "<th>RMSE</th><th>PSNR dB</th><th>SSIM</th></tr>\n";
   CompareOptions options;
   options.mask = true;
   for (const char* mode : kModes) {
     const fs::path exr = p.demo() / ("realtime_" + std::string(mode) + ".exr");
     if (!present(exr)) {
-      p.html << "<tr><td>" << mode << "</td><td colspan=\"7\" class=\"missing\">not rendered (" << esc(exr.filename().string())
+      p.html << "<tr><td>" << mode << "</td><td colspan=\"8\" class=\"missing\">not rendered (" << esc(exr.filename().string())
              << " missing)</td></tr>\n";
       continue;
     }
@@ -251,13 +251,15 @@ void section_renders(Page& p) {
       write_tone_mapped(rgb_channels(img, exr.string()), png);
       write_image(map, flip_picture(r));
       p.html << "<tr><td>" << mode << "</td><td>";
+      p.figure(ref_png, "reference");
+      p.html << "</td><td>";
       p.figure(png, mode);
       p.html << "</td><td>";
       p.figure(map, std::string("FLIP ") + mode);
       p.html << "</td><td>" << fmt(r.flip.mean) << "</td><td>" << fmt(r.flip.median) << "</td><td>" << fmt(r.rmse, "%.5f")
              << "</td><td>" << fmt(r.psnr, "%.2f") << "</td><td>" << fmt(r.ssim) << "</td></tr>\n";
     } catch (const Error& e) {
-      p.html << "<tr><td>" << mode << "</td><td colspan=\"7\" class=\"missing\">" << esc(e.what()) << "</td></tr>\n";
+      p.html << "<tr><td>" << mode << "</td><td colspan=\"8\" class=\"missing\">" << esc(e.what()) << "</td></tr>\n";
     }
   }
   p.html << "</table></section>\n";
@@ -272,8 +274,8 @@ void section_chart(Page& p) {
     return;
   }
   p.html << "<div class=\"row\">\n";
-  p.figure(dir / "chart.svg", "mean HDR-FLIP against time per image (log-log)");
-  p.figure(dir / "chart_rmse.svg", "RMSE against time per image (log-log)");
+  p.figure(dir / "chart.svg", "mean HDR-FLIP against time per image (log-log)", "wide");
+  p.figure(dir / "chart_rmse.svg", "RMSE against time per image (log-log)", "wide");
   p.html << "</div>\n";
   try {
     nlohmann::json j = read_json_file(json);
@@ -338,6 +340,7 @@ int run_report(Args& args) {
             ".row{display:flex;flex-wrap:wrap;gap:10px}\n"
             "figure{margin:0;text-align:center}\nfigure img{max-width:300px;max-height:300px;display:block}\n"
             "figcaption{font-size:80%;color:#555;max-width:300px}\n"
+            "figure.wide img{max-width:720px;max-height:none;width:720px}\nfigure.wide figcaption{max-width:720px}\n"
             "figure.missing div{width:200px;height:120px;background:#eee;display:flex;align-items:center;justify-content:center;color:#999}\n"
             ".missing{color:#a33}\ntable{border-collapse:collapse}\ntd,th{border:1px solid #ccc;padding:4px 8px;text-align:right}\n"
             "img.thumb{width:96px}\npre{background:#f6f6f6;padding:8px;font-size:80%;max-height:320px;overflow:auto}\n"
