@@ -17,17 +17,19 @@ const char* kUsage = R"([--liver | --chessboard] [--out DIR] [options]
 Writes synthetic ground truth. Every output is a pure function of the options and --seed
 (whatever --threads is).
 
-  (default)      a laparoscope sequence in a procedural tissue cavity:
+  (default)      a laparoscope sequence (640x480, fx = fy = 500, barrel distortion k1 -0.18,
+                 k2 0.03, circular field stop) in a procedural tissue cavity:
                  DIR/frame_000.png ..., camera.json (the true camera), poses.json (K, each frame's
                  R, t and homography_to_ref, see bake/poses.h), panorama.exr (the cavity seen from
                  its centre, equirect, linear)
   --liver        DIR/liver.obj (closed two-lobed mesh, UVs, normals) and DIR/liver_albedo.png
   --chessboard   DIR/board_00.png ... (9x6 inner corners, 10 mm squares, same camera as the
                  sequence), camera.json (the truth) and views.json (each view's rvec, tvec)
+  --panorama-only FILE   only the cavity panorama (see below)
 
 Common options:
-  --out DIR        output folder (default synth, or the current folder's synth_chessboard /
-                   synth_liver for the other modes); created if missing
+  --out DIR        output folder, created if missing (default ./synth, ./synth_chessboard
+                   or ./synth_liver)
   --seed S         random seed (default 1)
   --threads T      worker threads, 0 = all (default 0); the output does not depend on it
 
@@ -80,7 +82,7 @@ int run_synth(Args& a) {
     ensure_dir(out);
     Mesh m = make_liver_mesh(seed, grid);
     write_obj(out / "liver.obj", m);
-    write_image(out / "liver_albedo.png", make_liver_albedo(seed, tile));
+    write_image(out / "liver_albedo.png", make_liver_albedo(seed, tile, threads));
     std::cout << "wrote " << (out / "liver.obj").string() << " (" << m.triangle_count() << " triangles) and "
               << (out / "liver_albedo.png").string() << " (" << 3 * tile << "x" << 2 * tile << ")\n";
     return 0;

@@ -27,7 +27,7 @@ namespace envmap {
 Mesh make_liver_mesh(uint32_t seed, int n = 32);
 // The atlas painted from a solid texture evaluated on the mesh surface itself, so face seams do
 // not show. Size 3 * tile x 2 * tile, linear RGB.
-Image make_liver_albedo(uint32_t seed, int tile = 320);
+Image make_liver_albedo(uint32_t seed, int tile = 320, int threads = 0);
 
 // ---- the default laparoscope -----------------------------------------------------------------
 // Shared by the sequence and the chessboard photos: fx = fy = 0.78125 W, principal point slightly

@@ -135,11 +135,11 @@ Mesh make_liver_mesh(uint32_t seed, int n) {
   return m;
 }
 
-Image make_liver_albedo(uint32_t seed, int tile) {
+Image make_liver_albedo(uint32_t seed, int tile, int threads) {
   LiverShape shape(seed);
   Image img(3 * tile, 2 * tile, 3);
   const float g = float(kGutter) / 320.0f * float(tile);  // same fraction of a tile as the UVs
-  parallel_rows(img.height, 0, [&](int y) {
+  parallel_rows(img.height, threads, [&](int y) {
     int row = y / tile;
     for (int x = 0; x < img.width; ++x) {
       int col = x / tile, f = row * 3 + col;

@@ -74,17 +74,27 @@ vec3 cavity_albedo(const SequenceOptions& o, const vec3& p) {
   const uint32_t s = o.seed * 131U;
   auto fbm = [&](const vec3& q, uint32_t k, int oct) { return synth::fbm_rotated(q, s + k, oct); };
   vec3 tissue(0.42f, 0.065f, 0.05f);
-  // Coarse mottling, then fine grain down to a few pixels (features for the registration).
-  vec3 c = tissue * (1.0f + 0.35f * fbm(p * 60.0f, 1U, 3)) * (1.0f + 0.3f * fbm(p * 900.0f, 2U, 2));
+  // Coarse mottling, then blotches and grain down to a few pixels (features for the registration).
+  auto mottle = [&](float scale, uint32_t k, float amp) { return std::exp(amp * fbm(p * scale, k, 2)); };
+  vec3 c = tissue * mottle(60.0f, 1U, 0.6f) * mottle(250.0f, 2U, 1.4f) * mottle(800.0f, 9U, 1.2f);
   float fat = synth::smoothstep(0.22f, 0.4f, fbm(p * 22.0f, 3U, 3));
-  vec3 fat_c = vec3(0.72f, 0.52f, 0.20f) * (1.0f + 0.25f * fbm(p * 500.0f, 4U, 2));
+  vec3 fat_c = vec3(0.72f, 0.52f, 0.20f) * mottle(500.0f, 4U, 0.8f);
+  // Fat is lobulated: thin reddish septa between its cells.
+  synth::Cells fc = synth::voronoi(p * 220.0f, s + 11U);
+  fat_c = glm::mix(fat_c, vec3(0.45f, 0.16f, 0.08f), 1.0f - synth::smoothstep(0.0f, 0.08f, fc.f2 - fc.f1));
   c = glm::mix(c, fat_c, fat);
   float fascia = synth::smoothstep(0.25f, 0.5f, fbm(vec3(p.x * 18.0f, p.y * 90.0f, p.z * 18.0f), 5U, 3));
   c = glm::mix(c, vec3(0.70f, 0.60f, 0.55f), 0.7f * fascia);
+  // Vessels at three scales; the finer ones only in patches (capillary beds).
   float big = synth::ridge_lines(p * 25.0f, s + 6U, 0.04f, true);
-  float fine = synth::ridge_lines(p * 90.0f, s + 7U, 0.04f, true) * synth::smoothstep(-0.1f, 0.3f, fbm(p * 15.0f, 8U, 2));
+  float mid = synth::ridge_lines(p * 90.0f, s + 7U, 0.05f, true);
+  float fine = synth::ridge_lines(p * 300.0f, s + 10U, 0.07f, true) * synth::smoothstep(-0.2f, 0.2f, fbm(p * 40.0f, 8U, 2));
   c = glm::mix(c, vec3(0.16f, 0.015f, 0.02f), 0.9f * big);
-  c = glm::mix(c, vec3(0.20f, 0.03f, 0.06f), 0.7f * fine);
+  c = glm::mix(c, vec3(0.20f, 0.03f, 0.06f), 0.75f * mid);
+  c = glm::mix(c, vec3(0.22f, 0.03f, 0.04f), 0.6f * fine);
+  // Small dark spots (vessel ends, pigment) with crisp edges: distinctive keypoints.
+  synth::Cells dots = synth::voronoi(p * 400.0f, s + 12U);
+  c = glm::mix(c, c * 0.35f, 1.0f - synth::smoothstep(0.12f, 0.2f, dots.f1));
   c = tissue + float(o.contrast) * (c - tissue);
   return glm::clamp(c, vec3(0.0f), vec3(1.0f));
 }

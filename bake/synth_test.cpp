@@ -203,7 +203,8 @@ TEST(SynthSequence, TranslationBeyondTheFlatWallIsRefused) {
 }
 
 // Seen from the cavity centre, a frame and the panorama show the same radiance (the frame divided
-// by the scope's cos^2 beam).
+// by the scope's cos^2 beam). Compared as means over patches of the view, since the panorama's
+// texels are box-filtered and the frame's pixels point-sampled.
 TEST(SynthSequence, PanoramaMatchesFrameFromTheCentre) {
   SequenceOptions o = small_sequence("rotate", 1);
   o.noise = 0;
@@ -212,18 +213,21 @@ TEST(SynthSequence, PanoramaMatchesFrameFromTheCentre) {
   Sequence s = make_sequence(o);
   const Intrinsics& k = s.truth.camera;
   cv::Matx33d R = matx(s.truth.frames[0].R);
-  double sum_rel = 0;
-  int n = 0;
-  for (int y = 30; y < 90; y += 6)
-    for (int x = 40; x < 120; x += 6) {
-      cv::Vec3d rc = pixel_to_ray(k, x, y), d = R.t() * rc;
-      glm::vec2 uv = equirect_uv(glm::vec3(float(d[0]), float(d[1]), float(d[2])));
-      glm::vec3 pano = s.panorama.bilinear_rgb(uv.x * s.panorama.width, uv.y * s.panorama.height);
-      glm::vec3 frame = s.frames[0].rgb(x, y) / float(rc[2] * rc[2]);
-      sum_rel += std::abs(frame.r - pano.r) / pano.r;
-      ++n;
+  double worst = 0;
+  for (int py : {40, 60, 80})
+    for (int px : {55, 80, 105}) {
+      glm::vec3 frame(0.0f), pano(0.0f);
+      for (int y = py - 8; y <= py + 8; ++y)
+        for (int x = px - 8; x <= px + 8; ++x) {
+          cv::Vec3d rc = pixel_to_ray(k, x, y), d = R.t() * rc;
+          glm::vec2 uv = equirect_uv(glm::vec3(float(d[0]), float(d[1]), float(d[2])));
+          pano += s.panorama.bilinear_rgb(uv.x * s.panorama.width, uv.y * s.panorama.height);
+          frame += s.frames[0].rgb(x, y) / float(rc[2] * rc[2]);
+        }
+      for (int c = 0; c < 3; ++c) worst = std::max(worst, double(std::abs(frame[c] - pano[c]) / pano[c]));
     }
-  EXPECT_LT(sum_rel / n, 0.05);
+  EXPECT_LT(worst, 0.05);
+  std::cout << "worst patch difference " << worst << "\n";
 }
 
 // ---- chessboards ---------------------------------------------------------------------------------
