@@ -133,7 +133,7 @@ void write_tone_mapped(const Image& rgb, const fs::path& file) {
 void section_calibration(Page& p) {
   p.html << "<section><h2>Calibration</h2>\n";
   const fs::path cam = p.demo() / "camera.json";
-  p.json_block(cam, "bake calibrate result (camera.json)");
+  p.json_block(cam, "bake calibrate result");
   const fs::path truth = p.demo() / "sequence" / "camera.json";
   if (present(truth)) p.json_block(truth, "the synthetic camera's true intrinsics");
   std::vector<fs::path> boards;
