@@ -35,12 +35,16 @@ Common options:
 
 Sequence options (see bake/synth.h for the cavity and why every homography is exact):
   --frames N        frame count (default 10)
-  --motion M        pan (default): sideways over the cavity's flat wall, slight yaw/roll drift;
-                    rotate: pure rotation about the cavity centre (cone of at most 20 deg + roll);
-                    forward: along the optical axis towards the flat wall;
-                    shake: the pan at half speed plus hand tremor (rotation and translation);
+  --motion M        pan (default): pure rotation about the cavity centre, a yaw sweep (at most
+                    50 deg in all) with a slight pitch/roll drift;
+                    rotate: pure rotation, the axis circling a cone (at most 20 deg) while rolling;
+                    shake: the pan at half speed plus hand tremor (rotation only);
+                    slide: translation sideways over the cavity's flat wall (slight yaw/roll);
+                    forward: translation along the optical axis towards the flat wall;
                     static: a still camera (with --instruments 2 unless given)
-  --overlap F       consecutive-frame overlap, 0.05..0.98 (default 0.65; rotate caps its cone)
+                    pan/rotate/shake/static: H = K R_0 R_i^T K^-1; slide/forward: the wall's
+                    plane homography (refused if a frame would see past the flat wall)
+  --overlap F       consecutive-frame overlap, 0.05..0.98 (default 0.65; pan and rotate cap their sweep)
   --noise SIGMA     Gaussian sensor noise on the 8-bit [0, 1] scale (default 0.01)
   --blur PX         motion-blur length in pixels along the image motion (default 0)
   --exposure X      gain on the radiance; < 1 darker (default 1)

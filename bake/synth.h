@@ -42,7 +42,7 @@ cv::Vec2d project_point(const Intrinsics& k, const cv::Vec3d& p_cam);
 // ---- the cavity sequence ---------------------------------------------------------------------
 struct SequenceOptions {
   int frames = 10;
-  std::string motion = "pan";  // pan | rotate | forward | slide | shake | static
+  std::string motion = "pan";  // pan | rotate | shake | static (rotation) | slide | forward (translation)
   double overlap = 0.65;       // fraction of the field shared by consecutive frames (pan, slide)
   double noise = 0.01;         // Gaussian sigma on the 8-bit [0, 1] scale
   double blur = 0.0;           // motion-blur length in pixels
@@ -63,10 +63,10 @@ struct Sequence {
   nlohmann::json options;       // what it was made with, for poses.json
 };
 
-// Geometry: the cavity is a noisy ellipsoid about the origin (semi-axes 0.11, 0.07, 0.08 m),
-// cut by a flat wall at z = -0.045 m. Rotating motions (pan, rotate, shake, static) keep the
+// Geometry: the cavity is a noisy ellipsoid about the origin (semi-axes 0.25, 0.09, 0.12 m),
+// cut by a flat wall at z = -0.04 m. Rotating motions (pan, rotate, shake, static) keep the
 // camera centre at the origin: every homography is exact (H = K R_0 R_i^T K^-1). Translating
-// motions (forward, slide) see only the flat wall (checked per pixel, else an error): the
+// motions (slide, forward) see only the flat wall (checked per pixel, else an error): the
 // homography of that plane is exact. Homographies act on undistorted pixels (distortion removed
 // with the camera's own model, e.g. cv::undistortPoints with P = K).
 Sequence make_sequence(const SequenceOptions& o);

@@ -145,17 +145,23 @@ std::vector<Pose> camera_path(const SequenceOptions& o, const Intrinsics& k) {
     Pose p{kBase, Vec3d(0, 0, 0)};
     double c = i - 0.5 * (n - 1);
     if (o.motion == "pan" || o.motion == "shake") {
-      // Sideways over the flat wall with a slow yaw/roll drift; shake adds hand tremor.
-      double step = (1.0 - o.overlap) * footprint * (o.motion == "shake" ? 0.5 : 1.0);
-      p.C = Vec3d(c * step, 0.0, 0.0);
-      double yaw = deg(2.0) * std::sin(0.9 * i), roll = deg(3.0) * std::sin(0.6 * i + 1.0), pitch = 0.0;
+      // Pure rotation about the cavity centre: a yaw sweep with a slight pitch drift, steps from
+      // the overlap but the whole sweep at most 50 degrees (so every frame stays on the near side
+      // of frame 0's image plane). Shake: half the speed plus hand tremor (rotation only).
+      double step = std::min((1.0 - o.overlap) * field, deg(50.0) / std::max(1, n - 1)) * (o.motion == "shake" ? 0.5 : 1.0);
+      double yaw = c * step, pitch = deg(3.0) * std::sin(0.7 * i), roll = deg(2.0) * std::sin(0.5 * i + 1.0);
       if (o.motion == "shake") {
         yaw += deg(1.5) * jitter(i, 0);
         pitch += deg(1.5) * jitter(i, 1);
         roll += deg(2.0) * jitter(i, 2);
-        p.C += Vec3d(0.0015 * jitter(i, 3), 0.0015 * jitter(i, 4), 0.0015 * jitter(i, 5));
       }
-      p.M = rot_y(yaw) * rot_x(pitch) * kBase * rot_z(roll);
+      p.M = rot_y(-yaw) * rot_x(pitch) * kBase * rot_z(roll);
+    } else if (o.motion == "slide") {
+      // Sideways over the flat wall with a slow yaw/roll drift: translation, plane homography.
+      double step = (1.0 - o.overlap) * footprint;
+      p.C = Vec3d(c * step, 0.0, 0.0);
+      double yaw = deg(2.0) * std::sin(0.9 * i), roll = deg(3.0) * std::sin(0.6 * i + 1.0);
+      p.M = rot_y(yaw) * kBase * rot_z(roll);
     } else if (o.motion == "forward") {
       // Along the optical axis towards the wall: the distance shrinks by sqrt(overlap) per frame
       // (the area overlap of consecutive views), but at most to half of it over the sequence.
@@ -174,7 +180,7 @@ std::vector<Pose> camera_path(const SequenceOptions& o, const Intrinsics& k) {
   return path;
 }
 
-bool planar_motion(const std::string& m) { return m == "pan" || m == "shake" || m == "forward"; }
+bool planar_motion(const std::string& m) { return m == "slide" || m == "forward"; }
 
 // Homography from undistorted pixels of frame i to those of frame 0 via the wall plane z = -kWall
 // (for a common centre it reduces to K R_0 R_i^T K^-1, exact whatever the geometry).
@@ -276,9 +282,9 @@ Image blur_along(const Image& in, double len, double dx, double dy) {
 }
 
 void check_options(const SequenceOptions& o) {
-  static const char* motions[] = {"pan", "rotate", "forward", "shake", "static"};
+  static const char* motions[] = {"pan", "rotate", "slide", "forward", "shake", "static"};
   if (std::find_if(std::begin(motions), std::end(motions), [&](const char* m) { return o.motion == m; }) == std::end(motions))
-    throw Error("--motion", "expected pan, rotate, forward, shake or static, got \"" + o.motion + "\"");
+    throw Error("--motion", "expected pan, rotate, slide, forward, shake or static, got \"" + o.motion + "\"");
   if (o.frames < 1 || o.frames > 1000) throw Error("--frames", "expected 1 to 1000");
   if (o.width < 64 || o.height < 48 || o.width > 4096 || o.height > 4096) throw Error("--width", "expected a size from 64x48 to 4096x4096");
 }

@@ -160,7 +160,7 @@ TEST(SynthSequence, PosesRoundTrip) {
 // into frame 0 with OpenCV's camera model, and check that homography_to_ref maps the undistorted
 // pixel of frame i onto the undistorted pixel of frame 0.
 TEST(SynthSequence, HomographyToRefIsExact) {
-  for (const char* motion : {"pan", "rotate", "forward", "shake"}) {
+  for (const char* motion : {"pan", "rotate", "shake", "slide", "forward"}) {
     SequenceOptions o = small_sequence(motion, 3);
     Sequence s = make_sequence(o);
     const Intrinsics& k = s.truth.camera;
@@ -197,7 +197,7 @@ TEST(SynthSequence, HomographyToRefIsExact) {
 }
 
 TEST(SynthSequence, TranslationBeyondTheFlatWallIsRefused) {
-  SequenceOptions o = small_sequence("pan", 40);
+  SequenceOptions o = small_sequence("slide", 40);
   o.overlap = 0.1;
   EXPECT_THROW(make_sequence(o), Error);
 }
