@@ -6,6 +6,9 @@
 #include <cmath>
 #include <iostream>
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/stitching/detail/autocalib.hpp>
@@ -40,12 +43,36 @@ static bool is_image(const fs::path& p) {
   return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".tif" || e == ".tiff" || e == ".bmp" || e == ".exr";
 }
 
+// The decoders print their own complaints on stderr; the tool's one-line error says it instead.
+struct QuietStderr {
+  int saved = -1;
+  QuietStderr() {
+    std::fflush(stderr);
+    saved = dup(2);
+    const int devnull = open("/dev/null", O_WRONLY);
+    if (devnull >= 0) {
+      dup2(devnull, 2);
+      close(devnull);
+    }
+  }
+  ~QuietStderr() {
+    std::fflush(stderr);
+    if (saved >= 0) {
+      dup2(saved, 2);
+      close(saved);
+    }
+  }
+};
+
 // 8-bit sRGB BGR from any image the core reader accepts (EXR is linear: encoded here).
 static cv::Mat3b read_frame(const fs::path& path) {
   ReadOptions ro;
   ro.decode_srgb = false;
   ro.channels = 3;
-  const Image img = read_image(path, ro);
+  const Image img = [&] {
+    QuietStderr quiet;  // libpng reports a truncated file itself; our error line says it
+    return read_image(path, ro);
+  }();
   const bool linear = lower(path.extension().string()) == ".exr";
   cv::Mat3b out(img.height, img.width);
   for (int y = 0; y < img.height; ++y)
@@ -63,7 +90,10 @@ static cv::Mat1b read_mask(const fs::path& path, cv::Size size) {
   ReadOptions ro;
   ro.decode_srgb = false;
   ro.channels = 1;
-  const Image img = read_image(path, ro);
+  const Image img = [&] {
+    QuietStderr quiet;
+    return read_image(path, ro);
+  }();
   if (img.width != size.width || img.height != size.height)
     throw Error(path.string(), "mask is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
                                    ", its frame is " + std::to_string(size.width) + "x" + std::to_string(size.height));
@@ -101,7 +131,8 @@ static void load_frames_folder(MosaicInput& in, const fs::path& dir) {
 
 static void load_video(MosaicInput& in, const fs::path& path, int count) {
   if (!fs::is_regular_file(path)) throw Error(path.string(), "no such video file");
-  cv::VideoCapture cap(path.string());
+  QuietStderr quiet;
+  cv::VideoCapture cap(path.string(), cv::CAP_FFMPEG);
   if (!cap.isOpened()) throw Error(path.string(), "cannot open video (unknown format or corrupt)");
   std::vector<cv::Mat3b> all;
   cv::Mat frame;
@@ -173,6 +204,36 @@ MosaicInput load_mosaic_input(const std::vector<std::string>& inputs, const fs::
                                              " does not match the frames (" + std::to_string(size.width) + "x" +
                                              std::to_string(size.height) + ")");
     in.camera = k;
+    in.camera_known = true;
+  }
+  return in;
+}
+
+static cv::Mat3b linear_to_bgr8(const Image& img) {
+  cv::Mat3b out(img.height, img.width);
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      const glm::vec3 c = img.rgb(x, y);
+      for (int k = 0; k < 3; ++k) out(y, x)[2 - k] = cv::saturate_cast<uchar>(linear_to_srgb(c[k]) * 255.0f + 0.5f);
+    }
+  return out;
+}
+
+MosaicInput input_from_images(const std::vector<Image>& frames, const Intrinsics* camera) {
+  MosaicInput in;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    MosaicFrame f;
+    f.name = "frame_" + std::to_string(i);
+    f.image = linear_to_bgr8(frames[i]);
+    f.mask = validity_mask(f.image);
+    add_frame(in, std::move(f), f.name);
+  }
+  if (!in.frames.empty()) {
+    in.camera.width = in.frames[0].image.cols;
+    in.camera.height = in.frames[0].image.rows;
+  }
+  if (camera) {
+    in.camera = *camera;
     in.camera_known = true;
   }
   return in;
@@ -494,7 +555,7 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (seed = the thesis's
     "                    homography | affine\n"
     "  --blend B         global: feather (default) | multiband\n"
     "  --min-inliers N   fewer inliers between two frames: no registration between them (20)\n"
-    "  --max-residual PX RMS residual bound at 640 px width, scaled with the width (3)\n"
+    "  --max-residual PX residual bound, px at 640 px width (1): global RMS; seed 90th pct <= 2x\n"
     "  --count N         frames sampled from a video (10)\n"
     "Writes DIR/mosaic_raw.png, mosaic_cropped.png, mosaic_inpainted.png and summary.json. An\n"
     "implausible registration exits with status 3, a named reason, and only summary.json.",

@@ -11,6 +11,7 @@
 #include <opencv2/core.hpp>
 
 #include "features.h"
+#include "image.h"
 #include "intrinsics.h"
 
 namespace envmap {
@@ -38,7 +39,10 @@ struct MosaicOptions {
   MotionModel model = MotionModel::kAuto;
   BlendMode blend = BlendMode::kFeather;
   int min_inliers = 20;         // fewer between two frames: no registration between them
-  double max_residual_px = 3.0; // RMS reprojection residual bound (at 640 px width; scales with width)
+  // Residual bound, px at 640 px width and above (scaled up with the width): the global method's
+  // RMS after adjustment; the seed's 90th percentile of its translation misfit is held to twice it.
+  // Tight on purpose: an affine fit to a perspective pan passes 3 px with 9 px corner errors.
+  double max_residual_px = 1.0;
   double max_scale_change = 2.0;  // a frame may shrink or grow at most this much against the reference
   double max_anisotropy = 1.6;  // ratio of the singular values of a frame's local map (shear)
   double max_canvas_factor = 3.0; // canvas area <= factor * frames * frame area
@@ -81,6 +85,10 @@ struct MosaicResult {
 // Raw images and video frames get masks from masks.h. `video_count` frames are sampled from a video.
 MosaicInput load_mosaic_input(const std::vector<std::string>& inputs, const std::filesystem::path* camera_file,
                               int video_count);
+
+// In-memory frames (linear RGB, e.g. `bake synth`'s), masked with masks.h; with `camera` the
+// intrinsics are known. Frames must share one size.
+MosaicInput input_from_images(const std::vector<Image>& linear_frames, const Intrinsics* camera);
 
 // Removes lens distortion from every frame and mask (no-op for zero distortion).
 void undistort_input(MosaicInput& input);

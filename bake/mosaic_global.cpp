@@ -312,7 +312,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   MosaicResult r;
   const int n = int(input.frames.size());
   const cv::Size size = input.frames[0].image.size();
-  const double px_scale = size.width / 640.0;
+  const double px_scale = std::max(1.0, size.width / 640.0);
   const double bound = o.max_residual_px * px_scale;
   r.dropped.assign(n, "");
   r.to_ref.assign(n, cv::Matx33d::eye());

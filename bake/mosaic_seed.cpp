@@ -14,19 +14,21 @@ namespace envmap {
 using Clock = std::chrono::steady_clock;
 static double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-static double median(std::vector<double> v) {
+static double quantile(std::vector<double> v, double q) {
   if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
+  const size_t k = std::min(v.size() - 1, size_t(q * v.size()));
+  std::nth_element(v.begin(), v.begin() + k, v.end());
+  return v[k];
 }
+static double median(const std::vector<double>& v) { return quantile(v, 0.5); }
 
 MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
   MosaicResult r;
   r.model = "translation";
   const int n = int(input.frames.size());
   const cv::Size size = input.frames[0].image.size();
-  const double px_scale = size.width / 640.0;  // bounds are given at 640 px width
-  const double bound = o.max_residual_px * px_scale;
+  const double px_scale = std::max(1.0, size.width / 640.0);  // bounds are given at 640 px width
+  const double bound = 2 * o.max_residual_px * px_scale;
   r.dropped.assign(n, "");
   r.to_ref.assign(n, cv::Matx33d::eye());
 
@@ -95,7 +97,8 @@ MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
       s = median(s_k);
       for (const auto& dk : d) res.push_back(cv::norm(dk - s * txy));
     }
-    const double med_res = res.empty() ? 1e9 : median(res);
+    // The 90th percentile: a roll between the frames shows at the periphery, not at the median.
+    const double med_res = res.empty() ? 1e9 : quantile(res, 0.9);
     if (s > 0 && med_res <= bound) {
       step = s * txy;
       pr.note = "E translation (" + std::to_string(pose.t[0]).substr(0, 6) + ", " + std::to_string(pose.t[1]).substr(0, 6) +
@@ -107,16 +110,16 @@ MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
       step = {median(dx), median(dy)};
       res.clear();
       for (const auto& dk : d) res.push_back(cv::norm(dk - step));
-      const double flow_res = median(res);
+      const double flow_res = quantile(res, 0.9);
       char buf[300];
       std::snprintf(buf, sizeof buf,
                     "frame %s: E's translation does not explain the image motion (%s); placed by the median flow of the F inliers",
                     input.frames[i].name.c_str(),
-                    s <= 0 ? "its image direction opposes the flow" : (tn2 <= 0.09 ? "it points along the optical axis" : "median residual too high"));
+                    s <= 0 ? "its image direction opposes the flow" : (tn2 <= 0.09 ? "it points along the optical axis" : "residual too high"));
       pr.note = "fallback: median flow";
       r.notes.push_back(buf);
       if (flow_res > bound) {
-        std::snprintf(buf, sizeof buf, "translation_misfit: median residual %.2f px of a pure translation against %s (bound %.2f px)",
+        std::snprintf(buf, sizeof buf, "translation_misfit: 90th-percentile residual %.2f px of a pure translation against %s (bound %.2f px)",
                       flow_res, input.frames[prev].name.c_str(), bound);
         r.dropped[i] = buf;
         pr.residual_px = flow_res;

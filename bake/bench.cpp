@@ -1,0 +1,238 @@
+// `bake bench` and the synthetic pan it runs on (bench.h).
+#include "bench.h"
+
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/stitching.hpp>
+
+#include "cli.h"
+#include "color.h"
+#include "error.h"
+#include "mosaic.h"
+
+namespace envmap {
+
+PanSequence make_pan_sequence(int n, int w, int h, double step, uint32_t seed, double noise) {
+  PanSequence s;
+  const double f = 0.8 * w;
+  s.camera.width = w;
+  s.camera.height = h;
+  s.camera.fx = s.camera.fy = f;
+  s.camera.cx = w / 2.0;
+  s.camera.cy = h / 2.0;
+  // The texture: a strip wide enough for the pan, plus margins for the tilt.
+  const int margin = w / 4;
+  const int tw = int(w + step * w * (n - 1)) + 2 * margin, th = h + 2 * margin;
+  cv::RNG rng(seed);
+  cv::Mat1f lum(th, tw, 0.0f), vein(th, tw, 0.0f);
+  for (int scale : {3, 6, 12, 24, 48, 96}) {
+    cv::Mat1f coarse(th / scale + 2, tw / scale + 2), up;
+    rng.fill(coarse, cv::RNG::UNIFORM, -1.0, 1.0);
+    cv::resize(coarse, up, cv::Size(tw, th), 0, 0, cv::INTER_CUBIC);
+    lum += up * 0.7f;
+  }
+  cv::Mat1f vcoarse(th / 40 + 2, tw / 40 + 2), vup;
+  rng.fill(vcoarse, cv::RNG::UNIFORM, -1.0, 1.0);
+  cv::resize(vcoarse, vup, cv::Size(tw, th), 0, 0, cv::INTER_CUBIC);
+  // Veins: thin dark lines along a level set of a smooth field.
+  cv::Mat3f tex(th, tw);
+  for (int y = 0; y < th; ++y)
+    for (int x = 0; x < tw; ++x) {
+      const float l = 0.5f + 0.5f * std::tanh(lum(y, x));
+      const float v = std::exp(-std::pow(vup(y, x) * 25.0f, 2.0f));
+      const float r = (0.15f + 0.7f * l) * (1 - 0.6f * v), g = (0.03f + 0.35f * l * l) * (1 - 0.5f * v),
+                  b = (0.03f + 0.25f * l * l) * (1 - 0.3f * v);
+      tex(y, x) = cv::Vec3f(r, g, b);
+    }
+  const cv::Matx33d K(f, 0, w / 2.0, 0, f, h / 2.0, 0, 0, 1);
+  std::vector<cv::Matx33d> frame_to_tex;
+  for (int i = 0; i < n; ++i) {
+    // Pan along x, a slow drift in y, and a little roll and tilt: a general homography.
+    const double t = n > 1 ? double(i) / (n - 1) : 0;
+    cv::Matx33d R;
+    cv::Rodrigues(cv::Vec3d(0.03 * std::sin(2 * CV_PI * t), 0.02 * std::cos(3 * t), 0.04 * std::sin(5 * t)), R);
+    const cv::Matx33d T(1, 0, margin + step * w * i, 0, 1, margin + 0.05 * h * std::sin(2 * CV_PI * t), 0, 0, 1);
+    const cv::Matx33d H = T * K * R * K.inv();
+    frame_to_tex.push_back(H);
+    cv::Mat3f img;
+    cv::warpPerspective(tex, img, cv::Mat(H), cv::Size(w, h), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REFLECT);
+    cv::Mat3f nz(h, w);
+    rng.fill(nz, cv::RNG::NORMAL, 0.0, noise);
+    Image out(w, h, 3);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const cv::Vec3f c = img(y, x);
+        // Noise on the 8-bit (sRGB) scale, like a sensor.
+        glm::vec3 v;
+        for (int k = 0; k < 3; ++k) v[k] = srgb_to_linear(std::clamp(linear_to_srgb(c[k]) + nz(y, x)[k], 0.0f, 1.0f));
+        out.set_rgb(x, y, v);
+      }
+    s.frames.push_back(std::move(out));
+  }
+  for (int i = 0; i < n; ++i) s.to_ref.push_back(frame_to_tex[0].inv() * frame_to_tex[i]);
+  return s;
+}
+
+namespace {
+
+double peak_rss_mb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024.0;  // Linux: kilobytes
+}
+
+cv::Mat3b to_bgr8(const Image& img) {
+  cv::Mat3b m(img.height, img.width);
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      const glm::vec3 c = img.rgb(x, y);
+      for (int k = 0; k < 3; ++k) m(y, x)[2 - k] = cv::saturate_cast<uchar>(linear_to_srgb(c[k]) * 255.0f + 0.5f);
+    }
+  return m;
+}
+
+nlohmann::json run_ours(const PanSequence& s, MosaicMethod method) {
+  const auto t0 = std::chrono::steady_clock::now();
+  MosaicInput in = input_from_images(s.frames, &s.camera);
+  MosaicOptions o;
+  o.method = method;
+  const MosaicResult r = build_mosaic(in, o);
+  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  nlohmann::json j = {{"status", r.ok ? "ok" : r.failure}, {"seconds", total}, {"stages_s", r.times}, {"model", r.model},
+                      {"frames_used", r.used_count()}};
+  if (r.ok) {
+    std::vector<cv::Matx33d> truth = s.to_ref;
+    for (auto& h : truth) h = s.to_ref[r.reference].inv() * h;
+    j["corner_error_px"] = corner_error(r.to_ref, truth, cv::Size(s.camera.width, s.camera.height), r.dropped);
+    j["mosaic_size"] = {r.inpainted.cols, r.inpainted.rows};
+  }
+  return j;
+}
+
+nlohmann::json run_stitcher(const PanSequence& s, cv::Stitcher::Mode mode) {
+  std::vector<cv::Mat> imgs;
+  for (const auto& f : s.frames) imgs.push_back(to_bgr8(f));
+  const auto t0 = std::chrono::steady_clock::now();
+  cv::Ptr<cv::Stitcher> st = cv::Stitcher::create(mode);
+  cv::Mat pano;
+  const cv::Stitcher::Status status = st->stitch(imgs, pano);
+  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  nlohmann::json j = {{"status", status == cv::Stitcher::OK ? "ok" : "status " + std::to_string(int(status))}, {"seconds", total}};
+  if (status != cv::Stitcher::OK) return j;
+  j["mosaic_size"] = {pano.cols, pano.rows};
+  // Registration in full-resolution pixels: the cameras are at the work scale; frame i maps to
+  // the panorama by R_i K_i^-1 (rays), so frame i -> frame c0 is K_c0 R_c0^-1 R_i K_i^-1.
+  const std::vector<int> comp = st->component();
+  const auto cams = st->cameras();
+  const double ws = st->workScale();
+  const cv::Matx33d S(ws, 0, 0, 0, ws, 0, 0, 0, 1);
+  std::vector<cv::Matx33d> est(s.frames.size(), cv::Matx33d::eye());
+  std::vector<std::string> dropped(s.frames.size(), "not in the stitched component");
+  if (comp.empty() || comp.size() != cams.size()) return j;
+  auto Kd = [](const cv::detail::CameraParams& c) { cv::Mat k; c.K().convertTo(k, CV_64F); return cv::Matx33d(k); };
+  auto Rd = [](const cv::detail::CameraParams& c) { cv::Mat r; c.R.convertTo(r, CV_64F); return cv::Matx33d(r); };
+  const cv::Matx33d ref = Kd(cams[0]) * Rd(cams[0]).inv();
+  for (size_t k = 0; k < comp.size(); ++k) {
+    const cv::Matx33d Hw = ref * Rd(cams[k]) * Kd(cams[k]).inv();
+    est[comp[k]] = S.inv() * Hw * S;
+    dropped[comp[k]] = "";
+  }
+  std::vector<cv::Matx33d> truth = s.to_ref;
+  for (auto& h : truth) h = s.to_ref[comp[0]].inv() * h;
+  j["corner_error_px"] = corner_error(est, truth, cv::Size(s.camera.width, s.camera.height), dropped);
+  j["frames_used"] = comp.size();
+  return j;
+}
+
+// Runs `job` in a child process so that each method's peak memory is its own.
+nlohmann::json isolated(const std::function<nlohmann::json()>& job) {
+  int fds[2];
+  if (pipe(fds) != 0) return job();
+  const pid_t pid = fork();
+  if (pid == 0) {
+    close(fds[0]);
+    nlohmann::json j;
+    try {
+      j = job();
+    } catch (const std::exception& e) {
+      j = {{"status", std::string("error: ") + e.what()}};
+    }
+    j["peak_rss_mb"] = peak_rss_mb();
+    const std::string text = j.dump();
+    size_t off = 0;
+    while (off < text.size()) {
+      const ssize_t k = write(fds[1], text.data() + off, text.size() - off);
+      if (k <= 0) break;
+      off += size_t(k);
+    }
+    close(fds[1]);
+    _exit(0);
+  }
+  close(fds[1]);
+  std::string text;
+  char buf[4096];
+  ssize_t k;
+  while ((k = read(fds[0], buf, sizeof buf)) > 0) text.append(buf, size_t(k));
+  close(fds[0]);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  try {
+    return nlohmann::json::parse(text);
+  } catch (...) {
+    return {{"status", "child failed (exit status " + std::to_string(st) + ")"}};
+  }
+}
+
+int run_bench(Args& args) {
+  std::vector<int> counts;
+  {
+    std::stringstream ss(args.get("--frames", "8,25"));
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+      char* end = nullptr;
+      const long v = std::strtol(item.c_str(), &end, 10);
+      if (item.empty() || *end || v < 2 || v > 200) throw Error("--frames", "expected a comma-separated list of frame counts in [2, 200]");
+      counts.push_back(int(v));
+    }
+  }
+  int w = 0, h = 0;
+  const std::string size = args.get("--size", "1280x720");
+  if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 64 || h < 64 || w > 8192 || h > 8192)
+    throw Error("--size", "expected WxH between 64x64 and 8192x8192");
+  const bool no_stitcher = args.flag("--no-stitcher");
+  args.finish();
+  nlohmann::json out = {{"bench", "mosaic"}, {"size", {w, h}}, {"threads", cv::getNumThreads()}, {"runs", nlohmann::json::array()}};
+  for (int n : counts) {
+    const PanSequence s = make_pan_sequence(n, w, h);
+    nlohmann::json run = {{"frames", n}};
+    run["seed"] = isolated([&] { return run_ours(s, MosaicMethod::kSeed); });
+    run["global"] = isolated([&] { return run_ours(s, MosaicMethod::kGlobal); });
+    if (!no_stitcher) {
+      run["stitcher_scans"] = isolated([&] { return run_stitcher(s, cv::Stitcher::SCANS); });
+      run["stitcher_panorama"] = isolated([&] { return run_stitcher(s, cv::Stitcher::PANORAMA); });
+    }
+    out["runs"].push_back(run);
+  }
+  std::cout << out.dump() << "\n";
+  return 0;
+}
+
+CommandRegistration reg{{"bench", "mosaic speed, memory and registration error against OpenCV's Stitcher (JSON)",
+    "[--frames 8,25] [--size 1280x720] [--no-stitcher]\n"
+    "Synthetic pans (exact homographies) of each frame count; the seed and global methods and\n"
+    "cv::Stitcher SCANS and PANORAMA on the same frames, each in its own process: seconds, time per\n"
+    "stage, peak resident memory (getrusage), mean corner registration error. One JSON line.",
+    {"--no-stitcher"}, run_bench}};
+
+}  // namespace
+}  // namespace envmap

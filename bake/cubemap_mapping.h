@@ -1,0 +1,41 @@
+#pragma once
+// `bake cubemap`: a mosaic -> six cube faces (core/cubemap.h orientation), an equirect image and a
+// cross preview. Two mappings:
+//  - seed-crop, the thesis's: six squares of one power-of-two size cut from the mosaic, overlapping
+//    where it does not divide evenly, one per face (no geometry);
+//  - sphere: each mosaic pixel gets its direction through the reference camera (K and the mosaic ->
+//    reference-frame map that `bake mosaic` writes in summary.json). The unseen rest of the sphere
+//    is the mosaic mirrored about its borders and blurred more the farther it lies, reaching its
+//    mean towards 90 degrees, and mirrored again (blurred further) on the back hemisphere: a
+//    continuous function of direction, so no face edge shows a seam.
+#include <array>
+
+#include <opencv2/core.hpp>
+
+#include "cubemap.h"
+#include "image.h"
+
+namespace envmap {
+
+// 2^ceil(log2 y), the thesis's formula repaired (it squared the exponent). y >= 1.
+int next_power_of_two(double y);
+
+struct SeedCropLayout {
+  int cols = 3, rows = 2;     // the grid of squares over the mosaic
+  int cut = 0;                // side of each square in mosaic pixels
+  int face = 0;               // face size: next_power_of_two(cut), or the override
+  std::array<cv::Rect, 6> squares;  // px nx py ny pz nz, in reading order over the grid
+};
+SeedCropLayout seed_crop_layout(int width, int height, int face_override = 0);
+CubeMap seed_crop_cubemap(const Image& mosaic, const SeedCropLayout& layout);
+
+struct MosaicCamera {
+  cv::Matx33d K;              // the reference frame's camera
+  cv::Matx33d mosaic_to_ref;  // mosaic pixel (x, y, 1) -> reference-frame pixel
+};
+// The face size the sphere mapping picks: about the mosaic's angular resolution (f pi / 2 texels
+// per 90 degrees), as a power of two in [64, 512].
+int sphere_face_size(const MosaicCamera& cam);
+CubeMap sphere_cubemap(const Image& mosaic, const MosaicCamera& cam, int face);
+
+}  // namespace envmap

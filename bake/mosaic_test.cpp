@@ -1,0 +1,352 @@
+// The mosaic methods against `bake synth` ground truth, on the real lapchole frames, and the
+// command line's bad-input behaviour.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/core/utility.hpp>
+
+#include "error.h"
+#include "image.h"
+#include "json_reader.h"
+#include "mosaic.h"
+#include "bench.h"
+#include "synth.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+namespace {
+
+std::vector<cv::Matx33d> truth_homographies(const SequenceTruth& t) {
+  std::vector<cv::Matx33d> h;
+  for (const auto& f : t.frames) h.push_back(cv::Matx33d(f.homography_to_ref.data()));
+  return h;
+}
+
+struct MosaicRun {
+  MosaicResult result;
+  double error = -1;
+};
+
+MosaicRun run_on(const std::vector<Image>& frames, const Intrinsics& camera, const std::vector<cv::Matx33d>& truth_to0,
+                 MosaicMethod method, MotionModel model, bool with_camera) {
+  MosaicInput in = input_from_images(frames, with_camera ? &camera : nullptr);
+  if (with_camera) undistort_input(in);
+  MosaicOptions o;
+  o.method = method;
+  o.model = model;
+  MosaicRun r;
+  r.result = build_mosaic(in, o);
+  if (r.result.ok) {
+    // Truth maps to frame 0; the estimate to its reference frame.
+    std::vector<cv::Matx33d> truth = truth_to0;
+    const cv::Matx33d to0 = truth[r.result.reference];
+    for (auto& h : truth) h = to0.inv() * h;
+    r.error = corner_error(r.result.to_ref, truth, in.frames[0].image.size(), r.result.dropped);
+  }
+  return r;
+}
+
+MosaicRun run_on(const Sequence& s, MosaicMethod method, MotionModel model, bool with_camera) {
+  return run_on(s.frames, s.truth.camera, truth_homographies(s.truth), method, model, with_camera);
+}
+
+const PanSequence& planar8() {
+  static const PanSequence s = make_pan_sequence(8, 640, 480);
+  return s;
+}
+
+MosaicRun run_on(const PanSequence& s, MosaicMethod method, MotionModel model, bool with_camera) {
+  return run_on(s.frames, s.camera, s.to_ref, method, model, with_camera);
+}
+
+const Sequence& pan8() {
+  static const Sequence s = [] {
+    SequenceOptions o;
+    o.frames = 8;
+    o.motion = "pan";
+    return make_sequence(o);
+  }();
+  return s;
+}
+
+TEST(MosaicPlanarPan, GlobalRegistersEightFramesWithinHalfAPixel) {
+  const PanSequence s = make_pan_sequence(8, 640, 480);
+  MosaicInput in = input_from_images(s.frames, &s.camera);
+  const cv::Size size(640, 480);
+  for (MosaicMethod m : {MosaicMethod::kGlobal, MosaicMethod::kSeed}) {
+    MosaicOptions o;
+    o.method = m;
+    const MosaicResult r = build_mosaic(in, o);
+    std::vector<double> per;
+    for (size_t i = 0; i < s.to_ref.size(); ++i) {
+      std::vector<std::string> only(s.to_ref.size(), "x");
+      only[i] = r.dropped.empty() ? "" : r.dropped[i];
+      per.push_back(corner_error(r.to_ref, s.to_ref, size, only));
+    }
+    const double e = r.ok ? corner_error(r.to_ref, s.to_ref, size, r.dropped) : -1;
+    std::cout << "[ figures ] planar pan, " << (m == MosaicMethod::kGlobal ? "global" : "seed") << " (" << r.model
+              << "): " << (r.ok ? "ok" : r.failure) << ", corner error " << e << " px; per frame:";
+    for (double v : per) std::cout << " " << v;
+    std::cout << "\n";
+    if (m == MosaicMethod::kGlobal) {
+      ASSERT_TRUE(r.ok) << r.failure;
+      EXPECT_EQ(r.used_count(), 8);
+      EXPECT_LE(e, 0.5);
+    } else if (r.ok) {
+      EXPECT_LE(e, 5.0) << "seed: a wrong success";
+    }
+  }
+}
+
+TEST(MosaicSynthetic, OnTheBakeSynthPanASuccessIsAccurate) {
+  // bake synth's own pan (its cavity wall, distortion, highlights, rim): where the global method
+  // succeeds it must meet the registration bound; where it cannot, the failure is named.
+  const MosaicRun g = run_on(pan8(), MosaicMethod::kGlobal, MotionModel::kAuto, true);
+  std::cout << "[ figures ] bake synth pan, global (" << g.result.model << "): " << (g.result.ok ? "ok" : g.result.failure)
+            << ", mean corner error " << g.error << " px, residual " << g.result.residual_px << " px\n";
+  ::testing::Test::RecordProperty("synth_global_corner_error_px", std::to_string(g.error));
+  if (g.result.ok) {
+    EXPECT_LE(g.error, 0.5);
+  } else {
+    EXPECT_FALSE(g.result.failure.empty());
+  }
+}
+
+TEST(MosaicSynthetic, SeedErrorIsMeasuredAndASuccessIsNeverWrong) {
+  const MosaicRun s = run_on(pan8(), MosaicMethod::kSeed, MotionModel::kAuto, true);
+  std::cout << "[ figures ] seed: " << (s.result.ok ? "ok" : s.result.failure) << ", mean corner error " << s.error
+            << " px, " << s.result.used_count() << " of 8 frames\n";
+  ::testing::Test::RecordProperty("seed_corner_error_px", std::to_string(s.error));
+  // The study's criterion (issue 7): a success whose error exceeds 5 px is a wrong success.
+  if (s.result.ok) {
+    EXPECT_LE(s.error, 5.0);
+  } else {
+    EXPECT_FALSE(s.result.failure.empty());
+  }
+}
+
+TEST(MosaicPlanarPan, ModelsCompared) {
+  // The numbers behind the default: each model on the same pan, with and without the camera.
+  for (auto [model, name] : {std::pair{MotionModel::kRotation, "rotation"}, {MotionModel::kHomography, "homography"},
+                             {MotionModel::kAffine, "affine"}}) {
+    const MosaicRun r = run_on(planar8(), MosaicMethod::kGlobal, model, true);
+    std::cout << "[ figures ] global " << name << " with camera: " << (r.result.ok ? "ok" : r.result.failure)
+              << ", corner error " << r.error << " px, residual " << r.result.residual_px << " px\n";
+    if (r.result.ok) {
+      EXPECT_LE(r.error, 5.0) << name << ": a wrong success";
+    }
+  }
+  const MosaicRun h = run_on(planar8(), MosaicMethod::kGlobal, MotionModel::kAuto, false);
+  std::cout << "[ figures ] global without camera (" << h.result.model << "): corner error " << h.error << " px\n";
+  ASSERT_TRUE(h.result.ok) << h.result.failure;
+  EXPECT_TRUE(h.result.focal_estimated);
+  EXPECT_LE(h.error, 0.5);
+}
+
+TEST(MosaicPlanarPan, DeterministicWhateverTheThreadCount) {
+  const int saved = cv::getNumThreads();
+  cv::setNumThreads(1);
+  const MosaicRun a = run_on(planar8(), MosaicMethod::kGlobal, MotionModel::kAuto, true);
+  cv::setNumThreads(std::max(2, saved));
+  const MosaicRun b = run_on(planar8(), MosaicMethod::kGlobal, MotionModel::kAuto, true);
+  cv::setNumThreads(saved);
+  ASSERT_TRUE(a.result.ok && b.result.ok);
+  for (size_t i = 0; i < a.result.to_ref.size(); ++i)
+    for (int k = 0; k < 9; ++k) EXPECT_EQ(a.result.to_ref[i].val[k], b.result.to_ref[i].val[k]);
+  EXPECT_EQ(cv::norm(a.result.inpainted, b.result.inpainted, cv::NORM_INF), 0);
+}
+
+TEST(MosaicSynthetic, UnrelatedFramesFailWithANamedReason) {
+  std::vector<Image> frames;
+  for (int k = 0; k < 3; ++k) {
+    cv::Mat3f noise(240, 320);
+    cv::RNG rng(100 + k);
+    rng.fill(noise, cv::RNG::UNIFORM, 0.0, 1.0);
+    cv::GaussianBlur(noise, noise, cv::Size(0, 0), 2);
+    Image img(320, 240, 3);
+    for (int y = 0; y < 240; ++y)
+      for (int x = 0; x < 320; ++x) img.set_rgb(x, y, {noise(y, x)[0], noise(y, x)[1], noise(y, x)[2]});
+    frames.push_back(img);
+  }
+  for (MosaicMethod m : {MosaicMethod::kSeed, MosaicMethod::kGlobal}) {
+    MosaicInput in = input_from_images(frames, nullptr);
+    MosaicOptions o;
+    o.method = m;
+    const MosaicResult r = build_mosaic(in, o);
+    EXPECT_FALSE(r.ok);
+    EXPECT_EQ(r.failure.rfind("too_few_frames", 0), 0u) << r.failure;
+    EXPECT_TRUE(r.inpainted.empty());
+  }
+}
+
+TEST(Mosaic, ImplausibleTransformsAreNamed) {
+  const MosaicOptions o;
+  const cv::Size size(640, 480);
+  EXPECT_EQ(implausible_transform(translation(100, -50), size, o), "");
+  EXPECT_EQ(implausible_transform(cv::Matx33d(3, 0, 0, 0, 3, 0, 0, 0, 1), size, o).rfind("scale_blowup", 0), 0u);
+  EXPECT_EQ(implausible_transform(cv::Matx33d(1, 1.2, 0, 0, 1, 0, 0, 0, 1), size, o).rfind("shear_blowup", 0), 0u);
+  EXPECT_EQ(implausible_transform(cv::Matx33d(-1, 0, 640, 0, 1, 0, 0, 0, 1), size, o).rfind("folds_back", 0), 0u);
+  EXPECT_EQ(implausible_transform(cv::Matx33d(1, 0, 0, 0, 1, 0, -0.002, 0, 1), size, o).rfind("folds_back", 0), 0u);
+}
+
+// ---- the command line ----
+
+const fs::path kBake = fs::path(ENVMAP_BIN_DIR) / "bake";
+
+struct Cli {
+  int code = 0;
+  std::string err;
+};
+
+Cli bake(const std::string& args, const fs::path& tmp) {
+  const fs::path err = tmp / "stderr.txt";
+  const std::string cmd = "'" + kBake.string() + "' " + args + " >/dev/null 2>'" + err.string() + "'";
+  Cli c;
+  c.code = std::system(cmd.c_str());
+  std::ifstream in(err);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  c.err = ss.str();
+  return c;
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("envmap_mosaic_test_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+void write_png(const fs::path& p, int w, int h, int seed) {
+  cv::Mat3b m(h, w);
+  cv::RNG rng(seed);
+  rng.fill(m, cv::RNG::UNIFORM, 0, 255);
+  cv::imwrite(p.string(), m);
+}
+
+void expect_one_line_failure(const Cli& c, const std::string& names, const fs::path& out) {
+  EXPECT_NE(c.code, 0);
+  EXPECT_EQ(std::count(c.err.begin(), c.err.end(), '\n'), 1) << c.err;
+  EXPECT_NE(c.err.find(names), std::string::npos) << c.err;
+  EXPECT_TRUE(!fs::exists(out) || fs::is_empty(out)) << "partial output in " << out;
+}
+
+TEST(MosaicCli, BadInputsExitWithOneLineAndNoOutput) {
+  const fs::path d = fresh_dir("bad");
+  write_png(d / "a.png", 160, 120, 1);
+  write_png(d / "b.png", 160, 120, 2);
+  write_png(d / "big.png", 200, 120, 3);
+  { std::ofstream(d / "text.png") << "not an image"; }
+  {
+    std::ifstream in(d / "a.png", std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream(d / "truncated.png", std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  }
+  { std::ofstream(d / "clip.mp4") << "not a video"; }
+  { std::ofstream(d / "cam.json") << R"({"image_size": [160, 120], "fy": 100, "cx": 80, "cy": 60})"; }
+  fs::create_directories(d / "empty");
+  const fs::path out = d / "out";
+  const std::string o = " --out '" + out.string() + "' ";
+  expect_one_line_failure(bake("mosaic" + o + "'" + (d / "a.png").string() + "' '" + (d / "text.png").string() + "'", d), "text.png", out);
+  expect_one_line_failure(bake("mosaic" + o + "'" + (d / "a.png").string() + "' '" + (d / "truncated.png").string() + "'", d), "truncated.png", out);
+  expect_one_line_failure(bake("mosaic" + o + "'" + (d / "clip.mp4").string() + "'", d), "clip.mp4", out);
+  expect_one_line_failure(bake("mosaic" + o + "'" + (d / "a.png").string() + "'", d), "at least 2 frames", out);
+  expect_one_line_failure(bake("mosaic" + o + "'" + (d / "a.png").string() + "' '" + (d / "big.png").string() + "'", d), "big.png", out);
+  expect_one_line_failure(bake("mosaic --camera '" + (d / "cam.json").string() + "'" + o + "'" + (d / "a.png").string() + "' '" + (d / "b.png").string() + "'", d), "fx", out);
+  expect_one_line_failure(bake("mosaic" + o + "'" + (d / "empty").string() + "'", d), "empty", out);
+  expect_one_line_failure(bake("mosaic --features surf" + o + "'" + (d / "a.png").string() + "' '" + (d / "b.png").string() + "'", d), "SURF", out);
+  expect_one_line_failure(bake("cubemap '" + (d / "text.png").string() + "'" + o, d), "text.png", out);
+  fs::remove_all(d);
+}
+
+TEST(MosaicCli, SummaryAndStageImagesOfASyntheticRun) {
+  const fs::path d = fresh_dir("cli");
+  const std::string seq = (d / "seq").string();
+  fs::create_directories(seq);
+  for (int i = 0; i < 8; ++i) write_image(seq + "/frame_00" + std::to_string(i) + ".png", planar8().frames[i]);
+  write_text_file(seq + "/camera.json", planar8().camera.to_json().dump(2));
+  std::string frames;
+  for (int i = 0; i < 8; i += 2) frames += " '" + seq + "/frame_00" + std::to_string(i) + ".png'";
+  const Cli c = bake("mosaic --method global --camera '" + seq + "/camera.json' --out '" + (d / "m").string() + "'" + frames, d);
+  ASSERT_EQ(c.code, 0) << c.err;
+  for (const char* f : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png", "summary.json"}) EXPECT_TRUE(fs::exists(d / "m" / f)) << f;
+  const nlohmann::json j = read_json_file(d / "m" / "summary.json");
+  EXPECT_EQ(j["status"], "ok");
+  EXPECT_EQ(j["frames_used"].size(), 4u);
+  EXPECT_GE(j["pairs"].size(), 3u);
+  EXPECT_GT(j["pairs"][0]["inliers"].get<int>(), 20);
+  EXPECT_TRUE(j["times_s"].contains("features"));
+  EXPECT_TRUE(j["reference"].contains("mosaic_to_reference"));
+  // The sphere cube map reads what the mosaic wrote.
+  const Cli cube = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --camera '" + seq + "/camera.json' --face 32 --out '" + (d / "cube").string() + "'", d);
+  ASSERT_EQ(cube.code, 0) << cube.err;
+  for (const char* f : {"px.exr", "nx.exr", "py.exr", "ny.exr", "pz.exr", "nz.exr", "equirect.exr", "cross.png"}) EXPECT_TRUE(fs::exists(d / "cube" / f)) << f;
+  fs::remove_all(d);
+}
+
+// ---- real footage ----
+
+const fs::path kShared = fs::path(ENVMAP_SHARED_DIR) / "data";
+
+void expect_plausible(const MosaicResult& r, cv::Size frame, int frames, int min_used) {
+  ASSERT_TRUE(r.ok) << r.failure;
+  EXPECT_GE(r.used_count(), min_used);
+  for (const auto& d : r.dropped) EXPECT_TRUE(d.empty() || d.find(':') != std::string::npos) << "unnamed drop: " << d;
+  EXPECT_GE(r.inpainted.cols, frame.width * 9 / 10);
+  EXPECT_GE(r.inpainted.rows, frame.height * 9 / 10);
+  EXPECT_LE(double(r.inpainted.cols) * r.inpainted.rows, 2.0 * frames * frame.area());
+  // No hole is left black: every pixel the frames did not cover was inpainted.
+  cv::Mat1b black;
+  cv::inRange(r.inpainted, cv::Scalar::all(0), cv::Scalar::all(0), black);
+  const cv::Mat1b holes = r.coverage(r.crop) == 0;
+  EXPECT_GT(cv::countNonZero(holes), 0) << "nothing to inpaint: the check below would be empty";
+  EXPECT_EQ(cv::countNonZero(black & holes), 0);
+}
+
+TEST(MosaicReal, LapcholeFramesGiveAPlausibleMosaic) {
+  const fs::path dir = kShared / "endo" / "lapchole" / "frames";
+  if (!fs::is_directory(dir)) GTEST_SKIP() << "no " << dir << " (shared data absent)";
+  std::vector<std::string> files;
+  for (int i = 0; i < 20; i += 3) {
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%02d.png", i);
+    files.push_back((dir / name).string());
+  }
+  const MosaicInput in = load_mosaic_input(files, nullptr, 10);
+  for (MosaicMethod m : {MosaicMethod::kSeed, MosaicMethod::kGlobal}) {
+    MosaicOptions o;
+    o.method = m;
+    const MosaicResult r = build_mosaic(in, o);
+    // The seed's translation-only placement drops frames it cannot explain (named); the
+    // global method keeps nearly all.
+    std::cout << "[ figures ] lapchole " << (m == MosaicMethod::kSeed ? "seed" : "global") << ": " << r.used_count()
+              << " of " << files.size() << " frames, residual " << r.residual_px << " px\n";
+    expect_plausible(r, in.frames[0].image.size(), int(files.size()), m == MosaicMethod::kSeed ? 2 : int(files.size()) - 2);
+    EXPECT_TRUE(r.focal_estimated);
+  }
+}
+
+TEST(MosaicReal, VideoThroughBakeFramesGivesAPlausibleMosaic) {
+  const fs::path video = kShared / "endo" / "lapchole" / "endo.mp4";
+  if (!fs::exists(video)) GTEST_SKIP() << "no " << video << " (shared data absent)";
+  const fs::path d = fresh_dir("video");
+  const Cli f = bake("frames '" + video.string() + "' --count 8 --out '" + (d / "frames").string() + "'", d);
+  ASSERT_EQ(f.code, 0) << f.err;
+  const MosaicInput in = load_mosaic_input({(d / "frames").string()}, nullptr, 10);
+  MosaicOptions o;
+  o.method = MosaicMethod::kGlobal;
+  const MosaicResult r = build_mosaic(in, o);
+  std::cout << "[ figures ] endo.mp4 global: " << r.used_count() << " of " << in.frames.size() << " frames\n";
+  expect_plausible(r, in.frames[0].image.size(), int(in.frames.size()), int(in.frames.size()) / 2);
+  fs::remove_all(d);
+}
+
+}  // namespace
+}  // namespace envmap
