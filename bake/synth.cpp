@@ -36,7 +36,7 @@ Common options:
 Sequence options (see bake/synth.h for the cavity and why every homography is exact):
   --frames N        frame count (default 10)
   --motion M        pan (default): pure rotation about the cavity centre, a yaw sweep (at most
-                    50 deg in all) with a slight pitch/roll drift;
+                    36 deg in all, so 10 frames overlap ~88%) with a slight pitch/roll drift;
                     rotate: pure rotation, the axis circling a cone (at most 20 deg) while rolling;
                     shake: the pan at half speed plus hand tremor (rotation only);
                     slide: translation sideways over the cavity's flat wall (slight yaw/roll);

@@ -146,9 +146,9 @@ std::vector<Pose> camera_path(const SequenceOptions& o, const Intrinsics& k) {
     double c = i - 0.5 * (n - 1);
     if (o.motion == "pan" || o.motion == "shake") {
       // Pure rotation about the cavity centre: a yaw sweep with a slight pitch drift, steps from
-      // the overlap but the whole sweep at most 50 degrees (so every frame stays on the near side
-      // of frame 0's image plane). Shake: half the speed plus hand tremor (rotation only).
-      double step = std::min((1.0 - o.overlap) * field, deg(50.0) / std::max(1, n - 1)) * (o.motion == "shake" ? 0.5 : 1.0);
+      // the overlap but the whole sweep at most 36 degrees (a frame-0-referenced planar mosaic
+      // stays within a few times the reference's scale). Shake: half the speed plus hand tremor.
+      double step = std::min((1.0 - o.overlap) * field, deg(36.0) / std::max(1, n - 1)) * (o.motion == "shake" ? 0.5 : 1.0);
       double yaw = c * step, pitch = deg(3.0) * std::sin(0.7 * i), roll = deg(2.0) * std::sin(0.5 * i + 1.0);
       if (o.motion == "shake") {
         yaw += deg(1.5) * jitter(i, 0);
