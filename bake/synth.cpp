@@ -102,8 +102,8 @@ int run_synth(Args& a) {
     c.seed = seed;
     c.threads = threads;
     a.finish();
-    ensure_dir(out);
     ChessboardSet set = make_chessboards(c);
+    ensure_dir(out);
     write_chessboards(out.string(), set, c);
     std::cout << "wrote " << set.photos.size() << " chessboard photos (" << c.width << "x" << c.height
               << ", 9x6 inner corners, 10 mm), camera.json and views.json to " << out.string() << "\n";
@@ -135,8 +135,8 @@ int run_synth(Args& a) {
     std::cout << "wrote " << pano_only << " (" << pano.width << "x" << pano.height << ")\n";
     return 0;
   }
+  Sequence s = make_sequence(o);  // any refusal comes before the output folder is made
   ensure_dir(out);
-  Sequence s = make_sequence(o);
   write_sequence(out.string(), s);
   std::cout << "wrote " << s.frames.size() << " frames (" << o.width << "x" << o.height << ", motion " << o.motion
             << "), camera.json, poses.json, panorama.exr (" << s.panorama.width << "x" << s.panorama.height << ") to "
