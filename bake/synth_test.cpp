@@ -240,7 +240,10 @@ TEST(SynthChessboard, DeterministicAndSeedDependent) {
   o.width = 320;
   o.height = 240;
   o.supersample = 2;
-  ChessboardSet a = make_chessboards(o), b = make_chessboards(o);
+  o.threads = 1;
+  ChessboardSet a = make_chessboards(o);
+  o.threads = 3;
+  ChessboardSet b = make_chessboards(o);
   o.seed = 9;
   ChessboardSet c = make_chessboards(o);
   EXPECT_EQ(a.photos[1].pixels, b.photos[1].pixels);
