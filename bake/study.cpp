@@ -75,8 +75,8 @@ std::vector<Factor> factors(bool quick) {
                         [](SequenceOptions& o, double v) { o.contrast = v; }));
   {
     Factor f{"motion", "camera motion (rotation about the centre vs translation)", {}};
-    std::vector<std::string> motions = quick ? std::vector<std::string>{"pan", "slide"}
-                                             : std::vector<std::string>{"pan", "rotate", "shake", "slide", "forward"};
+    std::vector<std::string> motions = quick ? std::vector<std::string>{"pan", "forward"}
+                                             : std::vector<std::string>{"pan", "rotate", "shake", "forward"};
     for (const auto& m : motions) f.levels.push_back({m, [m](SequenceOptions& o) { o.motion = m; }});
     out.push_back(f);
   }

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include <gtest/gtest.h>
 
@@ -141,6 +142,31 @@ TEST_F(Hardening, ExrHeaderThatAsksForGigabytesIsRefused) {
   for (size_t i = 0; i + 1 < hex.size(); i += 2) bytes += char(std::stoi(hex.substr(i, 2), nullptr, 16));
   std::ofstream(dir_ / "claims.exr", std::ios::binary) << bytes;
   expect_error([&] { read_image(dir_ / "claims.exr"); }, "claims.exr: corrupt EXR header");
+}
+
+// Truncated files: libpng printed its own stderr line before the error; libjpeg only warned
+// ("Premature end of JPEG file") and OIIO returned a grey-filled image as a success.
+TEST_F(Hardening, TruncatedPngAndJpegAreErrors) {
+  Image img(64, 32, 3);
+  for (size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = float((i * 7919) % 101) / 100.0f;
+  for (const char* name : {"t.png", "t.jpg"}) {
+    write_image(dir_ / name, img);
+    std::ifstream f(dir_ / name, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    f.close();
+    std::ofstream(dir_ / name, std::ios::binary | std::ios::trunc) << bytes.substr(0, bytes.size() / 2);
+  }
+  expect_error([&] { read_image(dir_ / "t.png"); }, "truncated PNG");
+  expect_error([&] { read_image(dir_ / "t.jpg"); }, "t.jpg: corrupt or truncated image");
+}
+
+// As root, access(W_OK) is true even for /proc; the writability check must really create a file.
+TEST_F(Hardening, UnwritableOutputFolderIsCaughtUpFront) {
+  expect_error([] { require_writable_parent("/proc/envmap_out.exr"); }, "is not writable");
+  std::ofstream(dir_ / "plain") << "x";
+  expect_error([&] { require_writable_parent(dir_ / "plain" / "out.exr"); }, "does not exist");
+  require_writable_parent(dir_ / "fine.exr");
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 2) << "the probe file was left behind";
 }
 
 }  // namespace

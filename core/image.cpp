@@ -2,10 +2,13 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <system_error>
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <OpenEXR/openexr.h>
@@ -100,6 +103,24 @@ static void check_exr_header(const fs::path& path, uintmax_t file_size) {
   }  // the first header only: further parts of a multi-part file are left to OpenEXRCore
 }
 
+// A truncated PNG makes libpng print its own line to stderr before OIIO reports it: walk the chunks
+// first (lengths only, no CRC) and refuse a file that ends before its IEND chunk.
+static void check_png_structure(const fs::path& path, uintmax_t file_size) {
+  std::ifstream f(path, std::ios::binary);
+  unsigned char b[8];
+  if (!f.read(reinterpret_cast<char*>(b), 8) || std::string(reinterpret_cast<char*>(b), 8) != "\x89PNG\r\n\x1a\n") return;
+  for (uintmax_t pos = 8;;) {
+    if (!f.read(reinterpret_cast<char*>(b), 8)) throw Error(path.string(), "truncated PNG (it ends before its IEND chunk)");
+    const uintmax_t length = uintmax_t(b[0]) << 24 | uintmax_t(b[1]) << 16 | uintmax_t(b[2]) << 8 | b[3];
+    const std::string type(reinterpret_cast<char*>(b) + 4, 4);
+    if (pos + 12 + length > file_size)
+      throw Error(path.string(), "truncated PNG (chunk " + type + " runs past the end of the file)");
+    if (type == "IEND") return;
+    pos += 12 + length;
+    f.seekg(std::streamoff(pos));
+  }
+}
+
 Image read_image(const fs::path& path, const ReadOptions& options) {
   const std::string name = path.string();
   std::error_code ec;
@@ -109,6 +130,7 @@ Image read_image(const fs::path& path, const ReadOptions& options) {
   const uintmax_t file_size = fs::file_size(path, ec);
   if (file_size == 0) throw Error(name, "empty file (0 bytes)");
   check_exr_header(path, file_size);
+  check_png_structure(path, file_size);
 
   // Only the reader the extension names: ImageInput::open would otherwise hand a file it cannot
   // read to every format OIIO knows (video, camera raw, DICOM...), slow and a wide attack surface.
@@ -145,6 +167,11 @@ Image read_image(const fs::path& path, const ReadOptions& options) {
     std::string msg = in->geterror();
     std::replace(msg.begin(), msg.end(), '\n', ' ');
     throw Error(name, "corrupt or truncated image: " + (msg.empty() ? std::string("read failed") : msg));
+  }
+  if (in->has_error()) {  // e.g. libjpeg's "Premature end of JPEG file": grey-filled, yet read_image succeeded
+    std::string msg = in->geterror();
+    std::replace(msg.begin(), msg.end(), '\n', ' ');
+    throw Error(name, "corrupt or truncated image: " + msg);
   }
   in->close();
   // OIIO fills truncated files with zeros on some formats and only warns; reject non-finite data.
@@ -186,7 +213,12 @@ void require_writable_parent(const fs::path& path) {
   if (dir.empty()) dir = ".";
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw Error(path.string(), "output folder " + dir.string() + " does not exist");
-  if (access(dir.c_str(), W_OK) != 0) throw Error(path.string(), "output folder " + dir.string() + " is not writable");
+  // access() says yes to root everywhere (even /proc, read-only bind mounts aside): create a file.
+  const fs::path probe = temp_path_for(dir / ".write_probe");
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
+  if (fd < 0) throw Error(path.string(), "output folder " + dir.string() + " is not writable: " + std::strerror(errno));
+  ::close(fd);
+  ::unlink(probe.c_str());
   if (fs::is_directory(path, ec)) throw Error(path.string(), "is a directory, expected a file name");
 }
 

@@ -172,7 +172,7 @@ class Hostile : public ::testing::Test {
     return d;
   }
   fs::path obj(const std::string& name, const std::string& text) { return file(name, text); }
-  fs::path good_obj() { return obj("mesh.obj", "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n"); }
+  fs::path good_obj() { return obj("mesh.obj", "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0.5 1\nf 1/1 2/2 3/3\n"); }
   // A camera for 64 x 64 frames.
   fs::path camera_file(const std::string& name, double fx, double cx = 32) {
     envmap::Intrinsics k;
@@ -319,9 +319,19 @@ TEST_P(HostileScene, ZeroByteObj) {
   expect_render_rejected(scene(R"({"mesh": {"obj": "zero.obj"}})"), "zero.obj", "empty|0 bytes");
 }
 
-TEST_P(HostileScene, ObjMaterialLibraryIsADevice) {  // tinyobjloader would read /dev/zero forever
-  obj("mtl.obj", "mtllib /dev/zero\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
-  expect_render_rejected(scene(R"({"mesh": {"obj": "mtl.obj"}})"), "mtl.obj", "mtllib|material");
+// tinyobjloader read `mtllib` files, and ../../dev/zero forever. Materials come from the scene, so
+// the OBJ is fine: the render must succeed, promptly.
+TEST_P(HostileScene, ObjMaterialLibraryIsADevice) {
+  const Renderer& r = kRenderers[GetParam()];
+  if (!has_command(r.program, "render")) GTEST_SKIP() << r.program << " render is not built yet";
+  obj("mtl.obj", "mtllib ../../../../../../../../../dev/zero\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n");
+  std::string cmd = "timeout -s KILL 60 " + quote((kBin / r.program).string()) + " render " +
+                    quote(scene(R"({"mesh": {"obj": "mtl.obj"}})").string()) + " --out " + quote((out() / "img.exr").string());
+  for (const auto& a : r.extra) cmd += " " + quote(a);
+  int status = std::system((cmd + " >/dev/null 2>&1").c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << cmd;
+  EXPECT_TRUE(fs::exists(out() / "img.exr"));
 }
 
 TEST_P(HostileScene, TruncatedPngTexture) {
@@ -492,12 +502,12 @@ TEST_F(Hostile, CubemapOfAZeroByteFile) {
 TEST_F(Hostile, CubemapOutputUnderARegularFile) {
   fs::path a = image("m.png", 64, 32);
   file("plain.txt", "x");
-  expect_rejected({"bake", "cubemap", {a.string(), "--out", (in() / "plain.txt" / "c").string()}, "plain.txt", "not a directory|folder|exist|writ"});
+  expect_rejected({"bake", "cubemap", {a.string(), "--mapping", "seed-crop", "--out", (in() / "plain.txt" / "c").string()}, "plain.txt", "not a directory|folder|exist|writ"});
 }
 
 TEST_F(Hostile, CalibrateWithoutAnyChessboard) {
   fs::path a = image("a.png", 64, 64), b = image("b.png", 64, 64), c = image("c.png", 64, 64);
-  expect_rejected({"bake", "calibrate", {"--board", "9x6", "--square", "10", "--out", (out() / "camera.json").string(), a.string(), b.string(), c.string()}, "png", "chessboard|corners|board|not found"});
+  expect_rejected({"bake", "calibrate", {"--board", "9x6", "--square", "10", "--out", (out() / "camera.json").string(), a.string(), b.string(), c.string()}, in().string(), "chessboard|corners|board|not found"});
 }
 
 TEST_F(Hostile, CalibrateWithABadBoardSize) {
