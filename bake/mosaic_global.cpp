@@ -411,9 +411,11 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   for (int round = 0; round < n; ++round) {
     est = r.to_ref;
     r.residual_px = bundle_adjust(est, active, r.reference, obs, model, K, huber, 50);
-    if (o.model == MotionModel::kAuto && model == MotionModel::kRotation && r.residual_px > 0.5 * bound) {
+    if (o.model == MotionModel::kAuto && model == MotionModel::kRotation && r.residual_px > bound) {
       // The numbers decide: a pivoting scope fits a rotation; a translating one may need the
-      // homography. Take it when it halves the residual.
+      // homography. Only when the rotation misses the bound: residuals are measured in the
+      // reference frame, where far-turned frames are magnified, so a smaller homography residual
+      // alone is no evidence (on a 50 degree yaw pan it gives 5 px corner errors, rotation 0.1 px).
       std::vector<cv::Matx33d> alt = est;
       const double alt_rms = bundle_adjust(alt, active, r.reference, obs, MotionModel::kHomography, K, huber, 50);
       if (alt_rms < 0.5 * r.residual_px) {
