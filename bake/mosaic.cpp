@@ -73,6 +73,7 @@ static cv::Mat3b read_frame(const fs::path& path) {
     QuietStderr quiet;  // libpng reports a truncated file itself; our error line says it
     return read_image(path, ro);
   }();
+  if (img.width < 32 || img.height < 32) throw Error(path.string(), "frame is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", too small for features (at least 32x32)");
   const bool linear = lower(path.extension().string()) == ".exr";
   cv::Mat3b out(img.height, img.width);
   for (int y = 0; y < img.height; ++y)
