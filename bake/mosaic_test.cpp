@@ -62,6 +62,12 @@ const PanSequence& planar8() {
   return s;
 }
 
+// Smaller frames where only the comparison matters (model choice, determinism): fast.
+const PanSequence& planar8_small() {
+  static const PanSequence s = make_pan_sequence(8, 320, 240);
+  return s;
+}
+
 MosaicRun run_on(const PanSequence& s, MosaicMethod method, MotionModel model, bool with_camera) {
   return run_on(s.frames, s.camera, s.to_ref, method, model, with_camera);
 }
@@ -136,14 +142,14 @@ TEST(MosaicPlanarPan, ModelsCompared) {
   // The numbers behind the default: each model on the same pan, with and without the camera.
   for (auto [model, name] : {std::pair{MotionModel::kRotation, "rotation"}, {MotionModel::kHomography, "homography"},
                              {MotionModel::kAffine, "affine"}}) {
-    const MosaicRun r = run_on(planar8(), MosaicMethod::kGlobal, model, true);
+    const MosaicRun r = run_on(planar8_small(), MosaicMethod::kGlobal, model, true);
     std::cout << "[ figures ] global " << name << " with camera: " << (r.result.ok ? "ok" : r.result.failure)
               << ", corner error " << r.error << " px, residual " << r.result.residual_px << " px\n";
     if (r.result.ok) {
       EXPECT_LE(r.error, 5.0) << name << ": a wrong success";
     }
   }
-  const MosaicRun h = run_on(planar8(), MosaicMethod::kGlobal, MotionModel::kAuto, false);
+  const MosaicRun h = run_on(planar8_small(), MosaicMethod::kGlobal, MotionModel::kAuto, false);
   std::cout << "[ figures ] global without camera (" << h.result.model << "): corner error " << h.error << " px\n";
   ASSERT_TRUE(h.result.ok) << h.result.failure;
   EXPECT_TRUE(h.result.focal_estimated);
@@ -153,9 +159,9 @@ TEST(MosaicPlanarPan, ModelsCompared) {
 TEST(MosaicPlanarPan, DeterministicWhateverTheThreadCount) {
   const int saved = cv::getNumThreads();
   cv::setNumThreads(1);
-  const MosaicRun a = run_on(planar8(), MosaicMethod::kGlobal, MotionModel::kAuto, true);
+  const MosaicRun a = run_on(planar8_small(), MosaicMethod::kGlobal, MotionModel::kAuto, true);
   cv::setNumThreads(std::max(2, saved));
-  const MosaicRun b = run_on(planar8(), MosaicMethod::kGlobal, MotionModel::kAuto, true);
+  const MosaicRun b = run_on(planar8_small(), MosaicMethod::kGlobal, MotionModel::kAuto, true);
   cv::setNumThreads(saved);
   ASSERT_TRUE(a.result.ok && b.result.ok);
   for (size_t i = 0; i < a.result.to_ref.size(); ++i)
