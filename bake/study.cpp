@@ -119,8 +119,8 @@ cv::Matx33d matx(const std::array<double, 9>& a) {
   return cv::Matx33d(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8]);
 }
 
-// OpenCV's Stitcher, registration only (estimateTransform: no compositing). Frame i maps to the
-// reference r by K_r R_r^-1 R_i K_i^-1 (SCANS: K = I and R holds the affine map).
+// OpenCV's Stitcher, registration only (estimateTransform: no compositing). PANORAMA: frame i maps
+// to the reference r by K_r R_r^-1 R_i K_i^-1; SCANS: R holds affine maps (K = I), i -> r is R_i^-1 R_r.
 void run_stitcher(const MosaicInput& input, cv::Stitcher::Mode mode, std::vector<cv::Matx33d>& to_ref,
                   std::vector<std::string>& dropped, int& reference, Run& run) {
   cv::Ptr<cv::Stitcher> st = cv::Stitcher::create(mode);
@@ -161,7 +161,9 @@ void run_stitcher(const MosaicInput& input, cv::Stitcher::Mode mode, std::vector
   dropped.assign(input.frames.size(), "not in the stitcher's panorama component");
   to_ref.assign(input.frames.size(), cv::Matx33d::eye());
   for (size_t k = 0; k < comp.size(); ++k) {
-    to_ref[comp[k]] = k_r * r_inv * r_of(cams[k]) * k_of(cams[k]).inv();
+    // The affine estimator chains R_to = R_from H_from->to (no inverse, unlike the rotation one).
+    to_ref[comp[k]] = mode == cv::Stitcher::SCANS ? r_of(cams[k]).inv() * r_of(cams[0])
+                                                  : k_r * r_inv * r_of(cams[k]) * k_of(cams[k]).inv();
     dropped[comp[k]] = "";
   }
   run.ok = true;
