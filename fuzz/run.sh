@@ -27,7 +27,7 @@ EXTRA=()
 case "$TARGET" in
   # OIIO 2.4's PNG reader leaks its error string when libpng longjmps out of a truncated file
   # (PNGInput::PngReadCallback -> geterror): a third-party leak, so leaks are not findings here.
-  image_fuzz) MAX_LEN=65536; EXTRA=(-detect_leaks=0) ;;
+  image_fuzz) MAX_LEN=65536; EXTRA=(-detect_leaks=0); ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=0}" ;;
   *) MAX_LEN=16384 ;;
 esac
 WORK="$BUILD/corpus/$TARGET"
