@@ -13,6 +13,7 @@
 
 #include "cli.h"
 #include "error.h"
+#include "frame_io.h"
 #include "frames.h"
 #include "image.h"
 #include "json_reader.h"
@@ -137,8 +138,8 @@ Calibration calibrate_photos(const std::vector<fs::path>& photos, const Calibrat
   for (const auto& p : photos) {
     std::error_code ec;
     if (!fs::is_regular_file(p, ec)) throw Error(p.string(), "not a readable file");
-    cv::Mat img = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
-    if (img.empty()) throw Error(p.string(), "cannot decode image (corrupt or unsupported format)");
+    cv::Mat1b img;
+    cv::cvtColor(read_frame(p), img, cv::COLOR_BGR2GRAY);  // core's decoder: truncated files are errors
     if (size.area() == 0) {
       size = img.size();
       first = p.string();

@@ -181,7 +181,7 @@ TEST_F(CalibrateBadInput, CorruptImage) {
   write_board("a.png");
   write_board("b.png");
   std::ofstream(dir / "c.png") << "\x89PNG this is not an image";
-  expect_refused("9x6", "'" + dir.string() + "'", {(dir / "c.png").string(), "cannot decode"});
+  expect_refused("9x6", "'" + dir.string() + "'", {(dir / "c.png").string(), "cannot open image"});
 }
 
 TEST_F(CalibrateBadInput, BoardSizeMatchesNoPhoto) {

@@ -16,6 +16,7 @@
 
 #include "cli.h"
 #include "error.h"
+#include "frame_io.h"
 #include "image.h"
 #include "json_reader.h"
 #include "masks.h"
@@ -81,32 +82,6 @@ struct Analysed {
   std::string reject;
 };
 
-// FFmpeg and GStreamer print their own complaints on stderr (e.g. "moov atom not found" before
-// OpenCV reports failure); the command's one-line error must stay the only line.
-class QuietStderr {
- public:
-  QuietStderr() {
-    std::fflush(stderr);
-    saved_ = dup(2);
-    int null = open("/dev/null", O_WRONLY);
-    if (null >= 0) {
-      dup2(null, 2);
-      close(null);
-    }
-  }
-  ~QuietStderr() {
-    std::fflush(stderr);
-    if (saved_ >= 0) {
-      dup2(saved_, 2);
-      close(saved_);
-    }
-  }
-  QuietStderr(const QuietStderr&) = delete;
-  QuietStderr& operator=(const QuietStderr&) = delete;
-
- private:
-  int saved_ = -1;
-};
 
 // Either a video (read sequentially) or a sorted folder of images.
 class Source {
@@ -133,8 +108,7 @@ class Source {
     if (!is_video()) {
       if (pos_ >= (long long)files_.size()) return false;
       const fs::path& p = files_[size_t(pos_++)];
-      frame = cv::imread(p.string(), cv::IMREAD_COLOR);
-      if (frame.empty()) throw Error(p.string(), "cannot decode image (corrupt or unsupported format)");
+      frame = read_frame(p);  // one decoder for every stage: a truncated file is an error
       return true;
     }
     QuietStderr quiet;

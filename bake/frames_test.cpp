@@ -283,7 +283,7 @@ TEST_F(FramesBadInput, MixedSizesAndCorruptImages) {
   fs::create_directories(dir / "corrupt");
   cv::imwrite((dir / "corrupt" / "a.png").string(), tissue({320, 240}, 1));
   std::ofstream(dir / "corrupt" / "b.png") << "\x89PNG truncated";
-  expect_refused((dir / "corrupt").string(), {(dir / "corrupt" / "b.png").string(), "cannot decode"});
+  expect_refused((dir / "corrupt").string(), {(dir / "corrupt" / "b.png").string(), "cannot open image"});
 }
 
 TEST_F(FramesBadInput, OneFrameOnlyAndBadCount) {

@@ -17,6 +17,7 @@
 #include "cli.h"
 #include "color.h"
 #include "error.h"
+#include "frame_io.h"
 #include "image.h"
 #include "json_reader.h"
 #include "masks.h"
@@ -41,50 +42,6 @@ static bool is_video(const fs::path& p) {
 static bool is_image(const fs::path& p) {
   const std::string e = lower(p.extension().string());
   return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".tif" || e == ".tiff" || e == ".bmp" || e == ".exr";
-}
-
-// The decoders print their own complaints on stderr; the tool's one-line error says it instead.
-struct QuietStderr {
-  int saved = -1;
-  QuietStderr() {
-    std::fflush(stderr);
-    saved = dup(2);
-    const int devnull = open("/dev/null", O_WRONLY);
-    if (devnull >= 0) {
-      dup2(devnull, 2);
-      close(devnull);
-    }
-  }
-  ~QuietStderr() {
-    std::fflush(stderr);
-    if (saved >= 0) {
-      dup2(saved, 2);
-      close(saved);
-    }
-  }
-};
-
-// 8-bit sRGB BGR from any image the core reader accepts (EXR is linear: encoded here).
-static cv::Mat3b read_frame(const fs::path& path) {
-  ReadOptions ro;
-  ro.decode_srgb = false;
-  ro.channels = 3;
-  const Image img = [&] {
-    QuietStderr quiet;  // libpng reports a truncated file itself; our error line says it
-    return read_image(path, ro);
-  }();
-  if (img.width < 32 || img.height < 32) throw Error(path.string(), "frame is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", too small for features (at least 32x32)");
-  const bool linear = lower(path.extension().string()) == ".exr";
-  cv::Mat3b out(img.height, img.width);
-  for (int y = 0; y < img.height; ++y)
-    for (int x = 0; x < img.width; ++x)
-      for (int c = 0; c < 3; ++c) {
-        float v = img.at(x, y, c);
-        if (!std::isfinite(v)) throw Error(path.string(), "non-finite pixel values");
-        if (linear) v = linear_to_srgb(v);
-        out(y, x)[2 - c] = cv::saturate_cast<uchar>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
-      }
-  return out;
 }
 
 static cv::Mat1b read_mask(const fs::path& path, cv::Size size) {

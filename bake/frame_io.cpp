@@ -1,0 +1,63 @@
+#include "frame_io.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include "color.h"
+#include "error.h"
+#include "image.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+
+QuietStderr::QuietStderr() {
+  std::fflush(stderr);
+  saved_ = dup(2);
+  const int devnull = open("/dev/null", O_WRONLY);
+  if (devnull >= 0) {
+    dup2(devnull, 2);
+    close(devnull);
+  }
+}
+
+QuietStderr::~QuietStderr() {
+  std::fflush(stderr);
+  if (saved_ >= 0) {
+    dup2(saved_, 2);
+    close(saved_);
+  }
+}
+
+cv::Mat3b read_frame(const fs::path& path) {
+  ReadOptions ro;
+  ro.decode_srgb = false;
+  ro.channels = 3;
+  const Image img = [&] {
+    QuietStderr quiet;
+    return read_image(path, ro);
+  }();
+  if (img.width < 32 || img.height < 32)
+    throw Error(path.string(), "frame is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                                   ", too small for features (at least 32x32)");
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  const bool linear = ext == ".exr";
+  cv::Mat3b out(img.height, img.width);
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x)
+      for (int c = 0; c < 3; ++c) {
+        float v = img.at(x, y, c);
+        if (linear) v = linear_to_srgb(v);
+        out(y, x)[2 - c] = cv::saturate_cast<uchar>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
+      }
+  return out;
+}
+
+}  // namespace envmap

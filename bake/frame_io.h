@@ -1,0 +1,27 @@
+#pragma once
+// Reading laparoscope frames and photos for the bake stages: one decoder (core read_image), so a
+// truncated or corrupt file is an error everywhere instead of a grey-filled "frame".
+#include <filesystem>
+
+#include <opencv2/core.hpp>
+
+namespace envmap {
+
+// The decoders (libpng, libjpeg, FFmpeg) print their own complaints on stderr; while one of these
+// is alive they go to /dev/null, and the tool's one-line error says what happened instead.
+class QuietStderr {
+ public:
+  QuietStderr();
+  ~QuietStderr();
+  QuietStderr(const QuietStderr&) = delete;
+  QuietStderr& operator=(const QuietStderr&) = delete;
+
+ private:
+  int saved_ = -1;
+};
+
+// 8-bit sRGB BGR (OpenCV's order) from any image core read_image accepts; EXR (linear) is
+// encoded to sRGB. Frames smaller than 32x32 are refused: no feature detector works on them.
+cv::Mat3b read_frame(const std::filesystem::path& path);
+
+}  // namespace envmap
