@@ -7,7 +7,9 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <sstream>
+#include <vector>
 
 #include "cli.h"
 #include "compare.h"
@@ -313,6 +315,57 @@ void section_chart(Page& p) {
   p.html << "</section>\n";
 }
 
+// Splits one CSV line (fields may be double-quoted, with "" for a quote).
+std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> out(1);
+  bool quoted = false;
+  for (size_t i = 0; i < line.size(); ++i) {
+    char c = line[i];
+    if (quoted && c == '"' && i + 1 < line.size() && line[i + 1] == '"') { out.back() += '"'; ++i; }
+    else if (c == '"') quoted = !quoted;
+    else if (c == ',' && !quoted) out.emplace_back();
+    else out.back() += c;
+  }
+  return out;
+}
+
+// The bake degradation study (`bake study`): one chart per factor and, per method, how often it
+// registered, failed by name, or reported a wrong success.
+void section_study(Page& p) {
+  p.html << "<section><h2>Where the bake methods fail: the degradation study</h2>\n";
+  const fs::path dir = p.demo() / "study", csv = dir / "study.csv";
+  if (!present(csv)) {
+    p.missing("the study (study/study.csv: bake study did not run)");
+    p.html << "</section>\n";
+    return;
+  }
+  struct Tally { int runs = 0, ok = 0, named = 0, wrong = 0; };
+  std::map<std::string, Tally> tally;
+  std::vector<std::string> factors;
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);  // header: factor,level,seed,method,success,failure,...,wrong_success,seconds
+  while (std::getline(in, line)) {
+    auto f = csv_fields(line);
+    if (f.size() < 11) continue;
+    if (std::find(factors.begin(), factors.end(), f[0]) == factors.end()) factors.push_back(f[0]);
+    Tally& t = tally[f[3]];
+    ++t.runs;
+    if (f[4] == "1") ++t.ok;
+    else if (!f[5].empty()) ++t.named;
+    if (f[9] == "1") ++t.wrong;
+  }
+  p.html << "<p>Each factor swept one at a time on synthetic sequences with known poses; a success whose mean "
+            "corner error exceeds 5 px counts as wrong. <a href=\"" << esc(p.link(csv)) << "\">study.csv</a></p>\n"
+         << "<table><tr><th>method</th><th>runs</th><th>registered</th><th>failed by name</th><th>wrong successes</th></tr>\n";
+  for (const auto& [method, t] : tally)
+    p.html << "<tr><td>" << esc(method) << "</td><td>" << t.runs << "</td><td>" << t.ok << "</td><td>" << t.named
+           << "</td><td>" << t.wrong << "</td></tr>\n";
+  p.html << "</table>\n<div class=\"row\">\n";
+  for (const auto& f : factors) p.figure(dir / (f + ".svg"), f, "wide");
+  p.html << "</div></section>\n";
+}
+
 void section_timings(Page& p) {
   p.html << "<section><h2>Timings and summaries</h2>\n";
   p.json_block(p.demo() / "reference.json", "path-traced reference");
@@ -351,6 +404,7 @@ int run_report(Args& args) {
   section_bake(p);
   section_renders(p);
   section_chart(p);
+  section_study(p);
   section_timings(p);
   // After loading, count the images that failed to decode: the report test reads data-broken-images.
   p.html << "<script>window.addEventListener('load',function(){var n=0;for(const i of document.images)"
