@@ -126,7 +126,7 @@ Solve run_calibration(const std::vector<const Detected*>& views, const Calibrati
 }  // namespace
 
 Calibration calibrate_photos(const std::vector<fs::path>& photos, const CalibrationOptions& opt) {
-  if (photos.empty()) throw Error("", "no chessboard photos given");
+  if (photos.empty()) throw Error("PHOTOS", "no chessboard photos given");
   // Errors about the set as a whole name its folder (or the first photo when they are scattered).
   std::string set_name = photos[0].string();
   if (std::all_of(photos.begin(), photos.end(), [&](const fs::path& p) { return p.parent_path() == photos[0].parent_path(); }))

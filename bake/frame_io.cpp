@@ -20,6 +20,7 @@ namespace envmap {
 QuietStderr::QuietStderr() {
   std::fflush(stderr);
   saved_ = dup(2);
+  if (saved_ < 0) return;  // could not keep stderr: leave it alone rather than lose our own error line
   const int devnull = open("/dev/null", O_WRONLY);
   if (devnull >= 0) {
     dup2(devnull, 2);

@@ -33,6 +33,7 @@ void Image::set_rgb(int x, int y, const glm::vec3& v) {
 }
 
 glm::vec3 Image::bilinear_rgb(float fx, float fy) const {
+  if (!std::isfinite(fx) || !std::isfinite(fy)) fx = fy = 0.5f;  // a NaN would index out of bounds
   fx = std::clamp(fx - 0.5f, 0.0f, float(width - 1));
   fy = std::clamp(fy - 0.5f, 0.0f, float(height - 1));
   int x0 = int(fx), y0 = int(fy);
@@ -190,9 +191,11 @@ Image read_image(const fs::path& path, const ReadOptions& options) {
       for (int x = 0; x < img.width; ++x)
         for (int c = 0; c < options.channels; ++c) {
           float v;
-          if (c < img.channels) v = img.at(x, y, c);
-          else if (c == 3) v = 1.0f;                       // missing alpha is opaque
-          else v = img.at(x, y, 0);                        // grey replicated to RGB
+          const bool grey = img.channels <= 2;  // grey or grey + alpha
+          if (c == 3) v = img.channels == 2 ? img.at(x, y, 1) : img.channels >= 4 ? img.at(x, y, 3) : 1.0f;
+          else if (grey) v = img.at(x, y, 0);    // grey replicated to RGB
+          else if (c < img.channels) v = img.at(x, y, c);
+          else v = 0.0f;
           out.at(x, y, c) = v;
         }
     return out;

@@ -1,5 +1,6 @@
 #include "image.h"
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -61,6 +62,20 @@ TEST(Image, PngStoresSrgbAndReadsLinear) {
   EXPECT_NEAR(raw.at(0, 0, 0) * 255.0f, 188.0f, 0.5f);
 }
 
+TEST(Image, GreyAlphaBecomesGreyRgb) {
+  // A grey + alpha file read as RGB: every colour channel is the grey, never the alpha.
+  Image ga(2, 1, 2);
+  ga.at(0, 0, 0) = 0.25f; ga.at(0, 0, 1) = 1.0f;
+  ga.at(1, 0, 0) = 0.75f; ga.at(1, 0, 1) = 0.0f;
+  fs::path p = temp_dir() / "grey_alpha.exr";
+  write_image(p, ga);
+  Image rgb = read_image(p, {true, 3});
+  for (int x = 0; x < 2; ++x)
+    for (int c = 0; c < 3; ++c) EXPECT_FLOAT_EQ(rgb.at(x, 0, c), ga.at(x, 0, 0)) << x << " " << c;
+  Image rgba = read_image(p, {true, 4});
+  EXPECT_FLOAT_EQ(rgba.at(1, 0, 3), 0.0f);
+}
+
 TEST(Image, SrgbTransferIsInverse) {
   for (int i = 0; i <= 1000; ++i) {
     float v = i / 1000.0f;
@@ -111,6 +126,7 @@ TEST(Image, BilinearInterpolatesBetweenCentres) {
   EXPECT_FLOAT_EQ(img.bilinear_rgb(1.0f, 0.5f).x, 0.5f);
   EXPECT_FLOAT_EQ(img.bilinear_rgb(1.5f, 0.5f).x, 1.0f);
   EXPECT_FLOAT_EQ(img.bilinear_rgb(5.0f, 0.5f).x, 1.0f);  // clamped
+  EXPECT_TRUE(std::isfinite(img.bilinear_rgb(NAN, 0.5f).x));  // never an out-of-bounds read
 }
 
 }  // namespace
