@@ -49,7 +49,7 @@ bool TissueBsdf::sample(const glm::vec3& v, float u_lobe, float u1, float u2, Bs
   if (v.z <= 0.0f) return false;
   float p = coat_probability(v);
   if (u_lobe < p) {
-    glm::vec3 h = sample_ggx_visible_normal(v, alpha_, u1, u2);
+    glm::vec3 h = sample_ggx_vndf(v, alpha_, u1, u2);
     s.l = 2.0f * glm::dot(v, h) * h - v;
   } else {
     s.l = sample_cosine_hemisphere(u1, u2);

@@ -154,7 +154,7 @@ TEST(Chi2, GgxCoatVisibleNormals) {
       glm::vec3 v = view_at(theta);
       Chi2 r = run_sphere_test(
           [&](Rng& g, glm::vec3& d) {
-            glm::vec3 h = sample_ggx_visible_normal(v, alpha, g.uniform(), g.uniform());
+            glm::vec3 h = sample_ggx_vndf(v, alpha, g.uniform(), g.uniform());
             d = 2.0f * glm::dot(v, h) * h - v;
             return d.z > 0;
           },
@@ -198,7 +198,7 @@ TEST(Chi2, RejectsAWrongSampler) {
   glm::vec3 v = view_at(40);
   Chi2 s = run_sphere_test(
       [&](Rng& g, glm::vec3& d) {
-        glm::vec3 h = sample_ggx_visible_normal(v, 0.55f, g.uniform(), g.uniform());
+        glm::vec3 h = sample_ggx_vndf(v, 0.55f, g.uniform(), g.uniform());
         d = 2.0f * glm::dot(v, h) * h - v;
         return d.z > 0;
       },

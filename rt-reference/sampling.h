@@ -68,10 +68,8 @@ inline glm::vec3 sample_cosine_hemisphere(float u1, float u2) {
 }
 inline float cosine_hemisphere_pdf(float cos_theta) { return cos_theta > 0.0f ? cos_theta / kPi : 0.0f; }
 
-// GGX visible normals (Heitz 2018) for a view direction v above the surface (local frame):
-// h is distributed as G1(v) max(0, v.h) D(h) / v.z.
-glm::vec3 sample_ggx_visible_normal(const glm::vec3& v, float alpha, float u1, float u2);
-// Solid-angle pdf of l = reflect(v about h) when h comes from sample_ggx_visible_normal.
+// GGX visible normals come from core/brdf.h's sample_ggx_vndf (shared with bake ibl's DFG table).
+// Solid-angle pdf of l = reflect(v about h) when h comes from sample_ggx_vndf.
 float ggx_reflection_pdf(const glm::vec3& v, const glm::vec3& l, float alpha);
 
 // A discrete distribution over non-negative weights, sampled by inverting its CDF.
