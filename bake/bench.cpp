@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <iostream>
@@ -113,7 +114,16 @@ nlohmann::json run_ours(const PanSequence& s, MosaicMethod method) {
   if (r.ok) {
     std::vector<cv::Matx33d> truth = s.to_ref;
     for (auto& h : truth) h = s.to_ref[r.reference].inv() * h;
-    j["corner_error_px"] = corner_error(r.to_ref, truth, cv::Size(s.camera.width, s.camera.height), r.dropped);
+    const cv::Size size(s.camera.width, s.camera.height);
+    j["corner_error_px"] = corner_error(r.to_ref, truth, size, r.dropped);
+    nlohmann::json per = nlohmann::json::array();
+    for (size_t i = 0; i < truth.size(); ++i) {
+      std::vector<std::string> only(truth.size(), "x");
+      only[i] = r.dropped[i];
+      per.push_back(r.dropped[i].empty() ? nlohmann::json(corner_error(r.to_ref, truth, size, only)) : nlohmann::json(r.dropped[i]));
+    }
+    j["corner_error_per_frame_px"] = per;
+    j["residual_px"] = r.residual_px;
     j["mosaic_size"] = {r.inpainted.cols, r.inpainted.rows};
   }
   return j;
@@ -210,17 +220,24 @@ int run_bench(Args& args) {
   if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 64 || h < 64 || w > 8192 || h > 8192)
     throw Error("--size", "expected WxH between 64x64 and 8192x8192");
   const bool no_stitcher = args.flag("--no-stitcher");
+  std::vector<std::string> methods;
+  {
+    std::stringstream ss(args.get("--methods", "seed,global,scans,panorama"));
+    std::string item;
+    while (std::getline(ss, item, ','))
+      if (item == "seed" || item == "global" || item == "scans" || item == "panorama") methods.push_back(item);
+      else throw Error("--methods", "expected a comma-separated list of seed, global, scans, panorama; got '" + item + "'");
+  }
+  auto wanted = [&](const char* m) { return std::find(methods.begin(), methods.end(), m) != methods.end(); };
   args.finish();
   nlohmann::json out = {{"bench", "mosaic"}, {"size", {w, h}}, {"threads", cv::getNumThreads()}, {"runs", nlohmann::json::array()}};
   for (int n : counts) {
     const PanSequence s = make_pan_sequence(n, w, h);
     nlohmann::json run = {{"frames", n}};
-    run["seed"] = isolated([&] { return run_ours(s, MosaicMethod::kSeed); });
-    run["global"] = isolated([&] { return run_ours(s, MosaicMethod::kGlobal); });
-    if (!no_stitcher) {
-      run["stitcher_scans"] = isolated([&] { return run_stitcher(s, cv::Stitcher::SCANS); });
-      run["stitcher_panorama"] = isolated([&] { return run_stitcher(s, cv::Stitcher::PANORAMA); });
-    }
+    if (wanted("seed")) run["seed"] = isolated([&] { return run_ours(s, MosaicMethod::kSeed); });
+    if (wanted("global")) run["global"] = isolated([&] { return run_ours(s, MosaicMethod::kGlobal); });
+    if (!no_stitcher && wanted("scans")) run["stitcher_scans"] = isolated([&] { return run_stitcher(s, cv::Stitcher::SCANS); });
+    if (!no_stitcher && wanted("panorama")) run["stitcher_panorama"] = isolated([&] { return run_stitcher(s, cv::Stitcher::PANORAMA); });
     out["runs"].push_back(run);
   }
   std::cout << out.dump() << "\n";
@@ -228,7 +245,7 @@ int run_bench(Args& args) {
 }
 
 CommandRegistration reg{{"bench", "mosaic speed, memory and registration error against OpenCV's Stitcher (JSON)",
-    "[--frames 8,25] [--size 1280x720] [--no-stitcher]\n"
+    "[--frames 8,25] [--size 1280x720] [--methods seed,global,scans,panorama] [--no-stitcher]\n"
     "Synthetic pans (exact homographies) of each frame count; the seed and global methods and\n"
     "cv::Stitcher SCANS and PANORAMA on the same frames, each in its own process: seconds, time per\n"
     "stage, peak resident memory (getrusage), mean corner registration error. One JSON line.",

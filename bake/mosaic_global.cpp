@@ -80,19 +80,24 @@ double bundle_adjust(std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& 
   auto frame_h = [&](const std::vector<double>& P, int i) {
     return slot[i] < 0 ? H_ref : params_to_h(&P[size_t(slot[i]) * np], model, K, Kinv);
   };
+  // Residuals live in the frames' own pixels, both ways (q against frame i's p mapped into frame
+  // j, and p against q mapped into frame i). Measured in the reference frame instead, the cost
+  // rewards shrinking far frames: on a 25-frame pan that bent the chain by 40 px at its end while
+  // the residual stayed at 0.13 px.
   auto cost = [&](const std::vector<double>& P, double& rms) {
     double c = 0, sq = 0;
     long cnt = 0;
     for (const auto& o : obs) {
       if (!active[o.i] || !active[o.j]) continue;
       const cv::Matx33d Hi = frame_h(P, o.i), Hj = frame_h(P, o.j);
-      for (size_t k = 0; k < o.p.size(); ++k) {
-        const cv::Point2d e = project(Hi, o.p[k]) - project(Hj, o.q[k]);
-        const double r2 = e.dot(e), r = std::sqrt(r2);
-        c += r <= huber_px ? r2 : 2 * huber_px * r - huber_px * huber_px;
-        sq += r2;
-        ++cnt;
-      }
+      const cv::Matx33d Mji = Hj.inv() * Hi, Mij = Hi.inv() * Hj;
+      for (size_t k = 0; k < o.p.size(); ++k)
+        for (const cv::Point2d e : {project(Mji, o.p[k]) - cv::Point2d(o.q[k]), project(Mij, o.q[k]) - cv::Point2d(o.p[k])}) {
+          const double r2 = e.dot(e), r = std::sqrt(r2);
+          c += r <= huber_px ? r2 : 2 * huber_px * r - huber_px * huber_px;
+          sq += r2;
+          ++cnt;
+        }
     }
     rms = cnt ? std::sqrt(sq / cnt) : 0;
     return c;
@@ -125,35 +130,44 @@ double bundle_adjust(std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& 
     double* g = Jtr.ptr<double>();
     const int stride = m * np;
     std::vector<double> jx(2 * np), jy(2 * np);
+    std::vector<cv::Matx33d> dM(2 * size_t(np));
     for (const auto& o : obs) {
       if (!active[o.i] || !active[o.j]) continue;
-      const int si = slot[o.i], sj = slot[o.j];
-      for (size_t k = 0; k < o.p.size(); ++k) {
-        const cv::Point2d e = project(H[o.i], o.p[k]) - project(H[o.j], o.q[k]);
-        const double r = std::sqrt(e.dot(e));
-        const double w = r <= huber_px ? 1.0 : huber_px / r;  // IRLS weight of the Huber loss
-        // Columns: frame i's parameters (+), frame j's (-).
-        int cols[2] = {si, sj};
-        for (int side = 0; side < 2; ++side) {
-          if (cols[side] < 0) continue;
-          const int f = side == 0 ? o.i : o.j;
-          const cv::Point2f& x = side == 0 ? o.p[k] : o.q[k];
-          const double sign = side == 0 ? 1.0 : -1.0;
-          for (int a = 0; a < np; ++a) {
-            const cv::Point2d d = project_derivative(H[f], dH[size_t(f) * np + a], x) * sign;
-            jx[side * np + a] = d.x;
-            jy[side * np + a] = d.y;
-          }
+      const int cols[2] = {slot[o.i], slot[o.j]};
+      // Both directions: (from, to) = (i, j) with p -> q, then (j, i) with q -> p. M maps frame
+      // `from` into frame `to`; dM/dparam of from = To^-1 dFrom, of to = -To^-1 dTo M.
+      for (int dir = 0; dir < 2; ++dir) {
+        const int from = dir == 0 ? o.i : o.j, to = dir == 0 ? o.j : o.i;
+        const int side_from = dir == 0 ? 0 : 1, side_to = 1 - side_from;
+        const cv::Matx33d To_inv = H[to].inv(), M = To_inv * H[from];
+        for (int a = 0; a < np; ++a) {
+          if (cols[side_from] >= 0) dM[size_t(side_from) * np + a] = To_inv * dH[size_t(from) * np + a];
+          if (cols[side_to] >= 0) dM[size_t(side_to) * np + a] = -(To_inv * dH[size_t(to) * np + a] * M);
         }
-        for (int s1 = 0; s1 < 2; ++s1) {
-          if (cols[s1] < 0) continue;
-          for (int a = 0; a < np; ++a) {
-            const int ra = cols[s1] * np + a;
-            g[ra] += w * (jx[s1 * np + a] * e.x + jy[s1 * np + a] * e.y);
-            for (int s2 = 0; s2 < 2; ++s2) {
-              if (cols[s2] < 0) continue;
-              for (int b = 0; b < np; ++b)
-                A[size_t(ra) * stride + cols[s2] * np + b] += w * (jx[s1 * np + a] * jx[s2 * np + b] + jy[s1 * np + a] * jy[s2 * np + b]);
+        const std::vector<cv::Point2f>& xs = dir == 0 ? o.p : o.q;
+        const std::vector<cv::Point2f>& ys = dir == 0 ? o.q : o.p;
+        for (size_t k = 0; k < xs.size(); ++k) {
+          const cv::Point2d e = project(M, xs[k]) - cv::Point2d(ys[k]);
+          const double r = std::sqrt(e.dot(e));
+          const double w = r <= huber_px ? 1.0 : huber_px / r;  // IRLS weight of the Huber loss
+          for (int side = 0; side < 2; ++side) {
+            if (cols[side] < 0) continue;
+            for (int a = 0; a < np; ++a) {
+              const cv::Point2d d = project_derivative(M, dM[size_t(side) * np + a], xs[k]);
+              jx[side * np + a] = d.x;
+              jy[side * np + a] = d.y;
+            }
+          }
+          for (int s1 = 0; s1 < 2; ++s1) {
+            if (cols[s1] < 0) continue;
+            for (int a = 0; a < np; ++a) {
+              const int ra = cols[s1] * np + a;
+              g[ra] += w * (jx[s1 * np + a] * e.x + jy[s1 * np + a] * e.y);
+              for (int s2 = 0; s2 < 2; ++s2) {
+                if (cols[s2] < 0) continue;
+                for (int b = 0; b < np; ++b)
+                  A[size_t(ra) * stride + cols[s2] * np + b] += w * (jx[s1 * np + a] * jx[s2 * np + b] + jy[s1 * np + a] * jy[s2 * np + b]);
+              }
             }
           }
         }
@@ -194,13 +208,16 @@ double bundle_adjust(std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& 
 
 // ---- the method ----
 
+// RMS of a pair's matches in the two frames' own pixels (both directions), as the adjustment
+// measures them.
 static double pair_rms(const PairObservations& o, const std::vector<cv::Matx33d>& to_ref) {
+  const cv::Matx33d Mji = to_ref[o.j].inv() * to_ref[o.i], Mij = to_ref[o.i].inv() * to_ref[o.j];
   double sq = 0;
   for (size_t k = 0; k < o.p.size(); ++k) {
-    const cv::Point2d e = project(to_ref[o.i], o.p[k]) - project(to_ref[o.j], o.q[k]);
-    sq += e.dot(e);
+    const cv::Point2d a = project(Mji, o.p[k]) - cv::Point2d(o.q[k]), b = project(Mij, o.q[k]) - cv::Point2d(o.p[k]);
+    sq += a.dot(a) + b.dot(b);
   }
-  return o.p.empty() ? 0 : std::sqrt(sq / o.p.size());
+  return o.p.empty() ? 0 : std::sqrt(sq / (2.0 * o.p.size()));
 }
 
 // Fraction of a grid over frame j that lands inside frame i under the current chain.
@@ -416,7 +433,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       // homography. Only when the rotation misses the bound: residuals are measured in the
       // reference frame, where far-turned frames are magnified, so a smaller homography residual
       // alone is no evidence (on a 50 degree yaw pan it gives 5 px corner errors, rotation 0.1 px).
-      std::vector<cv::Matx33d> alt = est;
+      std::vector<cv::Matx33d> alt = r.to_ref;  // from the chain: the rotation fit is a poor start
       const double alt_rms = bundle_adjust(alt, active, r.reference, obs, MotionModel::kHomography, K, huber, 50);
       if (alt_rms < 0.5 * r.residual_px) {
         r.notes.push_back("rotation model residual " + std::to_string(r.residual_px) + " px; homography model " +

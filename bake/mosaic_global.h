@@ -14,7 +14,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& opti
 
 // One bundle adjustment, exposed for tests: `obs` lists, per pair (i, j), matched pixels p in frame
 // i and q in frame j. `to_ref` holds the starting maps (frame -> reference) and receives the
-// result; frame `reference` stays fixed. Returns the RMS residual (px, reference frame).
+// result; frame `reference` stays fixed. Returns the RMS residual (px, in the frames' own pixels).
 struct PairObservations {
   int i = 0, j = 0;
   std::vector<cv::Point2f> p, q;

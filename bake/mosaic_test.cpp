@@ -111,6 +111,20 @@ TEST(MosaicPlanarPan, GlobalRegistersEightFramesWithinHalfAPixel) {
   }
 }
 
+TEST(MosaicPlanarPan, LongPanIsNotBentByTheAdjustment) {
+  // 25 frames: residuals measured in the reference frame let the adjustment shrink the far frames
+  // (34 px mean corner error here, 40 px at the end of a 1280x720 pan, with a 0.13 px residual and
+  // status ok). In the frames' own pixels the chain stays straight.
+  const PanSequence s = make_pan_sequence(25, 480, 270);
+  const MosaicRun r = run_on(s, MosaicMethod::kGlobal, MotionModel::kAuto, true);
+  std::cout << "[ figures ] 25-frame planar pan, global (" << r.result.model << "): "
+            << (r.result.ok ? "ok" : r.result.failure) << ", mean corner error " << r.error << " px, "
+            << r.result.used_count() << " of 25 frames, residual " << r.result.residual_px << " px\n";
+  ASSERT_TRUE(r.result.ok) << r.result.failure;
+  EXPECT_EQ(r.result.used_count(), 25);
+  EXPECT_LE(r.error, 5.0) << "a wrong success (the study's criterion)";
+}
+
 TEST(MosaicSynthetic, OnTheBakeSynthPanASuccessIsAccurate) {
   // bake synth's own pan (its cavity wall, distortion, highlights, rim): where the global method
   // succeeds it must meet the registration bound; where it cannot, the failure is named.
