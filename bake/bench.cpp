@@ -140,8 +140,11 @@ nlohmann::json run_stitcher(const PanSequence& s, cv::Stitcher::Mode mode) {
   nlohmann::json j = {{"status", status == cv::Stitcher::OK ? "ok" : "status " + std::to_string(int(status))}, {"seconds", total}};
   if (status != cv::Stitcher::OK) return j;
   j["mosaic_size"] = {pano.cols, pano.rows};
-  // Registration in full-resolution pixels: the cameras are at the work scale; frame i maps to
-  // the panorama by R_i K_i^-1 (rays), so frame i -> frame c0 is K_c0 R_c0^-1 R_i K_i^-1.
+  // Registration in full-resolution pixels: the cameras are at the work scale. PANORAMA: frame i
+  // maps to the panorama by R_i K_i^-1 (rays), so frame i -> frame c0 is K_c0 R_c0^-1 R_i K_i^-1.
+  // SCANS: R holds affine maps with K = I that take the stitcher's reference frame to frame i, so
+  // i -> c0 is R_c0 R_i^-1 (checked on the pan: the other three orders miss its translations by
+  // hundreds of pixels; this one by under 2 px).
   const std::vector<int> comp = st->component();
   const auto cams = st->cameras();
   const double ws = st->workScale();
@@ -153,7 +156,7 @@ nlohmann::json run_stitcher(const PanSequence& s, cv::Stitcher::Mode mode) {
   auto Rd = [](const cv::detail::CameraParams& c) { cv::Mat r; c.R.convertTo(r, CV_64F); return cv::Matx33d(r); };
   const cv::Matx33d ref = Kd(cams[0]) * Rd(cams[0]).inv();
   for (size_t k = 0; k < comp.size(); ++k) {
-    const cv::Matx33d Hw = ref * Rd(cams[k]) * Kd(cams[k]).inv();
+    const cv::Matx33d Hw = mode == cv::Stitcher::SCANS ? Rd(cams[0]) * Rd(cams[k]).inv() : ref * Rd(cams[k]) * Kd(cams[k]).inv();
     est[comp[k]] = S.inv() * Hw * S;
     dropped[comp[k]] = "";
   }

@@ -120,7 +120,7 @@ cv::Matx33d matx(const std::array<double, 9>& a) {
 }
 
 // OpenCV's Stitcher, registration only (estimateTransform: no compositing). PANORAMA: frame i maps
-// to the reference r by K_r R_r^-1 R_i K_i^-1; SCANS: R holds affine maps (K = I), i -> r is R_i^-1 R_r.
+// to the reference r by K_r R_r^-1 R_i K_i^-1; SCANS: R holds affine maps (K = I), i -> r is R_r R_i^-1.
 void run_stitcher(const MosaicInput& input, cv::Stitcher::Mode mode, std::vector<cv::Matx33d>& to_ref,
                   std::vector<std::string>& dropped, int& reference, Run& run) {
   cv::Ptr<cv::Stitcher> st = cv::Stitcher::create(mode);
@@ -161,8 +161,8 @@ void run_stitcher(const MosaicInput& input, cv::Stitcher::Mode mode, std::vector
   dropped.assign(input.frames.size(), "not in the stitcher's panorama component");
   to_ref.assign(input.frames.size(), cv::Matx33d::eye());
   for (size_t k = 0; k < comp.size(); ++k) {
-    // The affine estimator chains R_to = R_from H_from->to (no inverse, unlike the rotation one).
-    to_ref[comp[k]] = mode == cv::Stitcher::SCANS ? r_of(cams[k]).inv() * r_of(cams[0])
+    // The affine estimator's R takes its reference frame to frame i (K = I): i -> c0 is R_c0 R_i^-1.
+    to_ref[comp[k]] = mode == cv::Stitcher::SCANS ? r_of(cams[0]) * r_of(cams[k]).inv()
                                                   : k_r * r_inv * r_of(cams[k]) * k_of(cams[k]).inv();
     dropped[comp[k]] = "";
   }
