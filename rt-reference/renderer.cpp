@@ -4,11 +4,14 @@
 #include <cmath>
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <exception>
 #include <cstdio>
 #include <fstream>
 #include <mutex>
 #include <sstream>
 #include <thread>
+#include <utility>
 
 #include <unistd.h>
 
@@ -51,17 +54,84 @@ struct CameraRays {
   float t, aspect, w, h;
 };
 
-// Runs fn(tile index) for every tile on `threads` workers.
-void parallel_tiles(int tiles, int threads, const std::function<void(int, int)>& fn) {
-  std::atomic<int> next{0};
-  auto work = [&](int worker) {
-    for (int t; (t = next++) < tiles;) fn(t, worker);
-  };
-  std::vector<std::thread> pool;
-  for (int i = 1; i < threads; ++i) pool.emplace_back(work, i);
-  work(0);
-  for (auto& th : pool) th.join();
-}
+// One set of worker threads for a whole render (the AOV pass and every sample pass), so that short
+// passes do not pay thread start-up. run() hands tiles out through one atomic counter and returns
+// when every tile is done; the calling thread is worker 0.
+class WorkerPool {
+ public:
+  explicit WorkerPool(int threads) {
+    for (int i = 1; i < threads; ++i) workers_.emplace_back([this, i] { loop(i); });
+  }
+  ~WorkerPool() {
+    {
+      std::lock_guard<std::mutex> lock(m_);
+      quit_ = true;
+    }
+    wake_.notify_all();
+    for (auto& th : workers_) th.join();
+  }
+  WorkerPool(const WorkerPool&) = delete;
+  WorkerPool& operator=(const WorkerPool&) = delete;
+
+  void run(int tiles, const std::function<void(int, int)>& fn) {
+    {
+      std::lock_guard<std::mutex> lock(m_);
+      fn_ = &fn;
+      tiles_ = tiles;
+      next_.store(0, std::memory_order_relaxed);
+      busy_ = int(workers_.size());
+      ++generation_;
+    }
+    wake_.notify_all();
+    work(0);
+    std::unique_lock<std::mutex> lock(m_);
+    done_.wait(lock, [this] { return busy_ == 0; });
+    fn_ = nullptr;
+    if (error_) std::rethrow_exception(std::exchange(error_, nullptr));
+  }
+
+ private:
+  void work(int worker) {
+    try {
+      for (int t; (t = next_.fetch_add(1, std::memory_order_relaxed)) < tiles_;) (*fn_)(t, worker);
+    } catch (...) {
+      next_.store(tiles_, std::memory_order_relaxed);  // the others stop at their next tile
+      std::lock_guard<std::mutex> lock(m_);
+      if (!error_) error_ = std::current_exception();
+    }
+  }
+  void loop(int worker) {
+    uint64_t seen = 0;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(m_);
+        wake_.wait(lock, [&] { return quit_ || generation_ != seen; });
+        if (quit_) return;
+        seen = generation_;
+      }
+      work(worker);
+      std::lock_guard<std::mutex> lock(m_);
+      if (--busy_ == 0) done_.notify_one();
+    }
+  }
+
+  std::vector<std::thread> workers_;
+  std::mutex m_;
+  std::condition_variable wake_, done_;
+  const std::function<void(int, int)>* fn_ = nullptr;
+  int tiles_ = 0, busy_ = 0;
+  uint64_t generation_ = 0;
+  bool quit_ = false;
+  std::exception_ptr error_;
+  alignas(64) std::atomic<int> next_{0};
+};
+
+// What one worker counts, alone on its cache line: the workers add to these once per tile, never per
+// ray (adjacent per-worker counters bumped on every ray made two threads fight over one line).
+struct alignas(64) WorkerTally {
+  uint64_t rays = 0;
+  uint64_t rejected = 0;
+};
 
 class Progress {
  public:
@@ -110,8 +180,8 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
   const int w = film.key.width, h = film.key.height;
   const int tiles_x = (w + kTile - 1) / kTile, tiles = tiles_x * ((h + kTile - 1) / kTile);
   const int threads = std::max(1, job.threads);
-  std::vector<PathCounters> counters(threads);
-  std::vector<uint64_t> rejected(threads, 0);
+  std::vector<WorkerTally> tally(threads);
+  WorkerPool pool(threads);
   const auto start = Clock::now();
   auto tile_bounds = [&](int t, int& x0, int& y0, int& x1, int& y1) {
     x0 = (t % tiles_x) * kTile;
@@ -121,7 +191,7 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
   };
 
   if (film.done == 0) {
-    parallel_tiles(tiles, threads, [&](int t, int worker) {
+    pool.run(tiles, [&](int t, int worker) {
       int x0, y0, x1, y1;
       tile_bounds(t, x0, y0, x1, y1);
       for (int y = y0; y < y1; ++y)
@@ -133,8 +203,8 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
             o[3 + k] = a.normal[k];
           }
           o[6] = a.depth;
-          ++counters[worker].rays;
         }
+      tally[worker].rays += uint64_t(x1 - x0) * (y1 - y0);
     });
   }
 
@@ -146,9 +216,11 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
   while (film.done < total) {
     const uint64_t s0 = film.first + film.done, s1 = std::min(film.first + total, s0 + batch);
     const auto pass_start = Clock::now();
-    parallel_tiles(tiles, threads, [&](int t, int worker) {
+    pool.run(tiles, [&](int t, int worker) {
       int x0, y0, x1, y1;
       tile_bounds(t, x0, y0, x1, y1);
+      PathCounters counters;
+      uint64_t rejected = 0;
       for (int y = y0; y < y1; ++y)
         for (int x = x0; x < x1; ++x) {
           const uint64_t pixel = uint64_t(y + job.y0) * cam.width + uint64_t(x + job.x0);
@@ -157,14 +229,16 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
             Rng rng = sample_rng(job.seed, pixel, s);
             float jx = rng.uniform(), jy = rng.uniform();  // box filter over the pixel
             glm::vec3 dir = ray_dir(x + job.x0 + jx, y + job.y0 + jy);
-            film.add(sums, trace_path(rs, cam.position, dir, rng, counters[worker]), rejected[worker]);
+            film.add(sums, trace_path(rs, cam.position, dir, rng, counters), rejected);
           }
         }
+      tally[worker].rays += counters.rays;
+      tally[worker].rejected += rejected;
     });
     film.done += s1 - s0;
     stats.samples += (s1 - s0) * uint64_t(w) * h;
     uint64_t rays = 0;
-    for (const auto& c : counters) rays += c.rays;
+    for (const auto& c : tally) rays += c.rays;
     progress.update(film.done, rays, false);
     double pass = since(pass_start);
     // Passes of about a quarter second keep checkpoints and the progress bar timely.
@@ -172,15 +246,14 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
     if (pass < target / 2) batch *= 2;
     else if (pass > 2 * target && batch > 1) batch /= 2;
     if (job.checkpoint_seconds > 0 && job.on_checkpoint && film.done < total && since(last_checkpoint) >= job.checkpoint_seconds) {
-      for (uint64_t& r : rejected) film.rejected += r, r = 0;
+      for (WorkerTally& c : tally) film.rejected += c.rejected, c.rejected = 0;
       job.on_checkpoint(film);
       last_checkpoint = Clock::now();
     }
     if (job.time_budget > 0 && since(start) >= job.time_budget) break;
   }
-  for (uint64_t r : rejected) film.rejected += r;
+  for (const WorkerTally& c : tally) film.rejected += c.rejected, stats.rays += c.rays;
   stats.seconds = since(start);
-  for (const auto& c : counters) stats.rays += c.rays;
   progress.update(film.done, stats.rays, true);
   return stats;
 }

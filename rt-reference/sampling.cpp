@@ -25,13 +25,26 @@ Distribution::Distribution(const std::vector<double>& weights) {
   if (sum > 0.0)
     for (double& c : cdf_) c /= sum;
   cdf_.back() = 1.0;
+  // The index is monotone in u, so every u in bucket k = floor(u m) lands in [guide_[k], guide_[k + 1]].
+  if (weights.empty()) return;
+  const size_t m = std::min<size_t>(weights.size(), size_t(1) << 24);
+  guide_.resize(m + 1);
+  for (size_t k = 0; k <= m; ++k) guide_[k] = uint32_t(search(double(k) / double(m), 0, size() - 1));
+}
+
+size_t Distribution::search(double u, size_t lo, size_t hi) const {
+  // First entry whose CDF upper edge exceeds u: zero-weight entries have an empty interval.
+  auto it = std::upper_bound(cdf_.begin() + 1 + lo, cdf_.begin() + 2 + hi, u);
+  size_t i = size_t(it - cdf_.begin()) - 1;
+  return std::min(i, size() - 1);
 }
 
 size_t Distribution::sample(float u) const {
-  // First entry whose CDF upper edge exceeds u: zero-weight entries have an empty interval.
-  auto it = std::upper_bound(cdf_.begin() + 1, cdf_.end(), double(u));
-  size_t i = size_t(it - cdf_.begin()) - 1;
-  return std::min(i, size() - 1);
+  // A float has 24 significant bits and m <= 2^24, so u * m is exact and k / m <= u < (k + 1) / m; the
+  // rounded k / m of the constructor is then <= u too (rounding is monotone, and exact when equal).
+  const size_t m = guide_.size() - 1;
+  const size_t k = std::min(size_t(double(u) * double(m)), m - 1);
+  return search(double(u), guide_[k], guide_[k + 1]);
 }
 
 }  // namespace envmap

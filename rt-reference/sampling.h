@@ -72,7 +72,10 @@ inline float cosine_hemisphere_pdf(float cos_theta) { return cos_theta > 0.0f ? 
 // Solid-angle pdf of l = reflect(v about h) when h comes from sample_ggx_vndf.
 float ggx_reflection_pdf(const glm::vec3& v, const glm::vec3& l, float alpha);
 
-// A discrete distribution over non-negative weights, sampled by inverting its CDF.
+// A discrete distribution over non-negative weights, sampled by inverting its CDF. A guide table
+// (Chen and Wang 1991) narrows the CDF search to the entries that one bucket of u can reach, so a
+// sample costs a few comparisons in a few cache lines instead of a binary search over the whole
+// CDF; the index is exactly the full search's.
 class Distribution {
  public:
   Distribution() = default;
@@ -85,7 +88,10 @@ class Distribution {
   double total() const { return total_; }
 
  private:
+  size_t search(double u, size_t lo, size_t hi) const;  // the index for u, known to be in [lo, hi]
+
   std::vector<double> cdf_;  // normalised, cdf_[0] = 0, cdf_.back() = 1
+  std::vector<uint32_t> guide_;  // guide_[k]: the index for u = k / (guide_.size() - 1)
   double total_ = 0.0;
 };
 
