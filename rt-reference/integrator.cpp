@@ -49,6 +49,48 @@ bool surface_at(const RenderScene& rs, const Hit& hit, const glm::vec3& dir, Sur
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
+struct ShadowRay {
+  glm::vec3 dir{0.0f};
+  float t_far = 0.0f;
+  glm::vec3 value{0.0f};  // what it adds when unoccluded (for the environment, times radiance and MIS)
+  bool environment = false;
+  glm::vec3 local{0.0f};  // environment: the direction in the shading frame, and its pdf
+  float pdf = 0.0f;
+  bool visible = false;
+};
+
+// Sets `visible` on rays[0, n), all from origin o: rtcOccluded4 for two or more, rtcOccluded1 for one.
+void trace_shadow_rays(const RenderScene& rs, const glm::vec3& o, ShadowRay* rays, int n, PathCounters& counters) {
+  counters.rays += n;
+  if (n == 1) {
+    rays[0].visible = !rs.tracer->occluded(o, rays[0].dir, 0.0f, rays[0].t_far);
+    return;
+  }
+  if (n == 0) return;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRay4 packet;
+  int valid[4];
+  for (int i = 0; i < 4; ++i) {
+    const ShadowRay& r = rays[std::min(i, n - 1)];
+    valid[i] = i < n ? -1 : 0;
+    packet.org_x[i] = o.x;
+    packet.org_y[i] = o.y;
+    packet.org_z[i] = o.z;
+    packet.dir_x[i] = r.dir.x;
+    packet.dir_y[i] = r.dir.y;
+    packet.dir_z[i] = r.dir.z;
+    packet.tnear[i] = 0.0f;
+    packet.tfar[i] = r.t_far;
+    packet.time[i] = 0.0f;
+    packet.mask[i] = 0xFFFFFFFFu;
+    packet.id[i] = unsigned(i);
+    packet.flags[i] = 0;
+  }
+  rtcOccluded4(valid, rs.tracer->scene(), &ctx, &packet);
+  for (int i = 0; i < n; ++i) rays[i].visible = !(packet.tfar[i] < 0.0f);  // Embree sets tfar to -inf on a hit
+}
+
 }  // namespace
 
 std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, const RenderSettings& settings) {
@@ -66,6 +108,7 @@ std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, co
   rs->tracer = std::make_unique<RayTracer>(rs->mesh);
   if (!scene.material.base_texture.empty()) rs->texture = read_image(scene.material.base_texture, {true, 3});
   rs->env = std::make_unique<EnvironmentLight>(load_environment(scene.environment), scene.environment);
+  rs->lights = delta_lights(scene);
   rs->alpha = roughness_to_alpha(scene.material.roughness);
   rs->eta = scene.material.ior;
   return rs;
@@ -99,15 +142,39 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     TissueBsdf bsdf(s.albedo, rs.alpha, rs.eta);
     glm::vec3 po = s.p + s.ng * rs.epsilon;
 
+    // The shadow rays of this vertex (every delta light, the environment sample) start at one point:
+    // they go to Embree together, four to a packet, and are added in light order, then the
+    // environment, as one at a time would.
+    ShadowRay shadow[4];
+    int pending = 0;
+    auto flush = [&] {
+      trace_shadow_rays(rs, po, shadow, pending, counters);
+      for (int i = 0; i < pending; ++i) {
+        const ShadowRay& r = shadow[i];
+        if (!r.visible) continue;
+        if (!r.environment) {
+          L += r.value;
+        } else {
+          float w = power_heuristic(r.pdf, bsdf.pdf(wo, r.local));
+          L += r.value * env.radiance(r.dir) * (r.local.z * w / r.pdf);
+        }
+      }
+      pending = 0;
+    };
+
     // Delta lights: no MIS, BSDF sampling can never hit them.
-    for (const LightDesc& light : rs.scene.lights) {
+    for (const DeltaLight& light : rs.lights) {
       LightArrival a;
-      if (!arrive_from_light(rs.scene, light, s.p, a) || glm::dot(s.ng, a.dir) <= 0.0f) continue;
+      if (!arrive_from_light(light, s.p, a) || glm::dot(s.ng, a.dir) <= 0.0f) continue;
       glm::vec3 wl = frame.to_local(a.dir);
       glm::vec3 f = bsdf.eval(wo, wl);
       if (f.x <= 0.0f && f.y <= 0.0f && f.z <= 0.0f) continue;
-      ++counters.rays;
-      if (!rs.tracer->occluded(po, a.dir, 0.0f, a.distance - 2.0f * rs.epsilon)) L += beta * f * (wl.z * a.irradiance);
+      ShadowRay& r = shadow[pending++];
+      r.dir = a.dir;
+      r.t_far = a.distance - 2.0f * rs.epsilon;
+      r.value = beta * f * (wl.z * a.irradiance);
+      r.environment = false;
+      if (pending == 4) flush();
     }
 
     // The environment: light sampling weighted against BSDF sampling.
@@ -118,13 +185,17 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
       glm::vec3 wl = frame.to_local(wi);
       glm::vec3 f = bsdf.eval(wo, wl);
       if (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) {
-        ++counters.rays;
-        if (!rs.tracer->occluded(po, wi, 0.0f, kInf)) {
-          float w = power_heuristic(pe, bsdf.pdf(wo, wl));
-          L += beta * f * env.radiance(wi) * (wl.z * w / pe);
-        }
+        if (pending == 4) flush();
+        ShadowRay& r = shadow[pending++];
+        r.dir = wi;
+        r.t_far = kInf;
+        r.value = beta * f;
+        r.environment = true;
+        r.local = wl;
+        r.pdf = pe;
       }
     }
+    flush();
 
     float ul = rng.uniform(), b1 = rng.uniform(), b2 = rng.uniform();
     BsdfSample bs;

@@ -28,6 +28,7 @@ struct RenderScene {
   std::unique_ptr<RayTracer> tracer;
   Image texture;  // linear RGB; empty: material.base_color
   std::unique_ptr<EnvironmentLight> env;
+  std::vector<DeltaLight> lights;  // scene.lights, prepared once
   float alpha = 0.15f, eta = 1.38f;
   float epsilon = 1e-5f;  // ray offset, scaled to the scene
   RenderSettings settings;

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <glm/trigonometric.hpp>
+
 #include "color.h"
 #include "environment.h"
 
@@ -36,7 +38,10 @@ bool EnvironmentLight::sample(float u_texel, float u1, float u2, glm::vec3& worl
   float u = 2.0f * (x + u1) / n - 1.0f, v = 2.0f * (y + u2) / n - 1.0f;
   glm::vec3 d = glm::normalize(cube_direction(f, u, v));
   world_dir = environment_lookup_direction(to_world_, d);
-  pdf_out = pdf(world_dir);
+  // The density of this very sample, from its texel and (u, v): pdf(world_dir)'s formula without
+  // projecting the direction back onto the cube.
+  double texel_area = 4.0 / (double(n) * n), r2 = 1.0 + double(u) * u + double(v) * v;
+  pdf_out = float(texels_.probability(i) / texel_area * r2 * std::sqrt(r2));
   return pdf_out > 0.0f;
 }
 
@@ -53,16 +58,39 @@ float EnvironmentLight::pdf(const glm::vec3& world_dir) const {
   return float(p / texel_area * r2 * std::sqrt(r2));
 }
 
-bool arrive_from_light(const Scene& scene, const LightDesc& light, const glm::vec3& p, LightArrival& a) {
-  glm::vec3 to = scene.light_position(light) - p;
+std::vector<DeltaLight> delta_lights(const Scene& scene) {
+  std::vector<DeltaLight> out;
+  for (const LightDesc& l : scene.lights) {
+    DeltaLight d;
+    d.desc = l;
+    d.position = scene.light_position(l);
+    d.axis = scene.light_direction(l);
+    d.has_cone = l.type != LightType::kPoint && l.outer_deg < 180.0f;
+    if (d.has_cone) {  // the cosines cone_falloff works out at every call
+      d.cos_outer = std::cos(glm::radians(l.outer_deg));
+      d.cos_inner = std::cos(glm::radians(l.inner_deg));
+    }
+    out.push_back(d);
+  }
+  return out;
+}
+
+bool arrive_from_light(const DeltaLight& light, const glm::vec3& p, LightArrival& a) {
+  glm::vec3 to = light.position - p;
   float d2 = glm::dot(to, to);
   if (!(d2 > 1e-20f)) return false;
   a.distance = std::sqrt(d2);
   a.dir = to / a.distance;
   float cone = 1.0f;
-  if (light.type != LightType::kPoint) cone = cone_falloff(light, glm::dot(scene.light_direction(light), -a.dir));
+  if (light.has_cone) {
+    // Outside the cone and inside the inner cone cone_falloff gives 0 and 1: only the band between
+    // pays for its call (and its two cosines).
+    float c = glm::dot(light.axis, -a.dir);
+    if (c <= light.cos_outer) return false;
+    if (c < light.cos_inner) cone = cone_falloff(light.desc, c);
+  }
   if (cone <= 0.0f) return false;
-  a.irradiance = light.intensity * (cone / d2);
+  a.irradiance = light.desc.intensity * (cone / d2);
   return true;
 }
 

@@ -35,7 +35,18 @@ struct LightArrival {
   glm::vec3 irradiance{0.0f};  // at normal incidence: I * cone / d^2
 };
 
-// False when the light cannot reach p (coincident, or outside its cone).
-bool arrive_from_light(const Scene& scene, const LightDesc& light, const glm::vec3& p, LightArrival& a);
+// A delta light with what every shading point needs worked out once per render: its position and
+// axis (the scope's from the camera) and its cone's cosines.
+struct DeltaLight {
+  LightDesc desc;
+  glm::vec3 position{0.0f}, axis{0.0f};
+  bool has_cone = false;
+  float cos_outer = -1.0f, cos_inner = -1.0f;
+};
+std::vector<DeltaLight> delta_lights(const Scene& scene);
+
+// False when the light cannot reach p (coincident, or outside its cone). The cone weight is
+// cone_falloff's, bit for bit.
+bool arrive_from_light(const DeltaLight& light, const glm::vec3& p, LightArrival& a);
 
 }  // namespace envmap
