@@ -3,9 +3,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <iostream>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -23,22 +25,31 @@ namespace {
 
 const char* kUsage =
     "rt-reference bench SCENE.json [--spp N] [--crop N] [--environment CUBE_DIR|EQUIRECT] [--memory-triangles N]\n"
-    "                   [--threads T]\n"
-    "Prints one JSON line, all measured in this run on the scene's mesh:\n"
+    "                   [--threads T] [--rounds R] [--env-seconds S]\n"
+    "Prints one JSON line, all measured in this run on the scene's mesh. The throughput figures are\n"
+    "the best of R interleaved rounds (default 5): on a shared machine a burst of other work costs a\n"
+    "round, not the figure; load_average_1min (start) and load_average_1min_end say how busy it was.\n"
     "  embree_rays_per_second   rtcIntersect1 on 1M random incoherent rays (1 thread; also per CPU second)\n"
-    "  pt_rays_per_second_1t/2t the path tracer's rays (camera, bounce, shadow) per second, full image,\n"
-    "                           --spp N (default 4); pt_to_embree_ratio (per CPU second, 1 thread) and\n"
-    "                           scaling_2t (wall time 1 thread / 2 threads) from them;\n"
+    "  pt_rays_per_second_1t/2t the path tracer's rays (camera, bounce and shadow: every intersect and\n"
+    "                           occlusion query) per second, full image, --spp N (default 4);\n"
+    "                           pt_to_embree_ratio (per CPU second, 1 thread; _wall: per second) and\n"
+    "                           scaling_2t (rays per second, 2 threads / 1 thread) from them;\n"
     "                           scaling_2t_cpu_normalised = 2 x (rays per CPU second, 2 threads / 1 thread)\n"
+    "  scaling_2x1t_independent two independent 1-thread renders at once (own films) / one: what the\n"
+    "                           machine gives two workers now; parallel_efficiency_2t = 2-thread rays\n"
+    "                           per second / those of the two independent renders\n"
     "  spp_for_1pct, seconds_for_1pct: samples and time (T threads) to 1% relative RMSE (RMSE over\n"
     "                           pixels and RGB / mean radiance) at the scene's resolution, predicted from\n"
     "                           the render's per-pixel variance; checked on a centre crop (--crop, 32)\n"
     "                           rendered at that spp against a high-spp crop reference:\n"
     "                           crop_rel_rmse_predicted vs crop_rel_rmse_measured\n"
-    "  env_is_gain              environment-only lighting, centre crop, equal time (1 thread): RMSE with\n"
-    "                           BSDF sampling only / RMSE with environment importance sampling + MIS;\n"
-    "                           the environment is --environment, else the scene's, else (constant) a\n"
-    "                           synthetic dark cavity with a bright opening\n"
+    "  env_is_gain              environment-only lighting (the scene's lights removed), centre crop, equal\n"
+    "                           time (S CPU seconds, default 1, 1 thread; each MSE scaled to exactly S by\n"
+    "                           its CPU time): RMSE with BSDF sampling only / RMSE with environment\n"
+    "                           importance sampling + MIS; env_is_gain_vs_cosine: the same against\n"
+    "                           cosine-only sampling (no GGX lobe sampling). Reference: importance\n"
+    "                           sampling at 16x the test's spp. The environment is --environment, else\n"
+    "                           the scene's, else (constant) a synthetic dark cavity with a bright opening\n"
     "  --memory-triangles N     also render a generated N-triangle sphere in a child process and report\n"
     "                           its peak_rss_mib";
 
@@ -203,12 +214,47 @@ double peak_rss_mib(const Scene& base, long long triangles, int threads) {
   return ru.ru_maxrss / 1024.0;  // KiB on Linux
 }
 
+double load_average() {
+  double load[1] = {0};
+  return getloadavg(load, 1) == 1 ? load[0] : -1.0;
+}
+
+// The best of each throughput figure over the rounds (rays per second; seconds: the fastest).
+struct Throughput {
+  double raw_wall = 0, raw_cpu = 0, pt_wall_1t = 0, pt_cpu_1t = 0, pt_wall_2t = 0, pt_cpu_2t = 0, independent = 0;
+  double seconds_2t = 1e30;
+};
+
+// Two 1-thread renders of the bench image at the same time, each with its own film: their rays
+// together per wall-clock second.
+double independent_renders_rays_per_second(const RenderScene& rs, uint64_t spp) {
+  const Camera& cam = rs.scene.camera;
+  std::vector<Film> films(2, Film(RenderKey{cam.width, cam.height, 1, 0, spp}, 0, spp));
+  RenderStats st[2];
+  std::atomic<bool> go{false};
+  auto one = [&](int i) {
+    while (!go.load()) std::this_thread::yield();
+    RenderJob job;
+    job.seed = 1 + i;
+    job.threads = 1;
+    st[i] = render_film(rs, films[i], job);
+  };
+  std::thread other(one, 1);
+  const auto t0 = Clock::now();
+  go = true;
+  one(0);
+  other.join();
+  return (st[0].rays + st[1].rays) / since(t0);
+}
+
 int run_bench(Args& args) {
   if (args.positional().size() != 1) throw Error("bench", "expected one SCENE.json (see --help)");
   const uint64_t spp = uint64_t(args.get_int("--spp", 4, 1, 1 << 16));
   const int crop = int(args.get_int("--crop", 32, 8, 512));
   const long long mem_tris = args.get_int("--memory-triangles", 0, 0, 50000000);
   const int threads = args.has("--threads") ? thread_count(args) : 2;
+  const int rounds = int(args.get_int("--rounds", 5, 1, 100));
+  const double env_seconds = args.get_double("--env-seconds", 1.0, 0.05, 600.0);
   const fs::path env_file = args.get("--environment", "");
   args.finish();
   const Scene scene = load_scene(args.positional()[0]);
@@ -224,35 +270,52 @@ int run_bench(Args& args) {
   j["width"] = cam.width;
   j["height"] = cam.height;
 
-  double load[1] = {0};
-  if (getloadavg(load, 1) == 1) j["load_average_1min"] = load[0];
-  double raw, raw_cpu;
-  raw_embree_rays_per_second(*rs, 1000000, raw, raw_cpu);
-  j["embree_rays_per_second"] = raw;
-  j["embree_rays_per_cpu_second"] = raw_cpu;
+  j["load_average_1min"] = load_average();
+  j["rounds"] = rounds;
 
-  double rate[3] = {0, 0, 0}, seconds[3] = {0, 0, 0}, pt_cpu = 0, pt_cpu_2t = 0;
+  // Throughput: `rounds` interleaved rounds of every measurement, the best of each kept, so that a
+  // burst of other work on a shared machine costs a round, not the figure.
+  Throughput best;
   Image full;
-  for (int t : {1, 2}) {
-    Film film(RenderKey{cam.width, cam.height, 1, 0, spp}, 0, spp);
-    RenderJob job;
-    job.threads = t;
-    double c0 = thread_cpu_seconds(), p0 = process_cpu_seconds();
-    RenderStats s = render_film(*rs, film, job);
-    if (t == 1) pt_cpu = s.rays / (thread_cpu_seconds() - c0);
-    else pt_cpu_2t = s.rays / (process_cpu_seconds() - p0);
-    rate[t] = s.rays / s.seconds;
-    seconds[t] = s.seconds;
-    if (t == 2) full = film_image(film);
+  for (int r = 0; r < rounds; ++r) {
+    double raw_wall, raw_cpu;
+    raw_embree_rays_per_second(*rs, 1000000, raw_wall, raw_cpu);
+    best.raw_wall = std::max(best.raw_wall, raw_wall);
+    best.raw_cpu = std::max(best.raw_cpu, raw_cpu);
+    for (int t : {1, 2}) {
+      Film film(RenderKey{cam.width, cam.height, 1, 0, spp}, 0, spp);
+      RenderJob job;
+      job.threads = t;
+      double c0 = thread_cpu_seconds(), p0 = process_cpu_seconds();
+      RenderStats st = render_film(*rs, film, job);
+      if (t == 1) {
+        best.pt_cpu_1t = std::max(best.pt_cpu_1t, st.rays / (thread_cpu_seconds() - c0));
+        best.pt_wall_1t = std::max(best.pt_wall_1t, st.rays / st.seconds);
+      } else {
+        best.pt_cpu_2t = std::max(best.pt_cpu_2t, st.rays / (process_cpu_seconds() - p0));
+        best.pt_wall_2t = std::max(best.pt_wall_2t, st.rays / st.seconds);
+        best.seconds_2t = std::min(best.seconds_2t, st.seconds);
+        if (r == rounds - 1) full = film_image(film);
+      }
+    }
+    best.independent = std::max(best.independent, independent_renders_rays_per_second(*rs, spp));
   }
-  j["pt_rays_per_second_1t"] = rate[1];
-  j["pt_rays_per_second_2t"] = rate[2];
-  j["pt_rays_per_cpu_second_1t"] = pt_cpu;
-  j["pt_to_embree_ratio"] = pt_cpu / raw_cpu;  // CPU time: fair even when the machine is shared
-  j["scaling_2t"] = seconds[1] / seconds[2];
+  j["embree_rays_per_second"] = best.raw_wall;
+  j["embree_rays_per_cpu_second"] = best.raw_cpu;
+  j["pt_rays_per_second_1t"] = best.pt_wall_1t;
+  j["pt_rays_per_second_2t"] = best.pt_wall_2t;
+  j["pt_rays_per_cpu_second_1t"] = best.pt_cpu_1t;
+  j["pt_to_embree_ratio"] = best.pt_cpu_1t / best.raw_cpu;  // CPU time: fair even when the machine is shared
+  j["pt_to_embree_ratio_wall"] = best.pt_wall_1t / best.raw_wall;
+  j["scaling_2t"] = best.pt_wall_2t / best.pt_wall_1t;
   // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
   // machine the wall-clock scaling above only shows how many cores the bench got.
-  j["scaling_2t_cpu_normalised"] = 2.0 * pt_cpu_2t / pt_cpu;
+  j["scaling_2t_cpu_normalised"] = 2.0 * best.pt_cpu_2t / best.pt_cpu_1t;
+  // Two independent 1-thread renders at once (own films, own workers): what this machine gives two
+  // workers right now. The renderer's own loss is the gap between the two scalings.
+  j["independent_2x1t_rays_per_second"] = best.independent;
+  j["scaling_2x1t_independent"] = best.independent / best.pt_wall_1t;
+  j["parallel_efficiency_2t"] = best.pt_wall_2t / best.independent;
   j["spp_bench"] = spp;
 
   // 1% relative RMSE: the variance of the pixel mean falls as 1/spp.
@@ -260,7 +323,7 @@ int run_bench(Args& args) {
   const double spp_1pct = std::max(1.0, std::ceil(spp * rel_mse / 1e-4));
   j["rel_rmse_at_bench_spp"] = std::sqrt(rel_mse);
   j["spp_for_1pct"] = spp_1pct;
-  j["seconds_for_1pct"] = seconds[2] * spp_1pct / spp * 2.0 / threads;  // assumes linear scaling beyond 2
+  j["seconds_for_1pct"] = best.seconds_2t * spp_1pct / spp * 2.0 / threads;  // assumes linear scaling beyond 2
   const int cx = std::max(0, cam.width / 2 - crop / 2), cy = std::max(0, cam.height / 2 - crop / 2);
   const int cs = std::min(crop, std::min(cam.width, cam.height));
   const uint64_t ref_spp = uint64_t(std::min(16.0 * spp_1pct, 4e6 / (cs * cs)));
@@ -272,40 +335,67 @@ int run_bench(Args& args) {
   j["crop_rel_rmse_predicted"] = std::sqrt(mean_variance(full, cx, cy, cs) * spp / spp_1pct) / mean_radiance_in(full, cx, cy, cs);
   j["crop_rel_rmse_measured"] = rmse_against(test.image, ref.image) / mean_radiance(ref.image);
 
-  // Environment importance sampling against BSDF-only sampling, environment light alone.
+  // Environment importance sampling + MIS against BSDF sampling alone and against cosine-only
+  // sampling (the goal's baseline), the environment the only light: the scene's delta lights (the
+  // scope light above all) would otherwise swamp how well the environment itself is estimated.
   Scene env_only = scene;
   env_only.lights.clear();
-  RenderSettings with_is, without_is;
-  without_is.env_sampling = false;
-  auto rs_is = make_render_scene(env_only, rs->mesh, with_is);
-  auto rs_bsdf = make_render_scene(env_only, rs->mesh, without_is);
-  if (!env_file.empty()) {
-    EnvironmentDesc d = scene.environment;
-    d.kind = fs::is_directory(env_file) ? EnvironmentKind::kCube : EnvironmentKind::kEquirect;
-    d.path = env_file;
-    d.intensity = 1.0f;
-    rs_is->env = std::make_unique<EnvironmentLight>(load_environment(d), d);
-    rs_bsdf->env = std::make_unique<EnvironmentLight>(load_environment(d), d);
-    j["env_source"] = env_file;
-  } else if (scene.environment.kind == EnvironmentKind::kConstant) {
-    rs_is->env = std::make_unique<EnvironmentLight>(synthetic_environment(), scene.environment);
-    rs_bsdf->env = std::make_unique<EnvironmentLight>(synthetic_environment(), scene.environment);
-    j["env_source"] = "synthetic: dark cavity, bright opening of ~1% of the sphere (the scene's is constant)";
-  } else {
-    j["env_source"] = "scene";
+  RenderSettings with_is, bsdf_only, cosine_only;
+  bsdf_only.env_sampling = false;
+  cosine_only.env_sampling = false;
+  cosine_only.cosine_only = true;
+  std::unique_ptr<RenderScene> estimators[3];
+  int k = 0;
+  for (const RenderSettings& settings : {with_is, bsdf_only, cosine_only}) {
+    auto& e = estimators[k++];
+    e = make_render_scene(env_only, rs->mesh, settings);
+    if (!env_file.empty()) {
+      EnvironmentDesc d = scene.environment;
+      d.kind = fs::is_directory(env_file) ? EnvironmentKind::kCube : EnvironmentKind::kEquirect;
+      d.path = env_file;
+      d.intensity = 1.0f;
+      e->env = std::make_unique<EnvironmentLight>(load_environment(d), d);
+    } else if (scene.environment.kind == EnvironmentKind::kConstant) {
+      e->env = std::make_unique<EnvironmentLight>(synthetic_environment(), scene.environment);
+    }
   }
-  CropResult env_ref = render_crop(*rs_is, cx, cy, cs, 303, uint64_t(std::max(256.0, 1e6 / (cs * cs))), threads);
-  const double budget = std::max(2.0, 64 * env_ref.seconds / env_ref.spp);  // >= 2 s: timer noise stays small
-  CropResult a = render_crop(*rs_is, cx, cy, cs, 404, 1u << 30, 1, budget);
-  CropResult b = render_crop(*rs_bsdf, cx, cy, cs, 505, 1u << 30, 1, budget);
-  double rmse_is = rmse_against(a.image, env_ref.image), rmse_bsdf = rmse_against(b.image, env_ref.image);
+  if (!env_file.empty()) j["env_source"] = env_file;
+  else if (scene.environment.kind == EnvironmentKind::kConstant)
+    j["env_source"] = "synthetic: dark cavity, bright opening of ~1% of the sphere (the scene's is constant)";
+  else j["env_source"] = "scene";
+  // Equal time: each estimator renders on one thread for the same budget; its MSE is then scaled to
+  // exactly that budget by the CPU time it took (the variance falls as 1/time), so neither the last
+  // pass's overshoot nor other processes' bursts favour one of them.
+  const double budget = env_seconds;
+  CropResult timed[3];
+  double cpu[3];
+  for (int e = 0; e < 3; ++e) {
+    double c0 = thread_cpu_seconds();
+    timed[e] = render_crop(*estimators[e], cx, cy, cs, 404 + 101 * e, 1u << 30, 1, budget);
+    cpu[e] = thread_cpu_seconds() - c0;
+  }
+  // The reference: importance sampling at 16x the test's samples, so that its own noise (which
+  // rmse_against subtracts) is small next to every estimator's.
+  CropResult env_ref = render_crop(*estimators[0], cx, cy, cs, 303, std::max<uint64_t>(256, 16 * timed[0].spp), threads);
+  double rmse[3];
+  for (int e = 0; e < 3; ++e) {
+    double r = rmse_against(timed[e].image, env_ref.image);
+    rmse[e] = std::sqrt(r * r * cpu[e] / budget);
+  }
   j["env_ref_spp"] = env_ref.spp;
   j["env_equal_time_seconds"] = budget;
-  j["env_is_spp"] = a.spp;
-  j["env_bsdf_only_spp"] = b.spp;
-  j["env_is_rmse"] = rmse_is;
-  j["env_bsdf_only_rmse"] = rmse_bsdf;
-  j["env_is_gain"] = rmse_is > 0 ? rmse_bsdf / rmse_is : 0.0;
+  j["env_is_spp"] = timed[0].spp;
+  j["env_bsdf_only_spp"] = timed[1].spp;
+  j["env_cosine_only_spp"] = timed[2].spp;
+  j["env_is_cpu_seconds"] = cpu[0];
+  j["env_bsdf_only_cpu_seconds"] = cpu[1];
+  j["env_cosine_only_cpu_seconds"] = cpu[2];
+  j["env_is_rmse"] = rmse[0];
+  j["env_bsdf_only_rmse"] = rmse[1];
+  j["env_cosine_only_rmse"] = rmse[2];
+  j["env_is_gain"] = rmse[0] > 0 ? rmse[1] / rmse[0] : 0.0;
+  j["env_is_gain_vs_cosine"] = rmse[0] > 0 ? rmse[2] / rmse[0] : 0.0;
+  j["load_average_1min_end"] = load_average();
 
   j["threads"] = threads;
   std::cout << j.dump() << std::endl;

@@ -61,4 +61,13 @@ bool TissueBsdf::sample(const glm::vec3& v, float u_lobe, float u1, float u2, Bs
   return true;
 }
 
+bool TissueBsdf::sample_cosine(const glm::vec3& v, float u1, float u2, BsdfSample& s) const {
+  if (v.z <= 0.0f) return false;
+  s.l = sample_cosine_hemisphere(u1, u2);
+  s.pdf = cosine_hemisphere_pdf(s.l.z);
+  if (!(s.pdf > 0.0f)) return false;
+  s.weight = eval(v, s.l) * (s.l.z / s.pdf);
+  return true;
+}
+
 }  // namespace envmap

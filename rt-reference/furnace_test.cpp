@@ -16,9 +16,9 @@ struct Rendered {
   Film film;
 };
 
-Rendered render_scene(const std::filesystem::path& file, uint64_t spp, int max_depth, int threads = 2) {
+Rendered render_scene(const std::filesystem::path& file, uint64_t spp, int max_depth, int threads = 2,
+                      RenderSettings settings = {}) {
   Scene scene = load_scene(file);
-  RenderSettings settings;
   settings.max_depth = max_depth;
   auto rs = load_render_scene(scene, settings);
   Film film(RenderKey{scene.camera.width, scene.camera.height, 7, 0, spp}, 0, spp);
@@ -89,6 +89,33 @@ TEST_F(Furnace, WhiteSphereInUniformEnvironmentReadsOne) {
   auto f = scene("white.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 32, "{\"base_color\": [1, 1, 1], \"ior\": 1.0}",
                                           "[]", "{\"constant\": [1, 1, 1]}"));
   check_furnace(render_scene(f, 1024, 8), 1.0, "white sphere, constant environment");
+}
+
+// The bench's cosine-only baseline (no environment sampling, the coat never sampled by its lobe) is
+// unbiased too: on a coated sphere, where the coat's highlight matters, it agrees pixel by pixel
+// with the full estimator within their joint standard error.
+TEST_F(Furnace, CosineOnlySamplingAgreesWithFullSampling) {
+  auto f = scene("coated.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16,
+                                           "{\"base_color\": [0.6, 0.4, 0.3], \"roughness\": 0.15, \"ior\": 1.38}", "[]",
+                                           "{\"constant\": [1, 1, 1]}"));
+  RenderSettings cosine;
+  cosine.env_sampling = false;
+  cosine.cosine_only = true;
+  Rendered full = render_scene(f, 1024, 8), cos = render_scene(f, 1024, 8, 2, cosine);
+  double worst = 0.0, sum_full = 0.0, sum_cos = 0.0;
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 16; ++x)
+      for (int c = 0; c < 3; ++c) {
+        double a = full.image.at(x, y, c), b = cos.image.at(x, y, c);
+        double se = std::sqrt(full.image.at(x, y, 10 + c) + cos.image.at(x, y, 10 + c));
+        worst = std::max(worst, std::abs(a - b) / (se + 1e-4));
+        sum_full += a;
+        sum_cos += b;
+      }
+  std::printf("cosine-only vs full sampling: means %.5f %.5f, worst pixel %.2f sigma\n", sum_full / 768, sum_cos / 768, worst);
+  EXPECT_LT(worst, 6.0);
+  EXPECT_NEAR(sum_cos / 768, sum_full / 768, 0.005);
+  EXPECT_EQ(cos.film.rejected, 0u);
 }
 
 // The same furnace lit by an equirect file (resampled to a cube by core), rotated: still 1.

@@ -199,7 +199,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
 
     float ul = rng.uniform(), b1 = rng.uniform(), b2 = rng.uniform();
     BsdfSample bs;
-    if (!bsdf.sample(wo, ul, b1, b2, bs)) break;
+    if (!(rs.settings.cosine_only ? bsdf.sample_cosine(wo, b1, b2, bs) : bsdf.sample(wo, ul, b1, b2, bs))) break;
     glm::vec3 next = glm::normalize(frame.to_world(bs.l));
     if (glm::dot(s.ng, next) <= 0.0f) break;  // the shading normal let it through the surface
     beta *= bs.weight;

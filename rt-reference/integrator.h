@@ -19,6 +19,8 @@ namespace envmap {
 struct RenderSettings {
   int max_depth = 8;          // scattering events per path
   bool env_sampling = true;   // false: the environment is reached by BSDF sampling only
+  bool cosine_only = false;   // true: paths go on by the cosine lobe alone, never by the coat's
+                              // GGX lobe (the bench's "cosine-only" baseline)
 };
 
 // Everything the integrator reads, built once from a scene.

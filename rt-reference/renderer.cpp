@@ -165,7 +165,8 @@ uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
   h = hash_file(scene.mesh.obj, h);
   h = hash_file(scene.material.base_texture, h);
   if (scene.environment.kind != EnvironmentKind::kCube) h = hash_file(scene.environment.path, h);
-  h = hash_bytes(std::to_string(settings.max_depth) + (settings.env_sampling ? "+env" : "-env"), h);
+  h = hash_bytes(std::to_string(settings.max_depth) + (settings.env_sampling ? "+env" : "-env") +
+                     (settings.cosine_only ? "+cos" : ""), h);
   return h;
 }
 
