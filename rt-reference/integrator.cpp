@@ -120,15 +120,59 @@ std::unique_ptr<RenderScene> load_render_scene(const Scene& scene, const RenderS
   return make_render_scene(scene, std::move(mesh), settings);
 }
 
-glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& direction, Rng& rng, PathCounters& counters) {
+void intersect_packet(const RenderScene& rs, const glm::vec3& o, const glm::vec3* dirs, int n, FirstHit* out,
+                      PathCounters& counters) {
+  counters.rays += n;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  RTCRayHit16 p;
+  int valid[16];
+  for (int i = 0; i < 16; ++i) {
+    const glm::vec3& d = dirs[std::min(i, n - 1)];
+    valid[i] = i < n ? -1 : 0;
+    p.ray.org_x[i] = o.x;
+    p.ray.org_y[i] = o.y;
+    p.ray.org_z[i] = o.z;
+    p.ray.dir_x[i] = d.x;
+    p.ray.dir_y[i] = d.y;
+    p.ray.dir_z[i] = d.z;
+    p.ray.tnear[i] = 0.0f;
+    p.ray.tfar[i] = kInf;
+    p.ray.time[i] = 0.0f;
+    p.ray.mask[i] = 0xFFFFFFFFu;
+    p.ray.id[i] = unsigned(i);
+    p.ray.flags[i] = 0;
+    p.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+    p.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+  }
+  rtcIntersect16(valid, rs.tracer->scene(), &ctx, &p);
+  for (int i = 0; i < n; ++i) {
+    out[i].found = p.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+    out[i].hit.t = p.ray.tfar[i];
+    out[i].hit.triangle = p.hit.primID[i];
+    out[i].hit.u = p.hit.u[i];
+    out[i].hit.v = p.hit.v[i];
+  }
+}
+
+glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& direction, Rng& rng, PathCounters& counters,
+                     const FirstHit* first) {
   const EnvironmentLight& env = *rs.env;
   const bool env_nee = rs.settings.env_sampling;
   glm::vec3 L(0.0f), beta(1.0f), o = origin, d = direction;
   float prev_pdf = 0.0f;  // solid-angle pdf of the BSDF sample that made the current ray
   for (int depth = 0;;) {
     Hit hit;
-    ++counters.rays;
-    if (!rs.tracer->intersect(o, d, 0.0f, kInf, hit)) {
+    bool found;
+    if (depth == 0 && first) {
+      found = first->found;
+      hit = first->hit;
+    } else {
+      ++counters.rays;
+      found = rs.tracer->intersect(o, d, 0.0f, kInf, hit);
+    }
+    if (!found) {
       float w = (depth == 0 || !env_nee) ? 1.0f : power_heuristic(prev_pdf, env.pdf(d));
       L += beta * env.radiance(d) * w;
       break;

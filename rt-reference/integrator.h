@@ -45,8 +45,21 @@ struct PathCounters {
   uint64_t rays = 0;  // intersect + occluded queries
 };
 
-// Radiance along a camera ray (unguarded: the film rejects non-finite values).
-glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& dir, Rng& rng, PathCounters& counters);
+// A camera ray's nearest hit when the caller traced it (in a packet of camera rays).
+struct FirstHit {
+  bool found = false;
+  Hit hit;
+};
+
+// Radiance along a camera ray (unguarded: the film rejects non-finite values). With `first`, the
+// ray's nearest hit is that one (already traced and counted) instead of being traced here.
+glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& dir, Rng& rng, PathCounters& counters,
+                     const FirstHit* first = nullptr);
+
+// Nearest hits of n <= 16 rays from one origin (a block of camera rays) as one rtcIntersect16
+// packet; counted in counters.
+void intersect_packet(const RenderScene& rs, const glm::vec3& origin, const glm::vec3* dirs, int n, FirstHit* out,
+                      PathCounters& counters);
 
 // First-hit data for the AOVs.
 struct SurfaceAov {

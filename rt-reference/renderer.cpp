@@ -222,17 +222,28 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
       tile_bounds(t, x0, y0, x1, y1);
       PathCounters counters;
       uint64_t rejected = 0;
-      for (int y = y0; y < y1; ++y)
-        for (int x = x0; x < x1; ++x) {
-          const uint64_t pixel = uint64_t(y + job.y0) * cam.width + uint64_t(x + job.x0);
-          PixelSums& sums = film.at(x, y);
-          for (uint64_t s = s0; s < s1; ++s) {
-            Rng rng = sample_rng(job.seed, pixel, s);
-            float jx = rng.uniform(), jy = rng.uniform();  // box filter over the pixel
-            glm::vec3 dir = ray_dir(x + job.x0 + jx, y + job.y0 + jy);
-            film.add(sums, trace_path(rs, cam.position, dir, rng, counters), rejected);
+      // Camera rays go to Embree 4 x 4 pixels at a time for one sample index (coherent: one packet);
+      // each path then goes on alone. The sums are integers, so the visiting order does not matter.
+      Rng rng[16];
+      glm::vec3 dir[16];
+      PixelSums* sums[16];
+      FirstHit first[16];
+      for (uint64_t s = s0; s < s1; ++s)
+        for (int by = y0; by < y1; by += 4)
+          for (int bx = x0; bx < x1; bx += 4) {
+            int n = 0;
+            for (int y = by; y < std::min(by + 4, y1); ++y)
+              for (int x = bx; x < std::min(bx + 4, x1); ++x, ++n) {
+                const uint64_t pixel = uint64_t(y + job.y0) * cam.width + uint64_t(x + job.x0);
+                rng[n] = sample_rng(job.seed, pixel, s);
+                float jx = rng[n].uniform(), jy = rng[n].uniform();  // box filter over the pixel
+                dir[n] = ray_dir(x + job.x0 + jx, y + job.y0 + jy);
+                sums[n] = &film.at(x, y);
+              }
+            intersect_packet(rs, cam.position, dir, n, first, counters);
+            for (int i = 0; i < n; ++i)
+              film.add(*sums[i], trace_path(rs, cam.position, dir[i], rng[i], counters, &first[i]), rejected);
           }
-        }
       tally[worker].rays += counters.rays;
       tally[worker].rejected += rejected;
     });

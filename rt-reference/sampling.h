@@ -23,6 +23,7 @@ inline uint64_t mix64(uint64_t x) {  // splitmix64 finaliser: a bijective avalan
 // PCG32 (O'Neill 2014): 64-bit LCG state, xorshift-rotate output.
 class Rng {
  public:
+  Rng() : inc_(1) {}  // a placeholder, to be assigned
   Rng(uint64_t seed, uint64_t stream) : inc_((stream << 1u) | 1u) {
     next_u32();
     state_ += seed;
