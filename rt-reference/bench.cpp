@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -26,14 +27,18 @@ namespace {
 const char* kUsage =
     "rt-reference bench SCENE.json [--spp N] [--crop N] [--environment CUBE_DIR|EQUIRECT] [--memory-triangles N]\n"
     "                   [--threads T] [--rounds R] [--env-seconds S]\n"
-    "Prints one JSON line, all measured in this run on the scene's mesh. The throughput figures are\n"
-    "the best of R interleaved rounds (default 5): on a shared machine a burst of other work costs a\n"
-    "round, not the figure; load_average_1min (start) and load_average_1min_end say how busy it was.\n"
-    "  embree_rays_per_second   rtcIntersect1 on 1M random incoherent rays (1 thread; also per CPU second)\n"
+    "Prints one JSON line, all measured in this run on the scene's mesh. Throughput runs R rounds\n"
+    "(default 5) of every measurement back to back (raw Embree, 1 thread, 2 threads, two independent\n"
+    "renders, raw Embree again): rates are the best round's, ratios and scalings the median of each\n"
+    "round's own, so that on a shared machine a burst of other work costs a round, not the figure;\n"
+    "load_average_1min (start) and load_average_1min_end say how busy the machine was.\n"
+    "  embree_rays_per_second   rtcIntersect1 on 1M random incoherent rays (1 thread; also per CPU second;\n"
+    "                           the ratio's denominator: the mean of the runs before and after)\n"
     "  pt_rays_per_second_1t/2t the path tracer's rays (camera, bounce and shadow: every intersect and\n"
     "                           occlusion query) per second, full image, --spp N (default 4);\n"
     "                           pt_to_embree_ratio (per CPU second, 1 thread; _wall: per second) and\n"
     "                           scaling_2t (rays per second, 2 threads / 1 thread) from them;\n"
+    "                           pt_rays_camera/bounce/shadow_fraction: what those rays are\n"
     "                           scaling_2t_cpu_normalised = 2 x (rays per CPU second, 2 threads / 1 thread)\n"
     "  scaling_2x1t_independent two independent 1-thread renders at once (own films) / one: what the\n"
     "                           machine gives two workers now; parallel_efficiency_2t = 2-thread rays\n"
@@ -49,7 +54,9 @@ const char* kUsage =
     "                           importance sampling + MIS; env_is_gain_vs_cosine: the same against\n"
     "                           cosine-only sampling (no GGX lobe sampling). Reference: importance\n"
     "                           sampling at 16x the test's spp. The environment is --environment, else\n"
-    "                           the scene's, else (constant) a synthetic dark cavity with a bright opening\n"
+    "                           the scene's, else (constant) a synthetic dark cavity with a bright opening;\n"
+    "                           env_samples_above_horizon: the share of environment samples that can\n"
+    "                           light the crop (above the surface normal of its first hits), the rest are lost\n"
     "  --memory-triangles N     also render a generated N-triangle sphere in a child process and report\n"
     "                           its peak_rss_mib";
 
@@ -214,6 +221,12 @@ double peak_rss_mib(const Scene& base, long long triangles, int threads) {
   return ru.ru_maxrss / 1024.0;  // KiB on Linux
 }
 
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n == 0 ? 0.0 : n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
 double load_average() {
   double load[1] = {0};
   return getloadavg(load, 1) == 1 ? load[0] : -1.0;
@@ -273,40 +286,71 @@ int run_bench(Args& args) {
   j["load_average_1min"] = load_average();
   j["rounds"] = rounds;
 
-  // Throughput: `rounds` interleaved rounds of every measurement, the best of each kept, so that a
-  // burst of other work on a shared machine costs a round, not the figure.
+  // Throughput: `rounds` rounds of every measurement back to back. Rates: the best of the rounds;
+  // ratios and scalings: the median of each round's own, so that a burst of other work on a shared
+  // machine costs a round, not the figure, and neither side of a ratio gets a quieter moment.
   Throughput best;
+  RenderStats mix;  // what the path tracer's rays are
   Image full;
+  std::vector<double> ratio_cpu, ratio_wall, scaling, scaling_cpu, scaling_independent, efficiency;
   for (int r = 0; r < rounds; ++r) {
-    double raw_wall, raw_cpu;
-    raw_embree_rays_per_second(*rs, 1000000, raw_wall, raw_cpu);
-    best.raw_wall = std::max(best.raw_wall, raw_wall);
-    best.raw_cpu = std::max(best.raw_cpu, raw_cpu);
+    // Raw Embree before and after the renders of the round: their mean is what the renders are
+    // compared with, under the same load.
+    double raw_wall[2], raw_cpu[2], pt_wall[3] = {0, 0, 0}, pt_cpu[3] = {0, 0, 0};
+    raw_embree_rays_per_second(*rs, 1000000, raw_wall[0], raw_cpu[0]);
     for (int t : {1, 2}) {
       Film film(RenderKey{cam.width, cam.height, 1, 0, spp}, 0, spp);
       RenderJob job;
       job.threads = t;
       double c0 = thread_cpu_seconds(), p0 = process_cpu_seconds();
       RenderStats st = render_film(*rs, film, job);
-      if (t == 1) {
-        best.pt_cpu_1t = std::max(best.pt_cpu_1t, st.rays / (thread_cpu_seconds() - c0));
-        best.pt_wall_1t = std::max(best.pt_wall_1t, st.rays / st.seconds);
-      } else {
-        best.pt_cpu_2t = std::max(best.pt_cpu_2t, st.rays / (process_cpu_seconds() - p0));
-        best.pt_wall_2t = std::max(best.pt_wall_2t, st.rays / st.seconds);
+      pt_cpu[t] = st.rays / (t == 1 ? thread_cpu_seconds() - c0 : process_cpu_seconds() - p0);
+      pt_wall[t] = st.rays / st.seconds;
+      if (t == 1) mix = st;
+      if (t == 2) {
         best.seconds_2t = std::min(best.seconds_2t, st.seconds);
         if (r == rounds - 1) full = film_image(film);
       }
     }
-    best.independent = std::max(best.independent, independent_renders_rays_per_second(*rs, spp));
+    const double independent = independent_renders_rays_per_second(*rs, spp);
+    raw_embree_rays_per_second(*rs, 1000000, raw_wall[1], raw_cpu[1]);
+    best.raw_wall = std::max({best.raw_wall, raw_wall[0], raw_wall[1]});
+    best.raw_cpu = std::max({best.raw_cpu, raw_cpu[0], raw_cpu[1]});
+    best.pt_wall_1t = std::max(best.pt_wall_1t, pt_wall[1]);
+    best.pt_cpu_1t = std::max(best.pt_cpu_1t, pt_cpu[1]);
+    best.pt_wall_2t = std::max(best.pt_wall_2t, pt_wall[2]);
+    best.pt_cpu_2t = std::max(best.pt_cpu_2t, pt_cpu[2]);
+    best.independent = std::max(best.independent, independent);
+    ratio_cpu.push_back(pt_cpu[1] / (0.5 * (raw_cpu[0] + raw_cpu[1])));
+    ratio_wall.push_back(pt_wall[1] / (0.5 * (raw_wall[0] + raw_wall[1])));
+    scaling.push_back(pt_wall[2] / pt_wall[1]);
+    scaling_cpu.push_back(2.0 * pt_cpu[2] / pt_cpu[1]);
+    scaling_independent.push_back(independent / pt_wall[1]);
+    efficiency.push_back(pt_wall[2] / independent);
   }
   j["embree_rays_per_second"] = best.raw_wall;
   j["embree_rays_per_cpu_second"] = best.raw_cpu;
   j["pt_rays_per_second_1t"] = best.pt_wall_1t;
   j["pt_rays_per_second_2t"] = best.pt_wall_2t;
   j["pt_rays_per_cpu_second_1t"] = best.pt_cpu_1t;
-  j["pt_to_embree_ratio"] = best.pt_cpu_1t / best.raw_cpu;  // CPU time: fair even when the machine is shared
-  j["pt_to_embree_ratio_wall"] = best.pt_wall_1t / best.raw_wall;
+  // Ratios: the median over the rounds of each round's own (its measurements back to back).
+  j["pt_to_embree_ratio"] = median(ratio_cpu);  // CPU time: fair even when the machine is shared
+  j["pt_to_embree_ratio_wall"] = median(ratio_wall);
+  j["scaling_2t"] = median(scaling);
+  // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
+  // machine the wall-clock scaling above only shows how many cores the bench got.
+  j["scaling_2t_cpu_normalised"] = median(scaling_cpu);
+  // Two independent 1-thread renders at once (own films, own workers): what this machine gives two
+  // workers right now. The renderer's own loss is the gap between the two scalings.
+  j["independent_2x1t_rays_per_second"] = best.independent;
+  j["scaling_2x1t_independent"] = median(scaling_independent);
+  j["parallel_efficiency_2t"] = median(efficiency);
+  j["spp_bench"] = spp;
+  // The rays counted: camera rays (traced 16 to a packet; the AOV ray of every pixel included),
+  // bounce rays (one at a time) and shadow rays (occlusion, up to 4 to a packet from one point).
+  j["pt_rays_camera_fraction"] = double(mix.camera_rays) / mix.rays;
+  j["pt_rays_bounce_fraction"] = double(mix.rays - mix.camera_rays - mix.shadow_rays) / mix.rays;
+  j["pt_rays_shadow_fraction"] = double(mix.shadow_rays) / mix.rays;
   j["scaling_2t"] = best.pt_wall_2t / best.pt_wall_1t;
   // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
   // machine the wall-clock scaling above only shows how many cores the bench got.
@@ -377,6 +421,30 @@ int run_bench(Args& args) {
   // The reference: importance sampling at 16x the test's samples, so that its own noise (which
   // rmse_against subtracts) is small next to every estimator's.
   CropResult env_ref = render_crop(*estimators[0], cx, cy, cs, 303, std::max<uint64_t>(256, 16 * timed[0].spp), threads);
+  // How many environment samples can light the crop at all: above the normal of its first hits.
+  {
+    Film aov(RenderKey{cs, cs, 1, 0, 1}, 0, 1);
+    RenderJob job;
+    job.x0 = cx;
+    job.y0 = cy;
+    render_film(*estimators[0], aov, job);
+    Rng g(23, 5);
+    uint64_t above = 0, total = 0;
+    for (size_t p = 0; p < size_t(cs) * cs; ++p) {
+      const float* o = &aov.aov[p * 7];
+      if (!(o[6] > 0.0f)) continue;  // the ray escaped: no surface
+      const glm::vec3 n(o[3], o[4], o[5]);
+      for (int i = 0; i < 256; ++i) {
+        glm::vec3 wi;
+        float pdf;
+        float ue = g.uniform(), u1 = g.uniform(), u2 = g.uniform();
+        if (!estimators[0]->env->sample(ue, u1, u2, wi, pdf)) continue;
+        ++total;
+        above += glm::dot(n, wi) > 0.0f;
+      }
+    }
+    j["env_samples_above_horizon"] = total ? double(above) / total : 0.0;
+  }
   double rmse[3];
   for (int e = 0; e < 3; ++e) {
     double r = rmse_against(timed[e].image, env_ref.image);

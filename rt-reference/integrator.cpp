@@ -62,6 +62,7 @@ struct ShadowRay {
 // Sets `visible` on rays[0, n), all from origin o: rtcOccluded4 for two or more, rtcOccluded1 for one.
 void trace_shadow_rays(const RenderScene& rs, const glm::vec3& o, ShadowRay* rays, int n, PathCounters& counters) {
   counters.rays += n;
+  counters.shadow += n;
   if (n == 1) {
     rays[0].visible = !rs.tracer->occluded(o, rays[0].dir, 0.0f, rays[0].t_far);
     return;
@@ -123,6 +124,7 @@ std::unique_ptr<RenderScene> load_render_scene(const Scene& scene, const RenderS
 void intersect_packet(const RenderScene& rs, const glm::vec3& o, const glm::vec3* dirs, int n, FirstHit* out,
                       PathCounters& counters) {
   counters.rays += n;
+  counters.camera += n;
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
@@ -170,6 +172,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
       hit = first->hit;
     } else {
       ++counters.rays;
+      if (depth == 0) ++counters.camera;
       found = rs.tracer->intersect(o, d, 0.0f, kInf, hit);
     }
     if (!found) {

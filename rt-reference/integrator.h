@@ -42,7 +42,9 @@ std::unique_ptr<RenderScene> load_render_scene(const Scene& scene, const RenderS
 std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh world_mesh, const RenderSettings& settings = {});
 
 struct PathCounters {
-  uint64_t rays = 0;  // intersect + occluded queries
+  uint64_t rays = 0;    // intersect + occluded queries, all of them
+  uint64_t camera = 0;  // of which camera rays (intersect)
+  uint64_t shadow = 0;  // and shadow rays (occluded); the rest are bounce rays (intersect)
 };
 
 // A camera ray's nearest hit when the caller traced it (in a packet of camera rays).

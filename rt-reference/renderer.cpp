@@ -129,7 +129,7 @@ class WorkerPool {
 // What one worker counts, alone on its cache line: the workers add to these once per tile, never per
 // ray (adjacent per-worker counters bumped on every ray made two threads fight over one line).
 struct alignas(64) WorkerTally {
-  uint64_t rays = 0;
+  uint64_t rays = 0, camera = 0, shadow = 0;
   uint64_t rejected = 0;
 };
 
@@ -206,6 +206,7 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
           o[6] = a.depth;
         }
       tally[worker].rays += uint64_t(x1 - x0) * (y1 - y0);
+      tally[worker].camera += uint64_t(x1 - x0) * (y1 - y0);
     });
   }
 
@@ -245,6 +246,8 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
               film.add(*sums[i], trace_path(rs, cam.position, dir[i], rng[i], counters, &first[i]), rejected);
           }
       tally[worker].rays += counters.rays;
+      tally[worker].camera += counters.camera;
+      tally[worker].shadow += counters.shadow;
       tally[worker].rejected += rejected;
     });
     film.done += s1 - s0;
@@ -264,7 +267,12 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
     }
     if (job.time_budget > 0 && since(start) >= job.time_budget) break;
   }
-  for (const WorkerTally& c : tally) film.rejected += c.rejected, stats.rays += c.rays;
+  for (const WorkerTally& c : tally) {
+    film.rejected += c.rejected;
+    stats.rays += c.rays;
+    stats.camera_rays += c.camera;
+    stats.shadow_rays += c.shadow;
+  }
   stats.seconds = since(start);
   progress.update(film.done, stats.rays, true);
   return stats;

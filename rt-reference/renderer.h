@@ -22,7 +22,9 @@ struct RenderJob {
 
 struct RenderStats {
   double seconds = 0;
-  uint64_t rays = 0;
+  uint64_t rays = 0;         // every intersect and occlusion query, the AOV rays included
+  uint64_t camera_rays = 0;  // of which camera rays (AOV rays included)
+  uint64_t shadow_rays = 0;  // and occlusion rays; the rest are bounce rays
   uint64_t samples = 0;  // pixel samples taken in this call
 };
 
