@@ -92,21 +92,24 @@ double peak_rss_mb() {
   return u.ru_maxrss / 1024.0;  // Linux: kilobytes
 }
 
-cv::Mat3b to_bgr8(const Image& img) {
-  cv::Mat3b m(img.height, img.width);
-  for (int y = 0; y < img.height; ++y)
-    for (int x = 0; x < img.width; ++x) {
-      const glm::vec3 c = img.rgb(x, y);
-      for (int k = 0; k < 3; ++k) m(y, x)[2 - k] = cv::saturate_cast<uchar>(linear_to_srgb(c[k]) * 255.0f + 0.5f);
-    }
-  return m;
+// CPU seconds (user + system) of this process so far: on a loaded machine a steadier figure than
+// the wall clock, though it hides how well a method uses both cores.
+double cpu_seconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
-nlohmann::json run_ours(const PanSequence& s, MosaicMethod method) {
+// Both ours and the Stitcher's runs start from the same 8-bit frames (converted before timing);
+// ours includes finding the validity masks.
+nlohmann::json run_ours(const PanSequence& s, const std::vector<cv::Mat3b>& bgr, MosaicMethod method, FeatureType features,
+                        double work_mp) {
   const auto t0 = std::chrono::steady_clock::now();
-  MosaicInput in = input_from_images(s.frames, &s.camera);
+  MosaicInput in = input_from_bgr(bgr, &s.camera);
   MosaicOptions o;
   o.method = method;
+  o.features.type = features;
+  if (work_mp > 0) o.work_megapixels = work_mp;
   const MosaicResult r = build_mosaic(in, o);
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   nlohmann::json j = {{"status", r.ok ? "ok" : r.failure}, {"seconds", total}, {"stages_s", r.times}, {"model", r.model},
@@ -129,9 +132,8 @@ nlohmann::json run_ours(const PanSequence& s, MosaicMethod method) {
   return j;
 }
 
-nlohmann::json run_stitcher(const PanSequence& s, cv::Stitcher::Mode mode) {
-  std::vector<cv::Mat> imgs;
-  for (const auto& f : s.frames) imgs.push_back(to_bgr8(f));
+nlohmann::json run_stitcher(const PanSequence& s, const std::vector<cv::Mat3b>& bgr, cv::Stitcher::Mode mode) {
+  std::vector<cv::Mat> imgs(bgr.begin(), bgr.end());
   const auto t0 = std::chrono::steady_clock::now();
   cv::Ptr<cv::Stitcher> st = cv::Stitcher::create(mode);
   cv::Mat pano;
@@ -175,8 +177,10 @@ nlohmann::json isolated(const std::function<nlohmann::json()>& job) {
   if (pid == 0) {
     close(fds[0]);
     nlohmann::json j;
+    const double cpu0 = cpu_seconds();
     try {
       j = job();
+      j["cpu_s"] = cpu_seconds() - cpu0;
     } catch (const std::exception& e) {
       j = {{"status", std::string("error: ") + e.what()}};
     }
@@ -231,16 +235,20 @@ int run_bench(Args& args) {
       if (item == "seed" || item == "global" || item == "scans" || item == "panorama") methods.push_back(item);
       else throw Error("--methods", "expected a comma-separated list of seed, global, scans, panorama; got '" + item + "'");
   }
+  const FeatureType features = parse_feature_type(args.get("--features", "sift"), "--features");
+  const double work_mp = args.get_double("--work-mp", 0, 0.01, 100);
   auto wanted = [&](const char* m) { return std::find(methods.begin(), methods.end(), m) != methods.end(); };
   args.finish();
   nlohmann::json out = {{"bench", "mosaic"}, {"size", {w, h}}, {"threads", cv::getNumThreads()}, {"runs", nlohmann::json::array()}};
   for (int n : counts) {
     const PanSequence s = make_pan_sequence(n, w, h);
+    std::vector<cv::Mat3b> bgr;
+    for (const Image& f : s.frames) bgr.push_back(linear_to_bgr8(f));
     nlohmann::json run = {{"frames", n}};
-    if (wanted("seed")) run["seed"] = isolated([&] { return run_ours(s, MosaicMethod::kSeed); });
-    if (wanted("global")) run["global"] = isolated([&] { return run_ours(s, MosaicMethod::kGlobal); });
-    if (!no_stitcher && wanted("scans")) run["stitcher_scans"] = isolated([&] { return run_stitcher(s, cv::Stitcher::SCANS); });
-    if (!no_stitcher && wanted("panorama")) run["stitcher_panorama"] = isolated([&] { return run_stitcher(s, cv::Stitcher::PANORAMA); });
+    if (wanted("seed")) run["seed"] = isolated([&] { return run_ours(s, bgr, MosaicMethod::kSeed, features, work_mp); });
+    if (wanted("global")) run["global"] = isolated([&] { return run_ours(s, bgr, MosaicMethod::kGlobal, features, work_mp); });
+    if (!no_stitcher && wanted("scans")) run["stitcher_scans"] = isolated([&] { return run_stitcher(s, bgr, cv::Stitcher::SCANS); });
+    if (!no_stitcher && wanted("panorama")) run["stitcher_panorama"] = isolated([&] { return run_stitcher(s, bgr, cv::Stitcher::PANORAMA); });
     out["runs"].push_back(run);
   }
   std::cout << out.dump() << "\n";
@@ -248,7 +256,8 @@ int run_bench(Args& args) {
 }
 
 CommandRegistration reg{{"bench", "mosaic speed, memory and registration error against OpenCV's Stitcher (JSON)",
-    "[--frames 8,25] [--size 1280x720] [--methods seed,global,scans,panorama] [--no-stitcher]\n"
+    "[--frames 8,25] [--size 1280x720] [--methods seed,global,scans,panorama] [--features sift|akaze|orb] [--work-mp MP]\n"
+    "[--no-stitcher]\n"
     "Synthetic pans (exact homographies) of each frame count; the seed and global methods and\n"
     "cv::Stitcher SCANS and PANORAMA on the same frames, each in its own process: seconds, time per\n"
     "stage, peak resident memory (getrusage), mean corner registration error. One JSON line.",

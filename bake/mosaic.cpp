@@ -167,7 +167,7 @@ MosaicInput load_mosaic_input(const std::vector<std::string>& inputs, const fs::
   return in;
 }
 
-static cv::Mat3b linear_to_bgr8(const Image& img) {
+cv::Mat3b linear_to_bgr8(const Image& img) {
   cv::Mat3b out(img.height, img.width);
   for (int y = 0; y < img.height; ++y)
     for (int x = 0; x < img.width; ++x) {
@@ -178,11 +178,17 @@ static cv::Mat3b linear_to_bgr8(const Image& img) {
 }
 
 MosaicInput input_from_images(const std::vector<Image>& frames, const Intrinsics* camera) {
+  std::vector<cv::Mat3b> bgr;
+  for (const Image& f : frames) bgr.push_back(linear_to_bgr8(f));
+  return input_from_bgr(bgr, camera);
+}
+
+MosaicInput input_from_bgr(const std::vector<cv::Mat3b>& frames, const Intrinsics* camera) {
   MosaicInput in;
   for (size_t i = 0; i < frames.size(); ++i) {
     MosaicFrame f;
     f.name = "frame_" + std::to_string(i);
-    f.image = linear_to_bgr8(frames[i]);
+    f.image = frames[i];
     f.mask = validity_mask(f.image);
     add_frame(in, std::move(f), f.name);
   }
@@ -370,18 +376,21 @@ std::vector<Features> detect_frame_features(const MosaicInput& input, const Mosa
   const double scale = std::min(1.0, std::sqrt(options.work_megapixels * 1e6 / (double(size.width) * size.height)));
   // Descriptors straddling the rim or a highlight would describe the mask's edge, not tissue.
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
-  for (size_t i = 0; i < input.frames.size(); ++i) {
-    cv::Mat gray, mask;
-    cv::cvtColor(input.frames[i].image, gray, cv::COLOR_BGR2GRAY);
-    cv::erode(input.frames[i].mask, mask, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, 0);
-    if (scale < 1) {
-      cv::resize(gray, gray, cv::Size(), scale, scale, cv::INTER_AREA);
-      cv::resize(mask, mask, gray.size(), 0, 0, cv::INTER_NEAREST);
+  // Frames are independent: one per worker (each result depends on its frame only).
+  cv::parallel_for_(cv::Range(0, int(input.frames.size())), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) {
+      cv::Mat gray, mask;
+      cv::cvtColor(input.frames[i].image, gray, cv::COLOR_BGR2GRAY);
+      cv::erode(input.frames[i].mask, mask, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, 0);
+      if (scale < 1) {
+        cv::resize(gray, gray, cv::Size(), scale, scale, cv::INTER_AREA);
+        cv::resize(mask, mask, gray.size(), 0, 0, cv::INTER_NEAREST);
+      }
+      out[i] = detect_features(gray, mask, options.features);
+      if (scale < 1)
+        for (auto& k : out[i].keypoints) k.pt = cv::Point2f(float((k.pt.x + 0.5) / scale - 0.5), float((k.pt.y + 0.5) / scale - 0.5));
     }
-    out[i] = detect_features(gray, mask, options.features);
-    if (scale < 1)
-      for (auto& k : out[i].keypoints) k.pt = cv::Point2f(float((k.pt.x + 0.5) / scale - 0.5), float((k.pt.y + 0.5) / scale - 0.5));
-  }
+  });
   return out;
 }
 
@@ -410,6 +419,66 @@ PointPairs match_frames(const Features& fi, const Features& fj, const FeatureOpt
     p.a.push_back(fi.keypoints[m.queryIdx].pt);
     p.b.push_back(fj.keypoints[m.trainIdx].pt);
   }
+  return p;
+}
+
+// For each keypoint of `from`, the index of its match among `to`'s keypoints within `radius_px`
+// of where `from_to` carries it (Lowe's ratio among those candidates), or -1.
+static std::vector<int> guided_best(const Features& from, const Features& to, const cv::Matx33d& from_to, double radius_px,
+                                    const FeatureOptions& options) {
+  std::vector<int> best_of(from.keypoints.size(), -1);
+  if (from.keypoints.empty() || to.keypoints.empty()) return best_of;
+  // `to`'s keypoints in a grid of radius-sized cells: each `from` keypoint is compared with the
+  // few within the radius instead of all of them.
+  const double cell = std::max(radius_px, 1.0);
+  float max_x = 0, max_y = 0;
+  for (const auto& k : to.keypoints) { max_x = std::max(max_x, k.pt.x); max_y = std::max(max_y, k.pt.y); }
+  const int gw = int(max_x / cell) + 1, gh = int(max_y / cell) + 1;
+  std::vector<std::vector<int>> grid(size_t(gw) * gh);
+  for (int a = 0; a < int(to.keypoints.size()); ++a) {
+    const cv::Point2f& q = to.keypoints[a].pt;
+    grid[size_t(std::clamp(int(q.y / cell), 0, gh - 1)) * gw + std::clamp(int(q.x / cell), 0, gw - 1)].push_back(a);
+  }
+  const int norm = options.type == FeatureType::kSift ? cv::NORM_L2 : cv::NORM_HAMMING;
+  const double floor = norm == cv::NORM_L2 ? options.band_floor_sift : options.band_floor_binary;
+  for (int b = 0; b < int(from.keypoints.size()); ++b) {
+    const cv::Point2f& x = from.keypoints[b].pt;
+    const cv::Vec3d h = from_to * cv::Vec3d(x.x, x.y, 1);
+    if (!(h[2] > 0)) continue;
+    const double px = h[0] / h[2], py = h[1] / h[2];
+    if (!std::isfinite(px) || !std::isfinite(py) || px < -cell || py < -cell || px > max_x + cell || py > max_y + cell) continue;
+    const int cx = int(std::floor(px / cell)), cy = int(std::floor(py / cell));
+    double best = 1e300, second = 1e300;
+    int best_a = -1;
+    for (int gy = std::max(cy - 1, 0); gy <= std::min(cy + 1, gh - 1); ++gy)
+      for (int gx = std::max(cx - 1, 0); gx <= std::min(cx + 1, gw - 1); ++gx)
+        for (int a : grid[size_t(gy) * gw + gx]) {
+          const cv::Point2f& q = to.keypoints[a].pt;
+          if ((q.x - px) * (q.x - px) + (q.y - py) * (q.y - py) > radius_px * radius_px) continue;
+          const double d = cv::norm(to.descriptors.row(a), from.descriptors.row(b), norm);
+          if (d < best) { second = best; best = d; best_a = a; }
+          else if (d < second) second = d;
+        }
+    // A lone candidate is no evidence: near the prediction, wrong ones pull the adjustment
+    // towards the prediction's own drift. The band rule's floor keeps only close descriptors, as
+    // the unguided matching does: the distant ones are the poorly located keypoints (with them,
+    // a 25-frame pan's mean corner error was 1.5 px instead of 0.1).
+    if (best_a >= 0 && second < 1e300 && best < options.ratio * second && best <= floor) best_of[b] = best_a;
+  }
+  return best_of;
+}
+
+PointPairs match_frames_guided(const Features& fi, const Features& fj, const cv::Matx33d& j_to_i, double radius_px,
+                              const FeatureOptions& options) {
+  // Mutual: b's best in i is a, and a's best in j is b.
+  const std::vector<int> j_best = guided_best(fj, fi, j_to_i, radius_px, options);
+  const std::vector<int> i_best = guided_best(fi, fj, j_to_i.inv(), radius_px, options);
+  PointPairs p;
+  for (int b = 0; b < int(j_best.size()); ++b)
+    if (j_best[b] >= 0 && i_best[j_best[b]] == b) {
+      p.a.push_back(fi.keypoints[j_best[b]].pt);
+      p.b.push_back(fj.keypoints[b].pt);
+    }
   return p;
 }
 
@@ -460,6 +529,7 @@ static int run_mosaic(Args& args) {
   else throw Error("--blend", "expected feather or multiband, got '" + blend + "'");
   o.min_inliers = int(args.get_int("--min-inliers", o.min_inliers, 8, 100000));
   o.max_residual_px = args.get_double("--max-residual", o.max_residual_px, 0.01, 1000);
+  o.work_megapixels = args.get_double("--work-mp", o.work_megapixels, 0.01, 100);
   const int count = int(args.get_int("--count", 10, 2, 200));
   const fs::path out = args.require("--out");
   const bool has_camera = args.has("--camera");
@@ -514,6 +584,7 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (seed = the thesis's
     "  --blend B         global: feather (default) | multiband\n"
     "  --min-inliers N   fewer inliers between two frames: no registration between them (20)\n"
     "  --max-residual PX residual bound, px at 640 px width (1): global RMS; seed 90th pct <= 2x\n"
+    "  --work-mp MP      features are detected at this many megapixels at most (0.35)\n"
     "  --count N         frames sampled from a video (10)\n"
     "Writes DIR/mosaic_raw.png, mosaic_cropped.png, mosaic_inpainted.png and summary.json. An\n"
     "implausible registration exits with status 3, a named reason, and only summary.json.",

@@ -89,6 +89,9 @@ MosaicInput load_mosaic_input(const std::vector<std::string>& inputs, const std:
 // In-memory frames (linear RGB, e.g. `bake synth`'s), masked with masks.h; with `camera` the
 // intrinsics are known. Frames must share one size.
 MosaicInput input_from_images(const std::vector<Image>& linear_frames, const Intrinsics* camera);
+// The same from 8-bit sRGB BGR frames (shared, not copied).
+MosaicInput input_from_bgr(const std::vector<cv::Mat3b>& frames, const Intrinsics* camera);
+cv::Mat3b linear_to_bgr8(const Image& linear);
 
 // Removes lens distortion from every frame and mask (no-op for zero distortion).
 void undistort_input(MosaicInput& input);
@@ -102,6 +105,10 @@ struct PointPairs {
   std::vector<cv::Point2f> a, b;
 };
 PointPairs match_frames(const Features& fi, const Features& fj, const FeatureOptions& options);
+// Guided matching: j's keypoints are compared only with i's within `radius_px` of where `j_to_i`
+// (a prediction, e.g. the chain's) puts them, with Lowe's ratio among those candidates, both ways.
+PointPairs match_frames_guided(const Features& fi, const Features& fj, const cv::Matx33d& j_to_i, double radius_px,
+                              const FeatureOptions& options);
 
 // Bounds (in canvas pixels, clipped to the canvas) of a frame of `size` under canvas_from_frame.
 cv::Rect warped_bounds(const cv::Matx33d& canvas_from_frame, cv::Size size, cv::Size canvas);

@@ -238,11 +238,49 @@ struct PairFit {
   PairObservations obs;
 };
 
-static PairFit fit_pair(int i, int j, const std::vector<Features>& f, const MosaicOptions& o, double px_scale) {
+// The strongest `k` features (by detector response).
+static Features strongest(const Features& f, size_t k) {
+  if (f.keypoints.size() <= k) return f;
+  std::vector<int> order(f.keypoints.size());
+  for (size_t a = 0; a < order.size(); ++a) order[a] = int(a);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return f.keypoints[a].response > f.keypoints[b].response; });
+  Features out;
+  out.descriptors = cv::Mat(int(k), f.descriptors.cols, f.descriptors.type());
+  for (size_t a = 0; a < k; ++a) {
+    out.keypoints.push_back(f.keypoints[order[a]]);
+    f.descriptors.row(order[a]).copyTo(out.descriptors.row(int(a)));
+  }
+  return out;
+}
+
+// A first j -> i homography from the strongest features only: brute force over 500 x 500 costs a
+// sixteenth of 2000 x 2000, and the guided matching that follows finds the rest. False if that
+// is too few to trust (then the pair is matched by brute force in full).
+static bool coarse_homography(const Features& fi, const Features& fj, const MosaicOptions& o, double px_scale,
+                              cv::Matx33d& j_to_i) {
+  const size_t k = 500;
+  if (fi.keypoints.size() < 2 * k || fj.keypoints.size() < 2 * k) return false;
+  const PointPairs p = match_frames(strongest(fi, k), strongest(fj, k), o.features);
+  if (int(p.a.size()) < 2 * o.min_inliers) return false;
+  cv::Mat mask;
+  const cv::Mat H = cv::findHomography(p.b, p.a, cv::RANSAC, 3.0 * px_scale, mask, 2000, 0.999);
+  if (H.empty() || cv::countNonZero(mask) < 2 * o.min_inliers) return false;
+  j_to_i = cv::Matx33d(H);
+  return true;
+}
+
+// `predicted` (j -> i), when given, guides the matching (see match_frames_guided); without it a
+// coarse match of the strongest features makes the prediction.
+static PairFit fit_pair(int i, int j, const std::vector<Features>& f, const MosaicOptions& o, double px_scale,
+                        const cv::Matx33d* predicted = nullptr) {
   PairFit fit;
   fit.obs.i = i;
   fit.obs.j = j;
-  const PointPairs p = match_frames(f[i], f[j], o.features);
+  cv::Matx33d prior;
+  if (predicted) prior = *predicted;
+  else if (!coarse_homography(f[i], f[j], o, px_scale, prior)) prior = cv::Matx33d::zeros();
+  const PointPairs p = prior(2, 2) != 0 ? match_frames_guided(f[i], f[j], prior, 20.0 * px_scale, o.features)
+                                        : match_frames(f[i], f[j], o.features);
   fit.matches = int(p.a.size());
   if (p.a.size() < 8) return fit;
   cv::Mat mask;
@@ -256,7 +294,7 @@ static PairFit fit_pair(int i, int j, const std::vector<Features>& f, const Mosa
     }
   fit.inliers = int(fit.obs.p.size());
   // Enough observations for the adjustment; an even subsample keeps its cost bounded.
-  const size_t cap = 200;
+  const size_t cap = 1000;
   if (fit.obs.p.size() > cap) {
     PairObservations s;
     s.i = i;
@@ -280,9 +318,18 @@ static std::string model_name(MotionModel m) {
 static std::vector<cv::Vec3d> compensate_gains(const MosaicInput& input, const std::vector<PairObservations>& obs,
                                                const std::vector<bool>& active) {
   const int n = int(input.frames.size());
-  std::vector<cv::Mat3b> blurred(n);
-  for (int i = 0; i < n; ++i)
-    if (active[i]) cv::blur(input.frames[i].image, blurred[i], cv::Size(5, 5));
+  // The 5x5 mean around a point (the part inside the frame): only the matched points need it.
+  auto mean5 = [&](int f, const cv::Point2f& p, int c) {
+    const cv::Mat3b& img = input.frames[f].image;
+    const int x0 = std::clamp(int(p.x), 0, img.cols - 1), y0 = std::clamp(int(p.y), 0, img.rows - 1);
+    int sum = 0, cnt = 0;
+    for (int y = std::max(y0 - 2, 0); y <= std::min(y0 + 2, img.rows - 1); ++y)
+      for (int x = std::max(x0 - 2, 0); x <= std::min(x0 + 2, img.cols - 1); ++x) {
+        sum += img(y, x)[c];
+        ++cnt;
+      }
+    return int(float(sum) / cnt + 0.5f);
+  };
   std::vector<float> lut(256);
   for (int v = 0; v < 256; ++v) lut[v] = srgb_to_linear(v / 255.0f);
   const double sigma_n = 0.02, sigma_g = 0.1;
@@ -303,10 +350,8 @@ static std::vector<cv::Vec3d> compensate_gains(const MosaicInput& input, const s
       if (!active[o.i] || !active[o.j] || o.p.empty()) continue;
       double Ii = 0, Ij = 0;
       for (size_t k = 0; k < o.p.size(); ++k) {
-        const cv::Point pi(std::clamp(int(o.p[k].x), 0, blurred[o.i].cols - 1), std::clamp(int(o.p[k].y), 0, blurred[o.i].rows - 1));
-        const cv::Point pj(std::clamp(int(o.q[k].x), 0, blurred[o.j].cols - 1), std::clamp(int(o.q[k].y), 0, blurred[o.j].rows - 1));
-        Ii += lut[blurred[o.i](pi)[c]];
-        Ij += lut[blurred[o.j](pj)[c]];
+        Ii += lut[mean5(o.i, o.p[k], c)];
+        Ij += lut[mean5(o.j, o.q[k], c)];
       }
       const double N = double(o.p.size());
       Ii /= N;
@@ -344,6 +389,11 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   std::vector<PairObservations> obs;
   std::vector<std::vector<bool>> tried(n, std::vector<bool>(n, false));
   std::vector<cv::Matx33d> chain_h;
+  // Neighbours (i-1, i) are what the chain almost always takes: all fitted at once, in parallel.
+  std::vector<PairFit> neighbour(n);
+  cv::parallel_for_(cv::Range(1, std::max(n, 1)), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) neighbour[i] = fit_pair(i - 1, i, features, o, px_scale);
+  });
   int first = -1;
   for (int i = 0; i < n; ++i) {
     if (first < 0) {
@@ -357,7 +407,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       const int j = i - back;
       if (!r.dropped[j].empty()) continue;
       tried[j][i] = true;
-      PairFit fit = fit_pair(j, i, features, o, px_scale);
+      PairFit fit = back == 1 ? std::move(neighbour[i]) : fit_pair(j, i, features, o, px_scale);
       PairReport pr{j, i, fit.matches, fit.inliers, -1, "chain"};
       std::string bad;
       if (fit.inliers < o.min_inliers) bad = "too_few_inliers: " + std::to_string(fit.inliers) + " homography inliers with " + input.frames[j].name;
@@ -381,14 +431,28 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     r.times["matching"] = since(t);
     return r;
   }
+  r.times["matching_chain"] = since(t);
 
-  // 2. Loop closures: every other pair the chain says overlaps. They hold the chain's drift.
+  // 2. Loop closures: every other pair the chain says overlaps. They hold the chain's drift. The
+  // chain predicts where each feature lands, so their matching is guided (and runs in parallel).
+  std::vector<std::pair<int, int>> loops;
   for (int i = 0; i < n; ++i)
     for (int j = i + 2; j < n; ++j) {
       if (!r.dropped[i].empty() || !r.dropped[j].empty() || tried[i][j]) continue;
+      if (predicted_overlap(r.to_ref[i].inv() * r.to_ref[j], size) >= 0.3) loops.emplace_back(i, j);
+    }
+  std::vector<PairFit> loop_fits(loops.size());
+  cv::parallel_for_(cv::Range(0, int(loops.size())), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      const auto [i, j] = loops[k];
       const cv::Matx33d j_to_i = r.to_ref[i].inv() * r.to_ref[j];
-      if (predicted_overlap(j_to_i, size) < 0.3) continue;
-      PairFit fit = fit_pair(i, j, features, o, px_scale);
+      loop_fits[k] = fit_pair(i, j, features, o, px_scale, &j_to_i);
+    }
+  });
+  for (size_t k = 0; k < loops.size(); ++k) {
+      const auto [i, j] = loops[k];
+      const cv::Matx33d j_to_i = r.to_ref[i].inv() * r.to_ref[j];
+      PairFit& fit = loop_fits[k];
       PairReport pr{i, j, fit.matches, fit.inliers, -1, "overlap"};
       if (fit.inliers < o.min_inliers) {
         pr.note = "unused: too few inliers";
@@ -542,14 +606,13 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     const cv::Rect roi = warped_bounds(H, size, canvas);
     if (roi.empty()) continue;
     const cv::Matx33d Hroi = translation(-roi.x, -roi.y) * H;
-    // Gain-corrected frame (in linear light, back to sRGB 8-bit).
-    cv::Mat3b corrected(size);
-    for (int y = 0; y < size.height; ++y)
-      for (int x = 0; x < size.width; ++x)
-        for (int c = 0; c < 3; ++c) {
-          const float v = lut[input.frames[i].image(y, x)[c]] * float(gains[i][c]);
-          corrected(y, x)[c] = cv::saturate_cast<uchar>(linear_to_srgb(v) * 255.0f + 0.5f);
-        }
+    // Gain-corrected frame (in linear light, back to sRGB 8-bit): a table per channel.
+    cv::Mat gain_lut(1, 256, CV_8UC3);
+    for (int v = 0; v < 256; ++v)
+      for (int c = 0; c < 3; ++c)
+        gain_lut.at<cv::Vec3b>(0, v)[c] = cv::saturate_cast<uchar>(linear_to_srgb(lut[v] * float(gains[i][c])) * 255.0f + 0.5f);
+    cv::Mat3b corrected;
+    cv::LUT(input.frames[i].image, gain_lut, corrected);
     // Feather weight: distance to the mask's edge (the frame border counts as an edge).
     cv::Mat1b m = input.frames[i].mask.clone();
     m.row(0).setTo(0); m.row(m.rows - 1).setTo(0); m.col(0).setTo(0); m.col(m.cols - 1).setTo(0);
@@ -568,14 +631,16 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     }
     cv::Mat3f s = sum(roi);
     cv::Mat1f ws = wsum(roi);
-    for (int y = 0; y < roi.height; ++y)
-      for (int x = 0; x < roi.width; ++x) {
-        const float w = wdist(y, x);
-        if (w <= 0.5f) continue;
-        const cv::Vec3b px = wimg(y, x);
-        s(y, x) += cv::Vec3f(px[0], px[1], px[2]) * w;
-        ws(y, x) += w;
-      }
+    cv::parallel_for_(cv::Range(0, roi.height), [&](const cv::Range& rows) {
+      for (int y = rows.start; y < rows.end; ++y)
+        for (int x = 0; x < roi.width; ++x) {
+          const float w = wdist(y, x);
+          if (w <= 0.5f) continue;
+          const cv::Vec3b px = wimg(y, x);
+          s(y, x) += cv::Vec3f(px[0], px[1], px[2]) * w;
+          ws(y, x) += w;
+        }
+    });
   }
   r.raw = cv::Mat3b(canvas, cv::Vec3b(0, 0, 0));
   r.coverage = cv::Mat1b(canvas, 0);
