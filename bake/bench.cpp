@@ -1,6 +1,7 @@
 // `bake bench` and the synthetic pan it runs on (bench.h).
 #include "bench.h"
 
+#include <malloc.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -151,8 +152,8 @@ nlohmann::json run_stitcher(const PanSequence& s, const std::vector<cv::Mat3b>& 
   const auto cams = st->cameras();
   const double ws = st->workScale();
   const cv::Matx33d S(ws, 0, 0, 0, ws, 0, 0, 0, 1);
-  std::vector<cv::Matx33d> est(s.frames.size(), cv::Matx33d::eye());
-  std::vector<std::string> dropped(s.frames.size(), "not in the stitched component");
+  std::vector<cv::Matx33d> est(bgr.size(), cv::Matx33d::eye());
+  std::vector<std::string> dropped(bgr.size(), "not in the stitched component");
   if (comp.empty() || comp.size() != cams.size()) return j;
   auto Kd = [](const cv::detail::CameraParams& c) { cv::Mat k; c.K().convertTo(k, CV_64F); return cv::Matx33d(k); };
   auto Rd = [](const cv::detail::CameraParams& c) { cv::Mat r; c.R.convertTo(r, CV_64F); return cv::Matx33d(r); };
@@ -241,9 +242,13 @@ int run_bench(Args& args) {
   args.finish();
   nlohmann::json out = {{"bench", "mosaic"}, {"size", {w, h}}, {"threads", cv::getNumThreads()}, {"runs", nlohmann::json::array()}};
   for (int n : counts) {
-    const PanSequence s = make_pan_sequence(n, w, h);
+    PanSequence s = make_pan_sequence(n, w, h);
     std::vector<cv::Mat3b> bgr;
     for (const Image& f : s.frames) bgr.push_back(linear_to_bgr8(f));
+    // The children inherit this process's pages, and their peak RSS counts them: keep only what
+    // every method is given (the 8-bit frames), not the float originals.
+    std::vector<Image>().swap(s.frames);
+    malloc_trim(0);
     nlohmann::json run = {{"frames", n}};
     if (wanted("seed")) run["seed"] = isolated([&] { return run_ours(s, bgr, MosaicMethod::kSeed, features, work_mp); });
     if (wanted("global")) run["global"] = isolated([&] { return run_ours(s, bgr, MosaicMethod::kGlobal, features, work_mp); });
