@@ -437,6 +437,7 @@ FramesResult extract_frames(const fs::path& input, const fs::path& out_dir, cons
     f.mask = numbered("mask", k);
     cv::Mat1b mask;
     cv::bitwise_and(field_stop_mask(frame.size(), an[chosen[next]].stop), highlight_mask(frame), mask);
+    cv::bitwise_and(mask, border_band_mask(frame), mask);
     write_png_atomic(out_dir / f.file, frame);
     write_png_atomic(out_dir / f.mask, mask);
     res.frames.push_back(f);

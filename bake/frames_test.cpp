@@ -73,6 +73,22 @@ TEST(Masks, NoRimMeansWholeFrameValid) {
   EXPECT_EQ(cv::countNonZero(m), 320 * 240);
 }
 
+TEST(Masks, DarkBandsAlongTheEdgesAreMasked) {
+  // endo.mp4's frames end in four near-black rows: unmasked, they drew a dark line along the
+  // mosaic's border and through its inpainting.
+  cv::Mat3b img = tissue({320, 240}, 4);
+  img.rowRange(236, 240).setTo(cv::Scalar(3, 1, 0));
+  img.colRange(0, 3).setTo(cv::Scalar(0, 0, 0));
+  cv::Mat1b m = validity_mask(img);
+  EXPECT_EQ(valid_fraction(m, {0, 234, 320, 6}), 0.0);   // the band and its 2 px margin
+  EXPECT_EQ(valid_fraction(m, {0, 0, 5, 240}), 0.0);
+  EXPECT_EQ(valid_fraction(m, {5, 0, 315, 234}), 1.0);   // the picture is kept
+  // Dark tissue inside the picture is not a band.
+  cv::Mat3b inner = tissue({320, 240}, 4);
+  cv::rectangle(inner, cv::Rect(100, 10, 60, 200), cv::Scalar(5, 5, 5), cv::FILLED);
+  EXPECT_EQ(cv::countNonZero(border_band_mask(inner)), 320 * 240);
+}
+
 TEST(Masks, HighlightsAreMaskedWithAHaloButBrightTissueIsNot) {
   cv::Mat3b img = tissue({320, 240}, 3);
   cv::circle(img, {100, 120}, 6, cv::Scalar(255, 255, 255), cv::FILLED);       // glare

@@ -183,10 +183,37 @@ cv::Mat1b highlight_mask(const cv::Mat3b& frame) {
   return m;
 }
 
+cv::Mat1b border_band_mask(const cv::Mat3b& frame) {
+  if (frame.empty()) return cv::Mat1b();
+  cv::Mat1b gray;
+  cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
+  const int w = gray.cols, h = gray.rows;
+  cv::Mat1b m(gray.size(), uchar(255));
+  // Rows (columns) from each edge whose central half is all but entirely dark, at most a quarter
+  // of the frame; then 2 px more, for the blurred step into the picture. (Along a field stop's
+  // sides the first lit pixels end the band: the circle's own mask covers the rest.)
+  const cv::Mat1b dark = gray < kDarkLevel;
+  auto mostly_dark = [&](const cv::Mat1b& line) { return cv::countNonZero(line) >= 0.95 * double(line.total()); };
+  auto dark_row = [&](int y) { return mostly_dark(dark(cv::Rect(w / 4, y, std::max(1, w / 2), 1))); };
+  auto dark_col = [&](int x) { return mostly_dark(dark(cv::Rect(x, h / 4, 1, std::max(1, h / 2)))); };
+  int top = 0, bottom = 0, left = 0, right = 0;
+  while (top < h / 4 && dark_row(top)) ++top;
+  while (bottom < h / 4 && dark_row(h - 1 - bottom)) ++bottom;
+  while (left < w / 4 && dark_col(left)) ++left;
+  while (right < w / 4 && dark_col(w - 1 - right)) ++right;
+  auto band = [](int n) { return n > 0 ? n + 2 : 0; };
+  if (top) m.rowRange(0, std::min(h, band(top))).setTo(0);
+  if (bottom) m.rowRange(std::max(0, h - band(bottom)), h).setTo(0);
+  if (left) m.colRange(0, std::min(w, band(left))).setTo(0);
+  if (right) m.colRange(std::max(0, w - band(right)), w).setTo(0);
+  return m;
+}
+
 cv::Mat1b validity_mask(const cv::Mat3b& frame) {
   if (frame.empty()) return cv::Mat1b();
   cv::Mat1b m = field_stop_mask(frame.size(), detect_field_stop(frame));
   cv::bitwise_and(m, highlight_mask(frame), m);
+  cv::bitwise_and(m, border_band_mask(frame), m);
   return m;
 }
 

@@ -24,7 +24,11 @@ cv::Mat1b field_stop_mask(const cv::Size& size, const FieldStop& stop);
 // excluded too; 255 elsewhere.
 cv::Mat1b highlight_mask(const cv::Mat3b& frame);
 
-// Both combined: the mask `bake frames` writes. `frame` is BGR, 8-bit (as cv::imread gives).
+// 0 on dark bands along the frame's edges (a video's black bottom rows, letterboxing), which the
+// circular field stop does not cover; 255 elsewhere.
+cv::Mat1b border_band_mask(const cv::Mat3b& frame);
+
+// All three combined: the mask `bake frames` writes. `frame` is BGR, 8-bit (as cv::imread gives).
 cv::Mat1b validity_mask(const cv::Mat3b& frame);
 
 }  // namespace envmap

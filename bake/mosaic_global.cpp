@@ -613,7 +613,10 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
         gain_lut.at<cv::Vec3b>(0, v)[c] = cv::saturate_cast<uchar>(linear_to_srgb(lut[v] * float(gains[i][c])) * 255.0f + 0.5f);
     cv::Mat3b corrected;
     cv::LUT(input.frames[i].image, gain_lut, corrected);
-    // Feather weight: distance to the mask's edge (the frame border counts as an edge).
+    // Feather weight: distance to the mask's edge (the frame border counts as an edge). Only
+    // pixels whose bilinear footprint lies inside the mask count: nearer the edge the warp mixes
+    // in the black rim (a dark line along the mosaic's border, through the inpainting too).
+    constexpr float kInside = 2.0f;
     cv::Mat1b m = input.frames[i].mask.clone();
     m.row(0).setTo(0); m.row(m.rows - 1).setTo(0); m.col(0).setTo(0); m.col(m.cols - 1).setTo(0);
     cv::Mat1f dist;
@@ -623,7 +626,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     cv::warpPerspective(corrected, wimg, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
     cv::warpPerspective(dist, wdist, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
     if (mb) {
-      cv::Mat1b wm = wdist > 0.5f;
+      cv::Mat1b wm = wdist > kInside;
       cv::Mat3s s16;
       wimg.convertTo(s16, CV_16S);
       mb->feed(s16, wm, roi.tl());
@@ -635,7 +638,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       for (int y = rows.start; y < rows.end; ++y)
         for (int x = 0; x < roi.width; ++x) {
           const float w = wdist(y, x);
-          if (w <= 0.5f) continue;
+          if (w <= kInside) continue;
           const cv::Vec3b px = wimg(y, x);
           s(y, x) += cv::Vec3f(px[0], px[1], px[2]) * w;
           ws(y, x) += w;

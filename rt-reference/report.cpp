@@ -25,7 +25,7 @@ namespace {
 
 const char* kUsage =
     "DEMO_DIR --out REPORT.html\n"
-    "  DEMO_DIR   the demo's output folder (out/demo): camera.json, frames/, mosaic/, mosaic_seed/,\n"
+    "  DEMO_DIR   the demo's output folder (out/demo): camera.json, frames/, mosaic/, mosaic_video/, mosaic_seed/,\n"
     "             cube/, reference.exr, realtime_<mode>.exr, chart/ ...; missing parts are reported\n"
     "  --out F    the page; its images are linked relative to it, new ones are written to F_files/";
 
@@ -174,7 +174,8 @@ void section_bake(Page& p) {
     }
   }
   for (const auto& [folder, title] : {std::pair<std::string, std::string>{"mosaic", "Mosaic (global method)"},
-                                      {"mosaic_seed", "Mosaic (seed method, the thesis)"}}) {
+                                      {"mosaic_video", "Mosaic of the real endo.mp4 (global method)"},
+                                      {"mosaic_seed", "Mosaic of the real lapchole stills (seed method, the thesis)"}}) {
     p.html << "<h3>" << esc(title) << "</h3><div class=\"row\">\n";
     for (const char* stage : {"mosaic_raw", "mosaic_cropped", "mosaic_inpainted"})
       p.figure(p.demo() / folder / (std::string(stage) + ".png"), stage);
@@ -182,7 +183,7 @@ void section_bake(Page& p) {
     p.json_block(p.demo() / folder / "summary.json", folder + "/summary.json");
   }
   p.html << "<h3>Cube map and skydome</h3><div class=\"row\">\n";
-  for (const char* folder : {"cube", "cube_seed"}) {
+  for (const char* folder : {"cube", "cube_video", "cube_seed"}) {
     p.figure(p.demo() / folder / "cross.png", std::string(folder) + ": cube cross");
     const fs::path eq = p.demo() / folder / "equirect.exr";
     if (present(eq)) {
