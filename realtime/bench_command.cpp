@@ -26,7 +26,13 @@ int run_bench(Args& args) {
   const int width = int(args.get_int("--width", 1280, 16, 8192)), height = int(args.get_int("--height", 720, 16, 8192));
   const int msaa = int(args.get_int("--msaa", 0, 0, 16));
   const std::string format = args.get("--format", "rgba16f");
+  const std::string part = args.get("--part", "frame");
   args.finish();
+  int parts = Renderer::kFrame;
+  if (part == "mesh") parts = Renderer::kMesh;
+  else if (part == "background") parts = Renderer::kBackground;
+  else if (part == "clear") parts = Renderer::kClearOnly;
+  else if (part != "frame") throw Error("--part", "expected frame, mesh, background or clear, got '" + part + "'");
   if (format != "rgba16f" && format != "rgba32f") throw Error("--format", "expected rgba16f or rgba32f, got '" + format + "'");
 
   SceneData data = load_scene_data(load_scene(scene_file));
@@ -40,7 +46,7 @@ int run_bench(Args& args) {
   camera.width = width;
   camera.height = height;
 
-  for (int i = 0; i < 5; ++i) renderer.draw(mode, camera, data.scene.background);  // warm-up: JIT, uploads
+  for (int i = 0; i < 5; ++i) renderer.draw(mode, camera, data.scene.background, parts);  // warm-up: JIT, uploads
   glFinish();
   // Process CPU time as well: on a shared machine wall time includes other programs' turns, while
   // llvmpipe's CPU time per frame is the work itself (wall ~ cpu / cores on an idle machine).
@@ -54,18 +60,25 @@ int run_bench(Args& args) {
   const double cpu0 = cpu_now();
   for (int i = 0; i < frames; ++i) {
     auto t0 = std::chrono::steady_clock::now();
-    renderer.draw(mode, camera, data.scene.background);
+    renderer.draw(mode, camera, data.scene.background, parts);
     glFinish();
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   const double cpu_ms = (cpu_now() - cpu0) / frames;
-  check_rendered_image(fb.read_rgba(), scene_file);
+  // The share of pixels the mesh covers (alpha 1): what the background pass leaves to early depth.
+  double coverage = 0.0;
+  if (parts != Renderer::kClearOnly) {
+    Image last = fb.read_rgba();
+    check_rendered_image(last, scene_file);
+    for (size_t i = 3; i < last.pixels.size(); i += 4) coverage += last.pixels[i] > 0.5f ? 1.0 : 0.0;
+    coverage /= double(size_t(width) * size_t(height));
+  }
   std::vector<double> sorted = ms;
   std::sort(sorted.begin(), sorted.end());
   const double mean = std::accumulate(ms.begin(), ms.end(), 0.0) / frames;
   const double p95 = sorted[std::min(sorted.size() - 1, size_t(std::ceil(0.95 * frames)) - 1)];
   nlohmann::json j = {{"mode", to_string(mode)}, {"width", width}, {"height", height}, {"frames", frames},
-                      {"mean_ms", mean}, {"p95_ms", p95}, {"cpu_ms", cpu_ms}, {"msaa", msaa}, {"format", format}, {"gl_renderer", context.info().renderer},
+                      {"mean_ms", mean}, {"p95_ms", p95}, {"cpu_ms", cpu_ms}, {"msaa", msaa}, {"format", format}, {"part", part}, {"mesh_coverage", coverage}, {"gl_renderer", context.info().renderer},
                       {"gl_version", context.info().version}, {"triangles", renderer.triangles()}};
   std::cout << j.dump() << std::endl;
   return 0;
@@ -74,8 +87,9 @@ int run_bench(Args& args) {
 CommandRegistration reg{{"bench", "frame time of one mode at 1280x720, headless: one JSON line",
                          "SCENE.json --mode local|seed|ibl|ibl-noao [--frames N] [--width W --height H] [--msaa N]\n"
                          "           [--format rgba16f|rgba32f]   (the colour target; render writes rgba32f)\n"
+                         "           [--part frame|mesh|background|clear]   (cost split: default the whole frame)\n"
                          "  Draws N frames (default 200) after 5 warm-up frames, glFinish after each, and prints\n"
-                         "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
+                         "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"part\",\"mesh_coverage\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
                          {}, run_bench}};
 
 }  // namespace

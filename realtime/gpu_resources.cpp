@@ -123,9 +123,14 @@ std::string map_info_log(const std::string& log, const std::vector<std::string>&
   return line;
 }
 
-static GLuint compile_stage(GLenum type, const std::string& name) {
+static GLuint compile_stage(GLenum type, const std::string& name, const std::string& defines) {
   std::vector<std::string> names;
   std::string text = expand_includes(name, names);
+  if (!defines.empty()) {
+    // After the #version line, which must stay first; #line keeps the file's own line numbers.
+    size_t eol = text.find('\n');
+    text.insert(eol == std::string::npos ? text.size() : eol + 1, defines + "\n#line 2 0\n");
+  }
   GLuint s = glCreateShader(type);
   const char* src = text.c_str();
   glShaderSource(s, 1, &src, nullptr);
@@ -143,11 +148,11 @@ static GLuint compile_stage(GLenum type, const std::string& name) {
   return s;
 }
 
-Program::Program(const std::string& vertex, const std::string& fragment) {
-  GLuint vs = compile_stage(GL_VERTEX_SHADER, vertex);
+Program::Program(const std::string& vertex, const std::string& fragment, const std::string& defines) {
+  GLuint vs = compile_stage(GL_VERTEX_SHADER, vertex, defines);
   GLuint fs;
   try {
-    fs = compile_stage(GL_FRAGMENT_SHADER, fragment);
+    fs = compile_stage(GL_FRAGMENT_SHADER, fragment, defines);
   } catch (...) {
     glDeleteShader(vs);
     throw;

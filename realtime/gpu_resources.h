@@ -29,7 +29,8 @@ std::string map_info_log(const std::string& log, const std::vector<std::string>&
 class Program {
  public:
   Program() = default;
-  Program(const std::string& vertex, const std::string& fragment);  // shader file names
+  // Shader file names; `defines` ("#define NAME VALUE" lines) goes right after each stage's #version.
+  Program(const std::string& vertex, const std::string& fragment, const std::string& defines = "");
   ~Program();
   Program(Program&& o) noexcept { *this = std::move(o); }
   Program& operator=(Program&& o) noexcept;

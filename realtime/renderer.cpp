@@ -162,6 +162,11 @@ glm::mat4 view_projection(const Camera& camera, float z_near, float z_far) {
   return camera.projection_matrix(z_near, z_far) * camera.view_matrix();
 }
 
+bool background_is_magnified(const Camera& camera, int face_size) {
+  const double texels_per_pixel = 3.0 * face_size * std::tan(glm::radians(double(camera.fov_y_deg)) / 2.0) / camera.height;
+  return texels_per_pixel <= 1.0;
+}
+
 glm::vec2 project_to_pixel(const Camera& camera, const glm::vec3& world, float z_near, float z_far) {
   glm::vec4 clip = view_projection(camera, z_near, z_far) * glm::vec4(world, 1.0f);
   glm::vec2 ndc = glm::vec2(clip) / clip.w;
@@ -184,6 +189,10 @@ Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.a
     prefiltered_ = Texture::from_cube_levels(data.ibl->prefiltered);
     dfg_ = Texture::from_image(data.ibl->dfg, false, true);
   }
+  glGenSamplers(1, &level0_sampler_);
+  glSamplerParameteri(level0_sampler_, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  glSamplerParameteri(level0_sampler_, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  for (GLenum w : {GL_TEXTURE_WRAP_S, GL_TEXTURE_WRAP_T, GL_TEXTURE_WRAP_R}) glSamplerParameteri(level0_sampler_, w, GL_CLAMP_TO_EDGE);
   glGenVertexArrays(1, &empty_vao_);
   // Skydome: a UV sphere, 48 x 24 quads.
   const int slices = 48, stacks = 24;
@@ -210,6 +219,7 @@ Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.a
 }
 
 Renderer::~Renderer() {
+  glDeleteSamplers(1, &level0_sampler_);
   glDeleteBuffers(1, &dome_vbo_);
   GLuint vaos[2] = {empty_vao_, dome_vao_};
   glDeleteVertexArrays(2, vaos);
@@ -218,7 +228,8 @@ Renderer::~Renderer() {
 Program& Renderer::program(Mode mode) {
   int k = mode == Mode::kLocal ? 0 : mode == Mode::kSeed ? 1 : 2;
   static const char* frags[3] = {"local.frag", "seed.frag", "ibl.frag"};
-  if (!mesh_programs_[k]) mesh_programs_[k] = std::make_unique<Program>("mesh.vert", frags[k]);
+  if (!mesh_programs_[k])
+    mesh_programs_[k] = std::make_unique<Program>("mesh.vert", frags[k], "#define LIGHT_COUNT " + std::to_string(data_.scene.lights.size()));
   return *mesh_programs_[k];
 }
 
@@ -261,7 +272,7 @@ void Renderer::set_lights(Program& p, const Camera& camera) {
   }
 }
 
-void Renderer::draw(Mode mode, const Camera& camera, Background background) {
+void Renderer::draw(Mode mode, const Camera& camera, Background background, int parts) {
   prepare(mode);
   const Scene& scene = data_.scene;
   const glm::mat3 env_rotation = environment_rotation(scene.environment);
@@ -310,14 +321,16 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background) {
     prefiltered_.bind(2);
     p.set("u_dfg", 3);
     dfg_.bind(3);
-    p.set("u_prefiltered_max_lod", float(ibl.prefiltered.size() - 1));
-    p.set("u_alpha", roughness_to_alpha(scene.material.roughness));
+    const float alpha = roughness_to_alpha(scene.material.roughness);
+    p.set("u_prefiltered_lod", std::sqrt(alpha) * float(ibl.prefiltered.size() - 1));
+    p.set("u_dfg_v", std::sqrt(alpha));
+    p.set("u_alpha", alpha);
     p.set("u_eta", eta);
     p.set("u_f90", std::clamp(50.0f * f0, 0.0f, 1.0f));
     p.set("u_coat_transmission", coat_diffuse_transmission(eta));
     p.set("u_use_ao", mode == Mode::kIbl ? 1 : 0);
   }
-  mesh_.draw();
+  if (parts & kMesh) mesh_.draw();
 
   // Background: its geometry is clipped as usual but lands at depth 1 (the depth range), so it only
   // shades the pixels where the mesh left the clear depth.
@@ -331,13 +344,18 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background) {
   bg.set("u_env_rotation", env_rotation);
   bg.set("u_environment", 0);
   environment_.bind(0);
-  if (background == Background::kSkybox) {
+  // Magnified everywhere: level 0 without the level-of-detail computation (the same pixels, and
+  // llvmpipe's cheapest cube lookup; the mip chain stays for the seed mode's reflections).
+  const bool level0 = background_is_magnified(camera, data_.environment.size);
+  if (level0) glBindSampler(0, level0_sampler_);
+  if ((parts & kBackground) && background == Background::kSkybox) {
     glBindVertexArray(empty_vao_);
     glDrawArrays(GL_TRIANGLES, 0, 36);
-  } else {
+  } else if (parts & kBackground) {
     glBindVertexArray(dome_vao_);
     glDrawArrays(GL_TRIANGLES, 0, dome_vertices_);
   }
+  if (level0) glBindSampler(0, 0);
   glDepthRange(0.0, 1.0);
   glDepthMask(GL_TRUE);
   glDepthFunc(GL_LESS);

@@ -53,6 +53,12 @@ std::string missing_ibl_data(const SceneData& data, Mode mode);
 void clip_planes(const Camera& camera, const glm::vec3& center, float radius, float& z_near, float& z_far);
 // The GL view-projection of the camera: pixel (x, y), y down, is where ray_direction(x+.5, y+.5) lands.
 glm::mat4 view_projection(const Camera& camera, float z_near, float z_far);
+// True when no pixel of the background minifies a cube map of face size `face_size` seen by this
+// camera: then its level 0 alone, bilinearly, is exactly what trilinear filtering returns (GL uses
+// the magnification filter), without the per-pixel level of detail. Bound: a pixel spans at most
+// 2 tan(fov_y / 2) / height radians (at the image centre), and a radian spans at most 3 face units
+// (at a cube corner, along the diagonal), so at most 3 face_size tan(fov_y / 2) / height texels.
+bool background_is_magnified(const Camera& camera, int face_size);
 // World point -> continuous pixel coordinates (x right, y down from the top row), through the same
 // matrices the renderer uses. For tests and picking.
 glm::vec2 project_to_pixel(const Camera& camera, const glm::vec3& world, float z_near, float z_far);
@@ -66,7 +72,9 @@ class Renderer {
 
   // Draws background and mesh into the bound framebuffer, viewport camera.width x camera.height.
   // Shaders compile on first use of a mode; a missing IBL/AO throws the missing_ibl_data() error.
-  void draw(Mode mode, const Camera& camera, Background background);
+  // `parts` (a Parts mask) leaves out the mesh or the background: for the bench's cost split only.
+  enum Parts { kClearOnly = 0, kMesh = 1, kBackground = 2, kFrame = 3 };
+  void draw(Mode mode, const Camera& camera, Background background, int parts = kFrame);
   // Compiles every shader the mode needs (so a compile error surfaces before timing or rendering).
   void prepare(Mode mode);
   size_t triangles() const { return mesh_.triangles(); }
@@ -82,6 +90,7 @@ class Renderer {
   std::array<std::unique_ptr<Program>, 3> mesh_programs_;  // local, seed, ibl (ibl-noao shares ibl)
   std::unique_ptr<Program> skybox_program_, skydome_program_;
   GLuint empty_vao_ = 0, dome_vao_ = 0, dome_vbo_ = 0;
+  GLuint level0_sampler_ = 0;  // bilinear, no mip levels: the background when it is magnified
   GLsizei dome_vertices_ = 0;
 };
 

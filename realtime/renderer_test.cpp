@@ -306,6 +306,23 @@ TEST(Render, BackgroundMatchesCoreCubeLookup) {
   }
 }
 
+// The background reads level 0 alone only where no pixel can minify: the bench's view of a 512 px
+// cube (0.88 texels per pixel at most) but not a 90-degree view of it, nor a small window.
+TEST(Render, BackgroundLevelZeroOnlyWhenMagnified) {
+  Camera c;
+  c.fov_y_deg = 45.0f;
+  c.width = 1280;
+  c.height = 720;
+  EXPECT_TRUE(background_is_magnified(c, 512));
+  EXPECT_FALSE(background_is_magnified(c, 1024));
+  c.fov_y_deg = 90.0f;
+  EXPECT_FALSE(background_is_magnified(c, 512));
+  c.fov_y_deg = 45.0f;
+  c.width = c.height = 128;
+  EXPECT_TRUE(background_is_magnified(c, 32));
+  EXPECT_FALSE(background_is_magnified(c, 512));
+}
+
 TEST(Render, ObjWithoutNormalsGetsComputedNormals) {
   fs::path dir = fresh_dir("no_normals");
   Mesh m = sphere_mesh(0.05f, 24);

@@ -10,9 +10,12 @@ float fresnel_dielectric(float cos_i, float eta) {
   float sin2_t = (1.0 - cos_i * cos_i) / (eta * eta);
   if (sin2_t >= 1.0) return 1.0;
   float cos_t = sqrt(1.0 - sin2_t);
-  float rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-  float rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
-  return 0.5 * (rs * rs + rp * rp);
+  // rs = a / b, rp = c / d, summed over one denominator: one division instead of two (llvmpipe
+  // divides at full precision, and this runs three times per light per pixel).
+  float a = cos_i - eta * cos_t, b = cos_i + eta * cos_t;
+  float c = eta * cos_i - cos_t, d = eta * cos_i + cos_t;
+  float bd = b * d;
+  return 0.5 * (a * a * d * d + c * c * b * b) / (bd * bd);
 }
 
 float ggx_d(float n_dot_h, float alpha) {
@@ -33,30 +36,56 @@ float ggx_g2(float n_dot_l, float n_dot_v, float alpha) {
   return 1.0 / (1.0 + ggx_lambda(n_dot_l, alpha) + ggx_lambda(n_dot_v, alpha));
 }
 
+// The light-independent part of f(l, v) at one pixel, computed once for all its lights.
+struct ViewTerms {
+  float n_dot_v;       // > 0 where f is evaluated (f is zero below the horizon)
+  float smith_v;       // S(n.v), see tissue_brdf_v
+  float transmission;  // 1 - F(n.v), the view side of the coat's diffuse transmission
+};
+
+ViewTerms view_terms(float n_dot_v, float alpha, float view_transmission) {
+  float a2 = alpha * alpha;
+  return ViewTerms(n_dot_v, sqrt(n_dot_v * n_dot_v * (1.0 - a2) + a2), view_transmission);
+}
+
 // f(l, v) of core/brdf.h: GGX coat plus the diffuse base seen through the coat twice. Zero below
-// the horizon on either side. alpha is already roughness_to_alpha(roughness). `view_transmission`
-// is 1 - F(n.v), the same for every light, so a light loop computes it once.
-vec3 tissue_brdf_t(vec3 n, vec3 l, vec3 v, vec3 albedo, float alpha, float eta, float view_transmission) {
-  float n_dot_l = dot(n, l), n_dot_v = dot(n, v);
-  if (n_dot_l <= 0.0 || n_dot_v <= 0.0) return vec3(0.0);
+// the horizon on either side. alpha is already roughness_to_alpha(roughness). The coat term
+// D G2 F(v.h) / (4 n.l n.v) is written with Smith's height-correlated G2 = 1 / (1 + L(n.l) + L(n.v))
+// in its visibility form: with S(c) = sqrt(c^2 (1 - a^2) + a^2), L(c) = (S(c) / c - 1) / 2 and so
+//   G2 / (4 n.l n.v) = 1 / (2 (n.v S(n.l) + n.l S(n.v))),
+// the same function; with D folded in, one division and one square root per light instead of
+// five divisions and two square roots.
+vec3 tissue_brdf_v(vec3 n, vec3 l, vec3 v, ViewTerms view, vec3 albedo, float alpha, float eta) {
+  float n_dot_l = dot(n, l);
+  if (n_dot_l <= 0.0 || view.n_dot_v <= 0.0) return vec3(0.0);
   vec3 h = normalize(l + v);
-  float spec = ggx_d(dot(n, h), alpha) * ggx_g2(n_dot_l, n_dot_v, alpha) * fresnel_dielectric(dot(v, h), eta) /
-               (4.0 * n_dot_l * n_dot_v);
-  float transmission = (1.0 - fresnel_dielectric(n_dot_l, eta)) * view_transmission;
-  return vec3(spec) + transmission * albedo / PI;
+  float a2 = alpha * alpha;
+  float n_dot_h = dot(n, h);
+  float d = n_dot_h * n_dot_h * (a2 - 1.0) + 1.0;  // D = a^2 / (pi d^2)
+  float smith_l = sqrt(n_dot_l * n_dot_l * (1.0 - a2) + a2);
+  float spec = a2 * fresnel_dielectric(dot(v, h), eta) /
+               (2.0 * PI * d * d * (view.n_dot_v * smith_l + n_dot_l * view.smith_v));
+  float transmission = (1.0 - fresnel_dielectric(n_dot_l, eta)) * view.transmission;
+  return vec3(spec) + transmission * albedo * (1.0 / PI);
 }
 
 vec3 tissue_brdf(vec3 n, vec3 l, vec3 v, vec3 albedo, float alpha, float eta) {
-  return tissue_brdf_t(n, l, v, albedo, alpha, eta, 1.0 - fresnel_dielectric(dot(n, v), eta));
+  float n_dot_v = dot(n, v);
+  return tissue_brdf_v(n, l, v, view_terms(n_dot_v, alpha, 1.0 - fresnel_dielectric(n_dot_v, eta)), albedo, alpha, eta);
 }
 
-// Irradiance from the `bake ibl` coefficients: E(n) = sum_i sh[i] p_i(n), n in the environment frame.
-vec3 sh9_irradiance(vec3 sh[9], vec3 n) {
-  return sh[0] + sh[1] * n.y + sh[2] * n.z + sh[3] * n.x + sh[4] * (n.x * n.y) + sh[5] * (n.y * n.z) +
-         sh[6] * (3.0 * n.z * n.z - 1.0) + sh[7] * (n.x * n.z) + sh[8] * (n.x * n.x - n.y * n.y);
+// Irradiance from the `bake ibl` coefficients: E(n) = sum_i u_sh9[i] p_i(n), with
+// p = [1, y, z, x, xy, yz, 3z^2 - 1, xz, x^2 - y^2] and n in the environment frame.
+uniform vec3 u_sh9[9];
+vec3 sh9_irradiance(vec3 n) {
+  return u_sh9[0] + u_sh9[1] * n.y + u_sh9[2] * n.z + u_sh9[3] * n.x + u_sh9[4] * (n.x * n.y) + u_sh9[5] * (n.y * n.z) +
+         u_sh9[6] * (3.0 * n.z * n.z - 1.0) + u_sh9[7] * (n.x * n.z) + u_sh9[8] * (n.x * n.x - n.y * n.y);
 }
 
-// The scene's point, spot and scope lights (world space). cos_outer < -1.5 means no cone.
+// The scene's point, spot and scope lights (world space). cos_outer < -1.5 means no cone. The
+// mesh modes loop over LIGHT_COUNT, the scene's light count, which the renderer defines when it
+// compiles them: a constant trip count is unrolled, so the arrays are read at constant indices
+// (llvmpipe reads a uniform array at a run-time index lane by lane).
 const int MAX_LIGHTS = 8;
 uniform int u_light_count;
 uniform vec3 u_light_position[MAX_LIGHTS];

@@ -8,7 +8,6 @@
 uniform sampler2D u_inputs;
 uniform int u_output;
 uniform float u_eta;
-uniform vec3 u_sh9[9];
 out vec4 out_color;
 
 void main() {
@@ -23,6 +22,6 @@ void main() {
   } else if (u_output == 1) {
     out_color = vec4(tissue_brdf(n, l, v, vec3(0.9, 0.5, 0.1), alpha, u_eta), 1.0);
   } else {
-    out_color = vec4(sh9_irradiance(u_sh9, l), 1.0);
+    out_color = vec4(sh9_irradiance(l), 1.0);
   }
 }

@@ -21,7 +21,7 @@ void main() {
   vec3 albedo = base_albedo(v_uv);
   float spec_norm = u_f0 * (u_phong_exponent + 8.0) / (8.0 * PI);
   vec3 color = vec3(0.0);
-  for (int i = 0; i < u_light_count; ++i) {
+  for (int i = 0; i < LIGHT_COUNT; ++i) {
     vec3 l;
     vec3 e = light_arriving(i, v_position, l);
     float n_dot_l = dot(n, l);
