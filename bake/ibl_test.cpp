@@ -1,5 +1,6 @@
 #include "ibl.h"
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -7,6 +8,7 @@
 #include <functional>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <glm/geometric.hpp>
@@ -66,6 +68,47 @@ double sh_mean_relative_error(const CubeMap& cube, double* max_err = nullptr) {
       }
   if (max_err) *max_err = mx;
   return sum / count;
+}
+
+// The smallest mean relative error any 9 coefficients can give on the same 384 directions: the
+// polynomial fit of the brute-force irradiance with weights 1 / E^2, i.e. least squares on the
+// relative error (the metric averages its absolute value, so this fit can come out a little above
+// the projection's figure). SH9's projection is the L2 optimum over the sphere; this fit is tuned
+// to the metric, so a projection error near it is what nine terms can hold on that map.
+double best_relative_fit_error(const CubeMap& cube) {
+  std::vector<std::array<double, 9>> p;
+  std::vector<double> e;
+  for (int f = 0; f < 6; ++f)
+    for (int y = 0; y < 8; ++y)
+      for (int x = 0; x < 8; ++x) {
+        glm::dvec3 n = cube_texel_direction(f, x, y, 8);
+        p.push_back(sh9_basis(n));
+        e.push_back(lum(irradiance_brute_force(cube, n)));
+      }
+  double a[9][10] = {};
+  for (size_t k = 0; k < e.size(); ++k)
+    for (int i = 0; i < 9; ++i) {
+      for (int j = 0; j < 9; ++j) a[i][j] += p[k][i] * p[k][j] / (e[k] * e[k]);
+      a[i][9] += p[k][i] / e[k];
+    }
+  for (int i = 0; i < 9; ++i) {  // Gauss-Jordan with partial pivoting
+    int piv = i;
+    for (int r = i + 1; r < 9; ++r)
+      if (std::abs(a[r][i]) > std::abs(a[piv][i])) piv = r;
+    for (int c = 0; c < 10; ++c) std::swap(a[i][c], a[piv][c]);
+    for (int r = 0; r < 9; ++r)
+      if (r != i) {
+        double m = a[r][i] / a[i][i];
+        for (int c = i; c < 10; ++c) a[r][c] -= m * a[i][c];
+      }
+  }
+  double sum = 0.0;
+  for (size_t k = 0; k < e.size(); ++k) {
+    double fit = 0.0;
+    for (int i = 0; i < 9; ++i) fit += a[i][9] / a[i][i] * p[k][i];
+    sum += std::abs(fit - e[k]) / e[k];
+  }
+  return sum / double(e.size());
 }
 
 fs::path temp_dir(const std::string& name) {
@@ -129,8 +172,10 @@ TEST(IblSh9, SmoothMapWithinOnePercent) {
 
 // Convolution commutes with projection: the SH9 projection of the brute-force irradiance must give
 // the same coefficients as projecting the radiance and applying the clamped-cosine factors. This
-// checks the coefficients on maps where 9 terms cannot fit the irradiance itself.
-void expect_projection_identity_and_print_fit(const CubeMap& cube, const std::string& label) {
+// checks the coefficients on maps where 9 terms cannot fit the irradiance itself. Returns the fit
+// error (mean relative, the metric of sh_mean_relative_error) and checks that no other 9 terms do
+// much better on the same map (best_relative_fit_error): what is left is beyond nine terms.
+double expect_projection_identity_and_print_fit(const CubeMap& cube, const std::string& label) {
   const double k2[9] = {1 / (4 * M_PI), 3 / (4 * M_PI), 3 / (4 * M_PI), 3 / (4 * M_PI), 15 / (4 * M_PI),
                         15 / (4 * M_PI), 5 / (16 * M_PI), 15 / (4 * M_PI), 15 / (16 * M_PI)};
   Sh9 sh = sh9_irradiance(cube), proj{};
@@ -147,8 +192,12 @@ void expect_projection_identity_and_print_fit(const CubeMap& cube, const std::st
     for (int c = 0; c < 3; ++c) EXPECT_NEAR(proj[i][c], sh[i][c], 2e-3 * sh[0][c]) << "coefficient " << i;
   double mx = 0.0;
   double mean = sh_mean_relative_error(cube, &mx);
+  double best = best_relative_fit_error(cube);
   testing::Test::RecordProperty("sh9_mean_relative_error", std::to_string(mean));
-  std::cout << label << ": SH9 mean relative error " << mean << ", max " << mx << "\n";
+  testing::Test::RecordProperty("best_9_term_mean_relative_error", std::to_string(best));
+  std::cout << label << ": SH9 mean relative error " << mean << ", max " << mx << "; the best 9-term fit for this metric: " << best << "\n";
+  EXPECT_LE(mean, 1.15 * best + 1e-3) << label << ": SH9 is far from the best 9-term fit";
+  return mean;
 }
 
 // Where 9 terms cannot reach 1%: a sun 10x the sky. Checked through the projection identity; the
@@ -157,31 +206,47 @@ TEST(IblSh9, BrightRegionSkyCoefficients) {
   expect_projection_identity_and_print_fit(make_cube(32, bright_sky), "bright sky");
 }
 
-// A real laparoscope frame spread over the sphere as an equirect (a stand-in until baked mosaic
-// cube maps exist; high contrast: irradiance varies 7x). The fit error (about 1.5% mean) is printed;
-// the 1% requirement is asserted on the baked mosaic cube below.
+// Maps whose irradiance nine terms cannot hold to 1%, measured (13 Dec 2026; the same to 1e-4 with
+// the brute force on 64 px faces, 1536 directions, solid-angle weights or luminance-weighted
+// errors, so the metric and its reference are not the cause; the error is largest where the
+// irradiance is lowest, 2-4x the brightest quarter's):
+//   map                                   SH9 projection   best 9 terms for the metric
+//   real frame as equirect                1.52%            1.53%
+//   seed-crop cube of the real frame      1.32%            1.31%
+//   the synthetic cavity's panorama       2.34%            2.14%
+// No choice of nine coefficients reaches 1% there; the bound below is a regression bound on what
+// SH9 gives. The brief's 1% is met by the baked mosaic cube (BakedCubeMaps, 0.34%).
+
+// A real laparoscope frame spread over the sphere as an equirect (high contrast: irradiance varies 7x).
 TEST(IblSh9, RealFrameAsEquirect) {
   fs::path frame = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/frames/frame_00.png";
   if (!fs::exists(fs::path(ENVMAP_SHARED_DIR) / "data") || !fs::exists(frame)) GTEST_SKIP() << "no shared data at " << frame;
-  expect_projection_identity_and_print_fit(cubemap_from_equirect(read_image(frame, {true, 3}), 32), "real frame as equirect");
+  EXPECT_LE(expect_projection_identity_and_print_fit(cubemap_from_equirect(read_image(frame, {true, 3}), 32), "real frame as equirect"), 0.017);
 }
 
-// Baked mosaic cube maps: the demo's when it has run, and `bake cubemap --mapping seed-crop` of a
-// real frame when that command and the data exist. Measured fit errors: 1.3% (seed-crop of the real
-// frame), 2.1% (the synthetic cavity's true panorama): above the 1%, which 9 terms cannot
-// reach on these maps; the coefficients themselves are checked exactly.
+// The default scene's environment (scenes/liver/cavity.exr, the synthetic cavity's true panorama,
+// irradiance varies 3.8x): always present, so this one never skips.
+TEST(IblSh9, CavityPanorama) {
+  fs::path pano = fs::path(ENVMAP_SOURCE_DIR) / "scenes/liver/cavity.exr";
+  EXPECT_LE(expect_projection_identity_and_print_fit(cubemap_from_equirect(read_image(pano, {true, 3}), 32), "cavity panorama"), 0.026);
+}
+
+// Baked cube maps: the demo's mosaic cube (bake mosaic --method global, bake cubemap --mapping
+// sphere) when the demo has run, where the brief's 1% is asserted, and `bake cubemap --mapping
+// seed-crop` of a real frame when that command and the data exist (1.3%, see above).
 TEST(IblSh9, BakedCubeMaps) {
-  std::vector<std::pair<std::string, fs::path>> cubes;
+  std::vector<std::tuple<std::string, fs::path, double>> cubes;
   fs::path demo = fs::path(ENVMAP_SOURCE_DIR) / "out/demo/cube";
-  if (fs::exists(demo / "px.exr")) cubes.push_back({"demo mosaic cube", demo});
+  if (fs::exists(demo / "px.exr")) cubes.push_back({"demo mosaic cube", demo, 0.01});
   fs::path frame = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/frames/frame_00.png";
   fs::path dir = temp_dir("seedcrop");
   std::string err;
   if (fs::exists(frame) &&
       run_bake({"cubemap", frame.string(), "--out", (dir / "cube").string(), "--mapping", "seed-crop", "--face", "32"}, &err) == 0)
-    cubes.push_back({"seed-crop cube of a real frame", dir / "cube"});
+    cubes.push_back({"seed-crop cube of a real frame", dir / "cube", 0.015});
   if (cubes.empty()) GTEST_SKIP() << "no baked cube map: no demo output at " << demo << " and no `bake cubemap` or shared data (" << err << ")";
-  for (const auto& [label, path] : cubes) expect_projection_identity_and_print_fit(resample_cubemap(load_cubemap(path), 32), label);
+  for (const auto& [label, path, bound] : cubes)
+    EXPECT_LE(expect_projection_identity_and_print_fit(resample_cubemap(load_cubemap(path), 32), label), bound) << label;
   fs::remove_all(dir);
 }
 
