@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <iostream>
 #include <sstream>
 
@@ -87,10 +88,22 @@ PanSequence make_pan_sequence(int n, int w, int h, double step, uint32_t seed, d
 
 namespace {
 
+// Peak resident memory since the last reset_peak_rss() (VmHWM), in MB.
 double peak_rss_mb() {
+  std::ifstream f("/proc/self/status");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::strtod(line.c_str() + 6, nullptr) / 1024.0;  // kB
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
-  return u.ru_maxrss / 1024.0;  // Linux: kilobytes
+  return u.ru_maxrss / 1024.0;
+}
+
+// Linux: writing 5 to clear_refs resets VmHWM to the current RSS, so that the peak measured is
+// the method's, not that of making its frames.
+void reset_peak_rss() {
+  std::ofstream f("/proc/self/clear_refs");
+  f << "5";
 }
 
 // CPU seconds (user + system) of this process so far: on a loaded machine a steadier figure than
@@ -170,18 +183,39 @@ nlohmann::json run_stitcher(const PanSequence& s, const std::vector<cv::Mat3b>& 
   return j;
 }
 
-// Runs `job` in a child process so that each method's peak memory is its own.
-nlohmann::json isolated(const std::function<nlohmann::json()>& job) {
+// The frames every method gets. Made inside each method's child process: TBB's worker threads do
+// not survive fork(), so frames made by the parent with OpenCV's parallel code would leave every
+// child (ours and the Stitcher's alike) on one thread.
+struct BenchFrames {
+  PanSequence s;
+  std::vector<cv::Mat3b> bgr;
+};
+
+BenchFrames make_bench_frames(int n, int w, int h) {
+  BenchFrames f;
+  f.s = make_pan_sequence(n, w, h);
+  for (const Image& im : f.s.frames) f.bgr.push_back(linear_to_bgr8(im));
+  std::vector<Image>().swap(f.s.frames);  // only the 8-bit frames are the methods' input
+  malloc_trim(0);
+  return f;
+}
+
+// Runs `job` on freshly made frames in a child process, so that each method's peak memory and
+// CPU time are its own: both are measured from the moment the frames exist.
+nlohmann::json isolated(int n, int w, int h, const std::function<nlohmann::json(const BenchFrames&)>& job) {
   int fds[2];
-  if (pipe(fds) != 0) return job();
+  if (pipe(fds) != 0) return {{"status", "pipe failed"}};
   const pid_t pid = fork();
   if (pid == 0) {
     close(fds[0]);
     nlohmann::json j;
-    const double cpu0 = cpu_seconds();
     try {
-      j = job();
+      const BenchFrames frames = make_bench_frames(n, w, h);
+      reset_peak_rss();
+      const double cpu0 = cpu_seconds();
+      j = job(frames);
       j["cpu_s"] = cpu_seconds() - cpu0;
+      j["threads"] = cv::getNumThreads();
     } catch (const std::exception& e) {
       j = {{"status", std::string("error: ") + e.what()}};
     }
@@ -240,20 +274,19 @@ int run_bench(Args& args) {
   const double work_mp = args.get_double("--work-mp", 0, 0.01, 100);
   auto wanted = [&](const char* m) { return std::find(methods.begin(), methods.end(), m) != methods.end(); };
   args.finish();
-  nlohmann::json out = {{"bench", "mosaic"}, {"size", {w, h}}, {"threads", cv::getNumThreads()}, {"runs", nlohmann::json::array()}};
+  nlohmann::json out = {{"bench", "mosaic"}, {"size", {w, h}}, {"runs", nlohmann::json::array()}};
   for (int n : counts) {
-    PanSequence s = make_pan_sequence(n, w, h);
-    std::vector<cv::Mat3b> bgr;
-    for (const Image& f : s.frames) bgr.push_back(linear_to_bgr8(f));
-    // The children inherit this process's pages, and their peak RSS counts them: keep only what
-    // every method is given (the 8-bit frames), not the float originals.
-    std::vector<Image>().swap(s.frames);
-    malloc_trim(0);
     nlohmann::json run = {{"frames", n}};
-    if (wanted("seed")) run["seed"] = isolated([&] { return run_ours(s, bgr, MosaicMethod::kSeed, features, work_mp); });
-    if (wanted("global")) run["global"] = isolated([&] { return run_ours(s, bgr, MosaicMethod::kGlobal, features, work_mp); });
-    if (!no_stitcher && wanted("scans")) run["stitcher_scans"] = isolated([&] { return run_stitcher(s, bgr, cv::Stitcher::SCANS); });
-    if (!no_stitcher && wanted("panorama")) run["stitcher_panorama"] = isolated([&] { return run_stitcher(s, bgr, cv::Stitcher::PANORAMA); });
+    auto ours = [&](MosaicMethod m) {
+      return isolated(n, w, h, [&](const BenchFrames& f) { return run_ours(f.s, f.bgr, m, features, work_mp); });
+    };
+    auto stitcher = [&](cv::Stitcher::Mode m) {
+      return isolated(n, w, h, [&](const BenchFrames& f) { return run_stitcher(f.s, f.bgr, m); });
+    };
+    if (wanted("seed")) run["seed"] = ours(MosaicMethod::kSeed);
+    if (wanted("global")) run["global"] = ours(MosaicMethod::kGlobal);
+    if (!no_stitcher && wanted("scans")) run["stitcher_scans"] = stitcher(cv::Stitcher::SCANS);
+    if (!no_stitcher && wanted("panorama")) run["stitcher_panorama"] = stitcher(cv::Stitcher::PANORAMA);
     out["runs"].push_back(run);
   }
   std::cout << out.dump() << "\n";
