@@ -101,9 +101,11 @@ double peak_rss_mb() {
 
 // Linux: writing 5 to clear_refs resets VmHWM to the current RSS, so that the peak measured is
 // the method's, not that of making its frames.
-void reset_peak_rss() {
+bool reset_peak_rss() {
   std::ofstream f("/proc/self/clear_refs");
   f << "5";
+  f.flush();
+  return bool(f);
 }
 
 // CPU seconds (user + system) of this process so far: on a loaded machine a steadier figure than
@@ -206,14 +208,20 @@ nlohmann::json isolated(int n, int w, int h, const std::function<nlohmann::json(
   int fds[2];
   if (pipe(fds) != 0) return {{"status", "pipe failed"}};
   const pid_t pid = fork();
+  if (pid < 0) {
+    close(fds[0]);
+    close(fds[1]);
+    return {{"status", "fork failed"}};
+  }
   if (pid == 0) {
     close(fds[0]);
     nlohmann::json j;
     try {
       const BenchFrames frames = make_bench_frames(n, w, h);
-      reset_peak_rss();
+      const bool reset = reset_peak_rss();
       const double cpu0 = cpu_seconds();
       j = job(frames);
+      j["peak_since"] = reset ? "frames made" : "process start (clear_refs not writable)";
       j["cpu_s"] = cpu_seconds() - cpu0;
       j["threads"] = cv::getNumThreads();
     } catch (const std::exception& e) {
@@ -241,7 +249,9 @@ nlohmann::json isolated(int n, int w, int h, const std::function<nlohmann::json(
   try {
     return nlohmann::json::parse(text);
   } catch (...) {
-    return {{"status", "child failed (exit status " + std::to_string(st) + ")"}};
+    const std::string how = WIFSIGNALED(st) ? "killed by signal " + std::to_string(WTERMSIG(st))
+                                            : "exit status " + std::to_string(WEXITSTATUS(st));
+    return {{"status", "child failed (" + how + ")"}};
   }
 }
 
@@ -298,7 +308,8 @@ CommandRegistration reg{{"bench", "mosaic speed, memory and registration error a
     "[--no-stitcher]\n"
     "Synthetic pans (exact homographies) of each frame count; the seed and global methods and\n"
     "cv::Stitcher SCANS and PANORAMA on the same frames, each in its own process: seconds, time per\n"
-    "stage, peak resident memory (getrusage), mean corner registration error. One JSON line.",
+    "stage, CPU seconds, peak resident memory (VmHWM from when the frames exist), mean corner\n"
+    "registration error. One JSON line.",
     {"--no-stitcher"}, run_bench}};
 
 }  // namespace

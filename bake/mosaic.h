@@ -106,7 +106,8 @@ struct PointPairs {
 };
 PointPairs match_frames(const Features& fi, const Features& fj, const FeatureOptions& options);
 // Guided matching: j's keypoints are compared only with i's within `radius_px` of where `j_to_i`
-// (a prediction, e.g. the chain's) puts them, with Lowe's ratio among those candidates, both ways.
+// (a prediction, e.g. the chain's) puts them: mutual best, Lowe's ratio among those candidates,
+// and a descriptor distance within the band rule's floor (options.match is not consulted).
 PointPairs match_frames_guided(const Features& fi, const Features& fj, const cv::Matx33d& j_to_i, double radius_px,
                               const FeatureOptions& options);
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -269,18 +270,22 @@ static bool coarse_homography(const Features& fi, const Features& fj, const Mosa
   return true;
 }
 
-// `predicted` (j -> i), when given, guides the matching (see match_frames_guided); without it a
-// coarse match of the strongest features makes the prediction.
+// `predicted` (j -> i), when given, guides the matching within `radius_px` (see
+// match_frames_guided); without it a coarse match of the strongest features makes the prediction,
+// and without that the pair is matched by brute force.
 static PairFit fit_pair(int i, int j, const std::vector<Features>& f, const MosaicOptions& o, double px_scale,
-                        const cv::Matx33d* predicted = nullptr) {
+                        const std::optional<cv::Matx33d>& predicted = std::nullopt, double radius_px = 0) {
   PairFit fit;
   fit.obs.i = i;
   fit.obs.j = j;
-  cv::Matx33d prior;
-  if (predicted) prior = *predicted;
-  else if (!coarse_homography(f[i], f[j], o, px_scale, prior)) prior = cv::Matx33d::zeros();
-  const PointPairs p = prior(2, 2) != 0 ? match_frames_guided(f[i], f[j], prior, 20.0 * px_scale, o.features)
-                                        : match_frames(f[i], f[j], o.features);
+  std::optional<cv::Matx33d> prior = predicted;
+  if (!prior) {
+    cv::Matx33d coarse;
+    if (coarse_homography(f[i], f[j], o, px_scale, coarse)) prior = coarse;
+    radius_px = 20.0 * px_scale;
+  }
+  const PointPairs p = prior ? match_frames_guided(f[i], f[j], *prior, radius_px, o.features)
+                             : match_frames(f[i], f[j], o.features);
   fit.matches = int(p.a.size());
   if (p.a.size() < 8) return fit;
   cv::Mat mask;
@@ -445,8 +450,12 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   cv::parallel_for_(cv::Range(0, int(loops.size())), [&](const cv::Range& range) {
     for (int k = range.start; k < range.end; ++k) {
       const auto [i, j] = loops[k];
+      // The chain's prediction drifts with the number of links between the two frames: the
+      // radius grows with it. A pair it cannot find is matched on its own, so that a pair can
+      // still contradict the chain (the check below).
       const cv::Matx33d j_to_i = r.to_ref[i].inv() * r.to_ref[j];
-      loop_fits[k] = fit_pair(i, j, features, o, px_scale, &j_to_i);
+      loop_fits[k] = fit_pair(i, j, features, o, px_scale, j_to_i, 20.0 * px_scale * std::sqrt(double(j - i)));
+      if (loop_fits[k].inliers < o.min_inliers) loop_fits[k] = fit_pair(i, j, features, o, px_scale);
     }
   });
   for (size_t k = 0; k < loops.size(); ++k) {
@@ -494,9 +503,9 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     r.residual_px = bundle_adjust(est, active, r.reference, obs, model, K, huber, 50);
     if (o.model == MotionModel::kAuto && model == MotionModel::kRotation && r.residual_px > bound) {
       // The numbers decide: a pivoting scope fits a rotation; a translating one may need the
-      // homography. Only when the rotation misses the bound: residuals are measured in the
-      // reference frame, where far-turned frames are magnified, so a smaller homography residual
-      // alone is no evidence (on a 50 degree yaw pan it gives 5 px corner errors, rotation 0.1 px).
+      // homography. Only when the rotation misses the bound, and only for a clearly better fit:
+      // with its eight degrees of freedom a homography always fits at least as well, and along a
+      // long pan that extra freedom is where drift lives.
       std::vector<cv::Matx33d> alt = r.to_ref;  // from the chain: the rotation fit is a poor start
       const double alt_rms = bundle_adjust(alt, active, r.reference, obs, MotionModel::kHomography, K, huber, 50);
       if (alt_rms < 0.5 * r.residual_px) {
