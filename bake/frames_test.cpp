@@ -83,6 +83,9 @@ TEST(Masks, DarkBandsAlongTheEdgesAreMasked) {
   EXPECT_EQ(valid_fraction(m, {0, 234, 320, 6}), 0.0);   // the band and its 2 px margin
   EXPECT_EQ(valid_fraction(m, {0, 0, 5, 240}), 0.0);
   EXPECT_EQ(valid_fraction(m, {5, 0, 315, 234}), 1.0);   // the picture is kept
+  // An underexposed frame (every row below the dark level) has no bands.
+  cv::Mat3b under = tissue({320, 240}, 4) * 0.05;
+  EXPECT_EQ(cv::countNonZero(border_band_mask(under)), 320 * 240);
   // Dark tissue inside the picture is not a band.
   cv::Mat3b inner = tissue({320, 240}, 4);
   cv::rectangle(inner, cv::Rect(100, 10, 60, 200), cv::Scalar(5, 5, 5), cv::FILLED);

@@ -191,8 +191,12 @@ cv::Mat1b border_band_mask(const cv::Mat3b& frame) {
   cv::Mat1b m(gray.size(), uchar(255));
   // Rows (columns) from each edge whose central half is all but entirely dark, at most a quarter
   // of the frame; then 2 px more, for the blurred step into the picture. (Along a field stop's
-  // sides the first lit pixels end the band: the circle's own mask covers the rest.)
-  const cv::Mat1b dark = gray < kDarkLevel;
+  // sides the first lit pixels end the band: the circle's own mask covers the rest.) Dark means
+  // dark against the picture, too: in an underexposed frame every row is below kDarkLevel, and
+  // without that the band would take a quarter of the frame from each side.
+  if (w < 4 || h < 4) return m;
+  const double picture = cv::mean(gray(cv::Rect(w / 4, h / 4, std::max(1, w / 2), std::max(1, h / 2))))[0];
+  const cv::Mat1b dark = gray < std::min(double(kDarkLevel), 0.5 * picture);
   auto mostly_dark = [&](const cv::Mat1b& line) { return cv::countNonZero(line) >= 0.95 * double(line.total()); };
   auto dark_row = [&](int y) { return mostly_dark(dark(cv::Rect(w / 4, y, std::max(1, w / 2), 1))); };
   auto dark_col = [&](int x) { return mostly_dark(dark(cv::Rect(x, h / 4, 1, std::max(1, h / 2)))); };
