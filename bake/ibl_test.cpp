@@ -232,15 +232,25 @@ TEST(IblSh9, CavityPanorama) {
 }
 
 // Baked cube maps: the demo's mosaic cube (bake mosaic --method global, bake cubemap --mapping
-// sphere) when the demo has run, where the brief's 1% is asserted, and `bake cubemap --mapping
-// seed-crop` of a real frame when that command and the data exist (1.3%, see above).
+// sphere) when the demo has run and the real lapchole mosaic's sphere cube when the data exist,
+// where the brief's 1% is asserted; and `bake cubemap --mapping seed-crop` of a real frame (1.3%,
+// see above).
 TEST(IblSh9, BakedCubeMaps) {
   std::vector<std::tuple<std::string, fs::path, double>> cubes;
   fs::path demo = fs::path(ENVMAP_SOURCE_DIR) / "out/demo/cube";
   if (fs::exists(demo / "px.exr")) cubes.push_back({"demo mosaic cube", demo, 0.01});
-  fs::path frame = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/frames/frame_00.png";
+  fs::path frames = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/frames";
+  fs::path frame = frames / "frame_00.png";
   fs::path dir = temp_dir("seedcrop");
   std::string err;
+  // The real chain: the 20 lapchole stills through the global mosaic and the sphere mapping
+  // (0.68% on the demo's endo.mp4 mosaic too; the thesis's seed-crop of its own mosaic gives
+  // 1.44%, best nine terms 1.40%: its faces are cut from unrelated parts of the mosaic).
+  if (fs::exists(frame) &&
+      run_bake({"mosaic", "--method", "global", "--out", (dir / "mosaic").string(), frames.string()}, &err) == 0 &&
+      run_bake({"cubemap", (dir / "mosaic" / "mosaic_inpainted.png").string(), "--mapping", "sphere", "--face", "32", "--out",
+                (dir / "sphere").string()}, &err) == 0)
+    cubes.push_back({"sphere cube of the real lapchole mosaic", dir / "sphere", 0.01});
   if (fs::exists(frame) &&
       run_bake({"cubemap", frame.string(), "--out", (dir / "cube").string(), "--mapping", "seed-crop", "--face", "32"}, &err) == 0)
     cubes.push_back({"seed-crop cube of a real frame", dir / "cube", 0.015});
