@@ -374,6 +374,15 @@ std::vector<Features> detect_frame_features(const MosaicInput& input, const Mosa
   std::vector<Features> out(input.frames.size());
   const cv::Size size = input.frames[0].image.size();
   const double scale = std::min(1.0, std::sqrt(options.work_megapixels * 1e6 / (double(size.width) * size.height)));
+  // The work size is a multiple of 32 px on each side, and the way back uses each axis's own
+  // factor. Detectors with an image pyramid (AKAZE's octaves, ORB's levels) scale their keypoints
+  // by the level factor, which is exact only when the level sizes divide evenly: a 789 px wide work
+  // image made every octave-1 keypoint 0.13% too far from the origin, and mixed-octave matches
+  // drifted a 25-frame AKAZE pan by 9 px.
+  const cv::Size work = scale < 1 ? cv::Size(std::max(32, int(std::lround(size.width * scale / 32)) * 32),
+                                             std::max(32, int(std::lround(size.height * scale / 32)) * 32))
+                                  : size;
+  const double sx = double(work.width) / size.width, sy = double(work.height) / size.height;
   // Descriptors straddling the rim or a highlight would describe the mask's edge, not tissue.
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
   // Frames are independent: one per worker (each result depends on its frame only).
@@ -382,13 +391,13 @@ std::vector<Features> detect_frame_features(const MosaicInput& input, const Mosa
       cv::Mat gray, mask;
       cv::cvtColor(input.frames[i].image, gray, cv::COLOR_BGR2GRAY);
       cv::erode(input.frames[i].mask, mask, kernel, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, 0);
-      if (scale < 1) {
-        cv::resize(gray, gray, cv::Size(), scale, scale, cv::INTER_AREA);
-        cv::resize(mask, mask, gray.size(), 0, 0, cv::INTER_NEAREST);
+      if (work != size) {
+        cv::resize(gray, gray, work, 0, 0, cv::INTER_AREA);
+        cv::resize(mask, mask, work, 0, 0, cv::INTER_NEAREST);
       }
       out[i] = detect_features(gray, mask, options.features);
-      if (scale < 1)
-        for (auto& k : out[i].keypoints) k.pt = cv::Point2f(float((k.pt.x + 0.5) / scale - 0.5), float((k.pt.y + 0.5) / scale - 0.5));
+      if (work != size)
+        for (auto& k : out[i].keypoints) k.pt = cv::Point2f(float((k.pt.x + 0.5) / sx - 0.5), float((k.pt.y + 0.5) / sy - 0.5));
     }
   });
   return out;
@@ -577,9 +586,9 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (seed = the thesis's
     "                    global: homographies/rotations between overlapping frames, bundle-adjusted\n"
     "                    over all frames, gain-compensated, feathered seams.\n"
     "  --features F      sift (default) | akaze | orb. SURF is not available: Debian's OpenCV has no\n"
-    "                    non-free module. On long sequences keep sift: on bake bench's 25-frame\n"
-    "                    1280x720 pan the global method's mean corner error is 0.20 px with sift,\n"
-    "                    3.9 px with orb and 9.3 px with akaze (their keypoints drift the chain).\n"
+    "                    non-free module. On bake bench's 25-frame 1280x720 pan the global method's\n"
+    "                    mean corner error is 0.30 px with sift, 0.69 px with akaze and 3.6 px with\n"
+    "                    orb (its keypoints sit on whole pixels of its pyramid levels).\n"
     "  --match R         band (default: distance <= max(3 x min, floor), as the thesis) | ratio (Lowe 0.75).\n"
     "                    The global method uses it for its coarse match of the 500 strongest features;\n"
     "                    its guided matching then takes Lowe's ratio among the candidates near the\n"
