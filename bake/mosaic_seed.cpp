@@ -127,6 +127,34 @@ MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
         continue;
       }
     }
+    // The misfit above is measured at the matches, which crowd where the frames overlap; a roll or
+    // a zoom shows most at the frame's corners. The inliers' own homography says where the corners
+    // really go: a translation that puts them further off than the bound is no placement.
+    {
+      std::vector<cv::Point2f> ia, ib;
+      for (size_t k = 0; k < p.a.size(); ++k)
+        if (pose.inlier_mask[k]) { ia.push_back(p.a[k]); ib.push_back(p.b[k]); }
+      const cv::Mat Hm = ia.size() >= 8 ? cv::findHomography(ia, ib, cv::RANSAC, bound) : cv::Mat();
+      if (!Hm.empty()) {
+        const cv::Matx33d H(Hm);
+        double worst = 0;
+        for (const cv::Vec3d& c : frame_corners(size)) {
+          const cv::Vec3d q = H * c;
+          if (!(q[2] > 0)) { worst = 1e9; break; }
+          worst = std::max(worst, std::hypot(q[0] / q[2] - (c[0] + step.x), q[1] / q[2] - (c[1] + step.y)));
+        }
+        if (worst > bound) {
+          char buf[300];
+          std::snprintf(buf, sizeof buf,
+                        "translation_misfit: the F inliers' homography puts a corner %.1f px from the translation's placement against %s (bound %.2f px)",
+                        std::min(worst, 1e6), input.frames[prev].name.c_str(), bound);
+          r.dropped[i] = buf;
+          pr.residual_px = worst;
+          r.pairs.push_back(pr);
+          continue;
+        }
+      }
+    }
     if (std::abs(step.x) >= size.width || std::abs(step.y) >= size.height) {
       r.dropped[i] = "no_overlap: placement moves the frame by more than its size";
       r.pairs.push_back(pr);

@@ -333,19 +333,20 @@ void expect_plausible(const MosaicResult& r, cv::Size frame, int frames, int min
 TEST(MosaicReal, LapcholeFramesGiveAPlausibleMosaic) {
   const fs::path dir = kShared / "endo" / "lapchole" / "frames";
   if (!fs::is_directory(dir)) GTEST_SKIP() << "no " << dir << " (shared data absent)";
-  std::vector<std::string> files;
-  for (int i = 0; i < 20; i += 3) {
-    char name[32];
-    std::snprintf(name, sizeof name, "frame_%02d.png", i);
-    files.push_back((dir / name).string());
-  }
-  const MosaicInput in = load_mosaic_input(files, nullptr, 10);
+  // The global method on every third still (wide steps); the seed's translation-only placement on
+  // the first seven in a row: at wide steps the stills' roll and zoom put their corners more than
+  // its bound from any translation, and it says so by name.
   for (MosaicMethod m : {MosaicMethod::kSeed, MosaicMethod::kGlobal}) {
+    std::vector<std::string> files;
+    for (int k = 0; k < 7; ++k) {
+      char name[32];
+      std::snprintf(name, sizeof name, "frame_%02d.png", m == MosaicMethod::kSeed ? k : 3 * k);
+      files.push_back((dir / name).string());
+    }
+    const MosaicInput in = load_mosaic_input(files, nullptr, 10);
     MosaicOptions o;
     o.method = m;
     const MosaicResult r = build_mosaic(in, o);
-    // The seed's translation-only placement drops frames it cannot explain (named); the
-    // global method keeps nearly all.
     std::cout << "[ figures ] lapchole " << (m == MosaicMethod::kSeed ? "seed" : "global") << ": " << r.used_count()
               << " of " << files.size() << " frames, residual " << r.residual_px << " px\n";
     expect_plausible(r, in.frames[0].image.size(), int(files.size()), m == MosaicMethod::kSeed ? 2 : int(files.size()) - 2);
