@@ -31,6 +31,22 @@ const char* feature_type_name(FeatureType type) {
 
 static bool binary_descriptors(FeatureType type) { return type != FeatureType::kSift; }
 
+Features strongest_features(const Features& f, size_t k) {
+  if (f.keypoints.size() <= k) return f;
+  std::vector<int> order(f.keypoints.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = int(i);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return f.keypoints[a].response > f.keypoints[b].response; });
+  order.resize(k);
+  std::sort(order.begin(), order.end());
+  Features kept;
+  kept.descriptors = cv::Mat(int(order.size()), f.descriptors.cols, f.descriptors.type());
+  for (size_t i = 0; i < order.size(); ++i) {
+    kept.keypoints.push_back(f.keypoints[order[i]]);
+    f.descriptors.row(order[i]).copyTo(kept.descriptors.row(int(i)));
+  }
+  return kept;
+}
+
 Features detect_features(const cv::Mat& gray, const cv::Mat& mask, const FeatureOptions& options) {
   cv::Ptr<cv::Feature2D> detector;
   switch (options.type) {
@@ -41,20 +57,7 @@ Features detect_features(const cv::Mat& gray, const cv::Mat& mask, const Feature
   Features f;
   detector->detectAndCompute(gray, mask, f.keypoints, f.descriptors);
   // AKAZE has no feature cap: keep the strongest, so that matching time stays bounded.
-  if (int(f.keypoints.size()) > options.max_features) {
-    std::vector<int> order(f.keypoints.size());
-    for (size_t i = 0; i < order.size(); ++i) order[i] = int(i);
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return f.keypoints[a].response > f.keypoints[b].response; });
-    order.resize(options.max_features);
-    std::sort(order.begin(), order.end());
-    Features kept;
-    kept.descriptors = cv::Mat(int(order.size()), f.descriptors.cols, f.descriptors.type());
-    for (size_t i = 0; i < order.size(); ++i) {
-      kept.keypoints.push_back(f.keypoints[order[i]]);
-      f.descriptors.row(order[i]).copyTo(kept.descriptors.row(int(i)));
-    }
-    f = std::move(kept);
-  }
+  if (int(f.keypoints.size()) > options.max_features) f = strongest_features(f, size_t(options.max_features));
   return f;
 }
 

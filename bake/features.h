@@ -34,6 +34,9 @@ struct Features {
 // `gray` is 8-bit; `mask` is 8-bit (non-zero = usable) or empty.
 Features detect_features(const cv::Mat& gray, const cv::Mat& mask, const FeatureOptions& options);
 
+// The `k` keypoints of highest detector response (all if fewer), in their original order.
+Features strongest_features(const Features& f, size_t k);
+
 // Matches a -> b (queryIdx in a, trainIdx in b), mutual best only for the band rule.
 std::vector<cv::DMatch> match_features(const Features& a, const Features& b, const FeatureOptions& options);
 

@@ -239,21 +239,6 @@ struct PairFit {
   PairObservations obs;
 };
 
-// The strongest `k` features (by detector response).
-static Features strongest(const Features& f, size_t k) {
-  if (f.keypoints.size() <= k) return f;
-  std::vector<int> order(f.keypoints.size());
-  for (size_t a = 0; a < order.size(); ++a) order[a] = int(a);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return f.keypoints[a].response > f.keypoints[b].response; });
-  Features out;
-  out.descriptors = cv::Mat(int(k), f.descriptors.cols, f.descriptors.type());
-  for (size_t a = 0; a < k; ++a) {
-    out.keypoints.push_back(f.keypoints[order[a]]);
-    f.descriptors.row(order[a]).copyTo(out.descriptors.row(int(a)));
-  }
-  return out;
-}
-
 // A first j -> i homography from the strongest features only: brute force over 500 x 500 costs a
 // sixteenth of 2000 x 2000, and the guided matching that follows finds the rest. False if that
 // is too few to trust (then the pair is matched by brute force in full).
@@ -261,7 +246,7 @@ static bool coarse_homography(const Features& fi, const Features& fj, const Mosa
                               cv::Matx33d& j_to_i) {
   const size_t k = 500;
   if (fi.keypoints.size() < 2 * k || fj.keypoints.size() < 2 * k) return false;
-  const PointPairs p = match_frames(strongest(fi, k), strongest(fj, k), o.features);
+  const PointPairs p = match_frames(strongest_features(fi, k), strongest_features(fj, k), o.features);
   if (int(p.a.size()) < 2 * o.min_inliers) return false;
   cv::Mat mask;
   const cv::Mat H = cv::findHomography(p.b, p.a, cv::RANSAC, 3.0 * px_scale, mask, 2000, 0.999);
