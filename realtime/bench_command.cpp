@@ -27,12 +27,14 @@ int run_bench(Args& args) {
   const int msaa = int(args.get_int("--msaa", 0, 0, 16));
   const std::string format = args.get("--format", "rgba16f");
   const std::string part = args.get("--part", "frame");
+  const std::string path = args.get("--ibl-path", "deferred");
   args.finish();
   int parts = Renderer::kFrame;
   if (part == "mesh") parts = Renderer::kMesh;
   else if (part == "background") parts = Renderer::kBackground;
   else if (part == "clear") parts = Renderer::kClearOnly;
   else if (part != "frame") throw Error("--part", "expected frame, mesh, background or clear, got '" + part + "'");
+  if (path != "deferred" && path != "forward") throw Error("--ibl-path", "expected deferred or forward, got '" + path + "'");
   if (format != "rgba16f" && format != "rgba32f") throw Error("--format", "expected rgba16f or rgba32f, got '" + format + "'");
 
   SceneData data = load_scene_data(load_scene(scene_file));
@@ -41,6 +43,7 @@ int run_bench(Args& args) {
   HeadlessContext context;
   Renderer renderer(data);
   renderer.prepare(mode);
+  renderer.set_deferred(path == "deferred");
   Framebuffer fb(width, height, msaa, format == "rgba16f" ? GL_RGBA16F : GL_RGBA32F);
   Camera camera = data.scene.camera;  // same view, bench resolution (the vertical field of view is kept)
   camera.width = width;
@@ -78,7 +81,7 @@ int run_bench(Args& args) {
   const double mean = std::accumulate(ms.begin(), ms.end(), 0.0) / frames;
   const double p95 = sorted[std::min(sorted.size() - 1, size_t(std::ceil(0.95 * frames)) - 1)];
   nlohmann::json j = {{"mode", to_string(mode)}, {"width", width}, {"height", height}, {"frames", frames},
-                      {"mean_ms", mean}, {"p95_ms", p95}, {"cpu_ms", cpu_ms}, {"msaa", msaa}, {"format", format}, {"part", part}, {"mesh_coverage", coverage}, {"gl_renderer", context.info().renderer},
+                      {"mean_ms", mean}, {"p95_ms", p95}, {"cpu_ms", cpu_ms}, {"msaa", msaa}, {"format", format}, {"part", part}, {"ibl_path", path}, {"mesh_coverage", coverage}, {"gl_renderer", context.info().renderer},
                       {"gl_version", context.info().version}, {"triangles", renderer.triangles()}};
   std::cout << j.dump() << std::endl;
   return 0;
@@ -88,8 +91,9 @@ CommandRegistration reg{{"bench", "frame time of one mode at 1280x720, headless:
                          "SCENE.json --mode local|seed|ibl|ibl-noao [--frames N] [--width W --height H] [--msaa N]\n"
                          "           [--format rgba16f|rgba32f]   (the colour target; render writes rgba32f)\n"
                          "           [--part frame|mesh|background|clear]   (cost split: default the whole frame)\n"
+                         "           [--ibl-path deferred|forward]   (ibl modes: G-buffer then shading, the default, or one pass)\n"
                          "  Draws N frames (default 200) after 5 warm-up frames, glFinish after each, and prints\n"
-                         "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"part\",\"mesh_coverage\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
+                         "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"part\",\"ibl_path\",\"mesh_coverage\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
                          {}, run_bench}};
 
 }  // namespace

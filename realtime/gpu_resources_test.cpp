@@ -113,8 +113,9 @@ TEST(GlslBrdf, Sh9MatchesTheContractPolynomial) {
 TEST(Shaders, IncludesAreExpandedWithLineMapping) {
   std::vector<std::string> names;
   std::string text = expand_includes("ibl.frag", names);
-  ASSERT_EQ(names.size(), 2u);
+  ASSERT_EQ(names.size(), 3u);
   EXPECT_NE(names[1].find("brdf.glsl"), std::string::npos);
+  EXPECT_NE(names[2].find("ibl.glsl"), std::string::npos);
   EXPECT_EQ(text.find("#include"), std::string::npos);
   EXPECT_NE(text.find("float ggx_d("), std::string::npos);
   EXPECT_EQ(text.rfind("#version", 0), 0u) << "the #version line must stay first";

@@ -179,6 +179,12 @@ glm::vec2 project_to_pixel(const Camera& camera, const glm::vec3& world, float z
 
 Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.ao) {
   glEnable(GL_TEXTURE_CUBE_MAP_SEAMLESS);
+  bounds_lo_ = glm::vec3(1e30f);
+  bounds_hi_ = glm::vec3(-1e30f);
+  for (const auto& p : data.mesh.positions) {
+    bounds_lo_ = glm::min(bounds_lo_, p);
+    bounds_hi_ = glm::max(bounds_hi_, p);
+  }
   if (!data.base_texture.empty()) {
     base_texture_ = Texture::from_image(data.base_texture, true);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_REPEAT);  // as rt-reference's lookup
@@ -219,6 +225,10 @@ Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.a
 }
 
 Renderer::~Renderer() {
+  if (gbuffer_fbo_) {
+    glDeleteFramebuffers(1, &gbuffer_fbo_);
+    glDeleteTextures(2, gbuffer_textures_.data());
+  }
   glDeleteSamplers(1, &level0_sampler_);
   glDeleteBuffers(1, &dome_vbo_);
   GLuint vaos[2] = {empty_vao_, dome_vao_};
@@ -244,6 +254,11 @@ void Renderer::prepare(Mode mode) {
   if (!missing.empty()) throw Error(data_.scene.file.string(), missing);
   program(mode);
   background_program(data_.scene.background);
+  if (mode == Mode::kIbl || mode == Mode::kIblNoAo) {
+    const std::string lights = "#define LIGHT_COUNT " + std::to_string(data_.scene.lights.size());
+    if (!gbuffer_program_) gbuffer_program_ = std::make_unique<Program>("mesh.vert", "gbuffer.frag", lights);
+    if (!deferred_program_) deferred_program_ = std::make_unique<Program>("fullscreen.vert", "ibl_deferred.frag", lights);
+  }
 }
 
 static glm::mat3 environment_rotation(const EnvironmentDesc& env) {
@@ -272,6 +287,143 @@ void Renderer::set_lights(Program& p, const Camera& camera) {
   }
 }
 
+void Renderer::set_surface(Program& p, const Camera& camera) {
+  p.set("u_camera_position", camera.position);
+  p.set("u_env_rotation", environment_rotation(data_.scene.environment));
+  p.set("u_has_texture", base_texture_.id() != 0 ? 1 : 0);
+  p.set("u_base_color", data_.scene.material.base_color);
+  p.set("u_base_texture", 1);
+  if (base_texture_.id()) base_texture_.bind(1);
+}
+
+static float coat_f0(float eta) { return std::pow((eta - 1.0f) / (eta + 1.0f), 2.0f); }
+
+void Renderer::set_ibl(Program& p, Mode mode, const Camera& camera) {
+  const Scene& scene = data_.scene;
+  const IblData& ibl = *data_.ibl;
+  set_lights(p, camera);
+  p.set("u_camera_position", camera.position);
+  p.set("u_env_rotation", environment_rotation(scene.environment));
+  const float intensity = scene.environment.intensity;
+  std::vector<glm::vec3> sh(ibl.sh9.begin(), ibl.sh9.end());
+  for (auto& c : sh) c *= intensity;
+  p.set("u_sh9", sh);
+  p.set("u_env_intensity", intensity);
+  p.set("u_prefiltered", 2);
+  prefiltered_.bind(2);
+  p.set("u_dfg", 3);
+  dfg_.bind(3);
+  const float alpha = roughness_to_alpha(scene.material.roughness);
+  const float eta = scene.material.ior, f0 = coat_f0(eta);
+  p.set("u_prefiltered_lod", std::sqrt(alpha) * float(ibl.prefiltered.size() - 1));
+  p.set("u_dfg_v", std::sqrt(alpha));
+  p.set("u_alpha", alpha);
+  p.set("u_eta", eta);
+  p.set("u_f0", f0);
+  p.set("u_f90", std::clamp(50.0f * f0, 0.0f, 1.0f));
+  p.set("u_coat_transmission", coat_diffuse_transmission(eta));
+  p.set("u_use_ao", mode == Mode::kIbl ? 1 : 0);
+}
+
+GLuint Renderer::deferrable_depth() const {
+  GLint fbo = 0, samples = 0, type = 0, name = 0;
+  glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &fbo);
+  if (fbo == 0) return 0;  // the window's own framebuffer: its depth cannot be shared
+  glGetIntegerv(GL_SAMPLES, &samples);
+  if (samples > 0) return 0;  // a G-buffer texel per pixel cannot stand for several samples
+  glGetFramebufferAttachmentParameteriv(GL_DRAW_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_FRAMEBUFFER_ATTACHMENT_OBJECT_TYPE, &type);
+  if (type != GL_RENDERBUFFER) return 0;
+  glGetFramebufferAttachmentParameteriv(GL_DRAW_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_FRAMEBUFFER_ATTACHMENT_OBJECT_NAME, &name);
+  return GLuint(name);
+}
+
+// The mesh's pixels in GL window coordinates (x0, y0, width, height): its world box projected, or
+// the whole viewport when part of the box is behind the camera.
+static std::array<GLint, 4> screen_rectangle(const glm::mat4& vp, glm::vec3 lo, glm::vec3 hi, int width, int height) {
+  glm::vec2 a(1e30f), b(-1e30f);
+  for (int c = 0; c < 8; ++c) {
+    glm::vec4 clip = vp * glm::vec4((c & 1) ? hi.x : lo.x, (c & 2) ? hi.y : lo.y, (c & 4) ? hi.z : lo.z, 1.0f);
+    if (clip.w < 1e-6f) return {0, 0, width, height};
+    glm::vec2 w = (glm::vec2(clip) / clip.w + 1.0f) * 0.5f * glm::vec2(width, height);
+    a = glm::min(a, w);
+    b = glm::max(b, w);
+  }
+  GLint x0 = std::clamp(GLint(std::floor(a.x)) - 1, 0, width), y0 = std::clamp(GLint(std::floor(a.y)) - 1, 0, height);
+  GLint x1 = std::clamp(GLint(std::ceil(b.x)) + 1, 0, width), y1 = std::clamp(GLint(std::ceil(b.y)) + 1, 0, height);
+  return {x0, y0, x1 - x0, y1 - y0};
+}
+
+void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, GLint target_fbo) {
+  if (!gbuffer_fbo_ || gbuffer_width_ != camera.width || gbuffer_height_ != camera.height) {
+    if (!gbuffer_fbo_) {
+      glGenFramebuffers(1, &gbuffer_fbo_);
+      glGenTextures(2, gbuffer_textures_.data());
+    }
+    for (GLuint t : gbuffer_textures_) {
+      glBindTexture(GL_TEXTURE_2D, t);
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, camera.width, camera.height, 0, GL_RGBA, GL_FLOAT, nullptr);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    }
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, gbuffer_fbo_);
+    for (int i = 0; i < 2; ++i) glFramebufferTexture2D(GL_DRAW_FRAMEBUFFER, GL_COLOR_ATTACHMENT0 + i, GL_TEXTURE_2D, gbuffer_textures_[i], 0);
+    const GLenum buffers[2] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1};
+    glDrawBuffers(2, buffers);
+    gbuffer_width_ = camera.width;
+    gbuffer_height_ = camera.height;
+    gbuffer_depth_ = 0;
+  }
+  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, gbuffer_fbo_);
+  if (gbuffer_depth_ != depth) {
+    glFramebufferRenderbuffer(GL_DRAW_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth);
+    gbuffer_depth_ = depth;
+    GLenum status = glCheckFramebufferStatus(GL_DRAW_FRAMEBUFFER);
+    if (status != GL_FRAMEBUFFER_COMPLETE)
+      throw Error("OpenGL", "G-buffer " + std::to_string(camera.width) + "x" + std::to_string(camera.height) + " is incomplete (status " + std::to_string(status) + ")");
+  }
+  // Pass 1: the mesh's surface inputs, and its depth into the target's (shared) depth buffer.
+  float z_near, z_far;
+  clip_planes(camera, data_.bounds_center, data_.bounds_radius, z_near, z_far);
+  const glm::mat4 vp = view_projection(camera, z_near, z_far);
+  Program& g = *gbuffer_program_;
+  g.use();
+  g.set("u_view_projection", vp);
+  set_surface(g, camera);
+  mesh_.draw();
+
+  // Pass 2: shading where the mesh is: a full-screen triangle at depth 1, scissored to the mesh's
+  // rectangle, passing the depth test only in front of the cleared depth (early depth test: the
+  // other pixels run no shader).
+  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, GLuint(target_fbo));
+  Program& d = *deferred_program_;
+  d.use();
+  set_ibl(d, mode, camera);
+  // (window x, y, 1) = S A dir / w, with A the view-projection's x, y, w rows on a direction and S
+  // the viewport transform; its inverse maps a window position back to its ray (up to scale).
+  glm::mat3 a(glm::vec3(vp[0][0], vp[0][1], vp[0][3]), glm::vec3(vp[1][0], vp[1][1], vp[1][3]), glm::vec3(vp[2][0], vp[2][1], vp[2][3]));
+  const float w = float(camera.width), h = float(camera.height);
+  glm::mat3 viewport(glm::vec3(0.5f * w, 0, 0), glm::vec3(0, 0.5f * h, 0), glm::vec3(0.5f * w, 0.5f * h, 1));
+  d.set("u_pixel_to_ray", glm::inverse(viewport * a));
+  d.set("u_gbuffer_normal_ao", 4);
+  d.set("u_gbuffer_albedo_distance", 5);
+  for (int i = 0; i < 2; ++i) {
+    glActiveTexture(GLenum(GL_TEXTURE4 + i));
+    glBindTexture(GL_TEXTURE_2D, gbuffer_textures_[i]);
+  }
+  const auto rect = screen_rectangle(vp, bounds_lo_, bounds_hi_, camera.width, camera.height);
+  glEnable(GL_SCISSOR_TEST);
+  glScissor(rect[0], rect[1], rect[2], rect[3]);
+  glDepthFunc(GL_GREATER);
+  glDepthMask(GL_FALSE);
+  glDepthRange(1.0, 1.0);
+  glBindVertexArray(empty_vao_);
+  glDrawArrays(GL_TRIANGLES, 0, 3);
+  glDisable(GL_SCISSOR_TEST);
+  glDepthRange(0.0, 1.0);
+  glDepthMask(GL_TRUE);
+  glDepthFunc(GL_LESS);
+}
+
 void Renderer::draw(Mode mode, const Camera& camera, Background background, int parts) {
   prepare(mode);
   const Scene& scene = data_.scene;
@@ -286,51 +438,37 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   // The mesh first, so that the background shades only the pixels it leaves (early depth test).
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
-  float z_near, z_far;
-  clip_planes(camera, data_.bounds_center, data_.bounds_radius, z_near, z_far);
-  Program& p = program(mode);
-  p.use();
-  p.set("u_view_projection", view_projection(camera, z_near, z_far));
-  p.set("u_camera_position", camera.position);
-  p.set("u_env_rotation", env_rotation);
-  p.set("u_has_texture", base_texture_.id() != 0 ? 1 : 0);
-  p.set("u_base_color", scene.material.base_color);
-  p.set("u_base_texture", 1);
-  if (base_texture_.id()) base_texture_.bind(1);
-  set_lights(p, camera);
-  const float eta = scene.material.ior;
-  const float f0 = std::pow((eta - 1.0f) / (eta + 1.0f), 2.0f);
-  p.set("u_f0", f0);
-  if (mode == Mode::kLocal) {
-    p.set("u_phong_exponent", scene.material.seed.phong_exponent);
-  } else if (mode == Mode::kSeed) {
-    p.set("u_environment", 0);
-    environment_.bind(0);
-    p.set("u_seed_ambient", scene.material.seed.ambient);
-    p.set("u_seed_diffuse", scene.material.seed.diffuse);
-    p.set("u_seed_specular", scene.material.seed.specular);
-    p.set("u_seed_exponent", scene.material.seed.phong_exponent);
+  const bool ibl = mode == Mode::kIbl || mode == Mode::kIblNoAo;
+  GLint target_fbo = 0;
+  glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &target_fbo);
+  const GLuint depth = ibl && deferred_ && (parts & kMesh) ? deferrable_depth() : 0;
+  last_deferred_ = depth != 0;
+  if (depth) {
+    draw_ibl_deferred(mode, camera, depth, target_fbo);
   } else {
-    const IblData& ibl = *data_.ibl;
-    const float intensity = scene.environment.intensity;
-    std::vector<glm::vec3> sh(ibl.sh9.begin(), ibl.sh9.end());
-    for (auto& c : sh) c *= intensity;
-    p.set("u_sh9", sh);
-    p.set("u_env_intensity", intensity);
-    p.set("u_prefiltered", 2);
-    prefiltered_.bind(2);
-    p.set("u_dfg", 3);
-    dfg_.bind(3);
-    const float alpha = roughness_to_alpha(scene.material.roughness);
-    p.set("u_prefiltered_lod", std::sqrt(alpha) * float(ibl.prefiltered.size() - 1));
-    p.set("u_dfg_v", std::sqrt(alpha));
-    p.set("u_alpha", alpha);
-    p.set("u_eta", eta);
-    p.set("u_f90", std::clamp(50.0f * f0, 0.0f, 1.0f));
-    p.set("u_coat_transmission", coat_diffuse_transmission(eta));
-    p.set("u_use_ao", mode == Mode::kIbl ? 1 : 0);
+    float z_near, z_far;
+    clip_planes(camera, data_.bounds_center, data_.bounds_radius, z_near, z_far);
+    Program& p = program(mode);
+    p.use();
+    p.set("u_view_projection", view_projection(camera, z_near, z_far));
+    set_surface(p, camera);
+    if (mode == Mode::kLocal) {
+      set_lights(p, camera);
+      p.set("u_f0", coat_f0(scene.material.ior));
+      p.set("u_phong_exponent", scene.material.seed.phong_exponent);
+    } else if (mode == Mode::kSeed) {
+      set_lights(p, camera);
+      p.set("u_environment", 0);
+      environment_.bind(0);
+      p.set("u_seed_ambient", scene.material.seed.ambient);
+      p.set("u_seed_diffuse", scene.material.seed.diffuse);
+      p.set("u_seed_specular", scene.material.seed.specular);
+      p.set("u_seed_exponent", scene.material.seed.phong_exponent);
+    } else {
+      set_ibl(p, mode, camera);
+    }
+    if (parts & kMesh) mesh_.draw();
   }
-  if (parts & kMesh) mesh_.draw();
 
   // Background: its geometry is clipped as usual but lands at depth 1 (the depth range), so it only
   // shades the pixels where the mesh left the clear depth.

@@ -78,17 +78,34 @@ class Renderer {
   // Compiles every shader the mode needs (so a compile error surfaces before timing or rendering).
   void prepare(Mode mode);
   size_t triangles() const { return mesh_.triangles(); }
+  // ibl modes shade deferred where the target allows it (see deferrable_depth), else forward;
+  // false forces forward everywhere (the bench's A/B and the test that compares the two).
+  void set_deferred(bool on) { deferred_ = on; }
+  bool last_draw_deferred() const { return last_deferred_; }
 
  private:
   Program& program(Mode mode);
   Program& background_program(Background b);
   void set_lights(Program& p, const Camera& camera);
+  void set_surface(Program& p, const Camera& camera);
+  void set_ibl(Program& p, Mode mode, const Camera& camera);
+  // The deferred ibl path needs a single-sampled framebuffer object with a depth renderbuffer:
+  // its G-buffer shares that depth. Returns the renderbuffer, or 0 where only forward works.
+  GLuint deferrable_depth() const;
+  void draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, GLint target_fbo);
 
   const SceneData& data_;
   MeshBuffers mesh_;
   Texture base_texture_, environment_, prefiltered_, dfg_;
   std::array<std::unique_ptr<Program>, 3> mesh_programs_;  // local, seed, ibl (ibl-noao shares ibl)
   std::unique_ptr<Program> skybox_program_, skydome_program_;
+  std::unique_ptr<Program> gbuffer_program_, deferred_program_;
+  // G-buffer of the deferred ibl path (RGBA32F: normal + AO, albedo + distance), sized on use.
+  GLuint gbuffer_fbo_ = 0, gbuffer_depth_ = 0;
+  std::array<GLuint, 2> gbuffer_textures_{};
+  int gbuffer_width_ = 0, gbuffer_height_ = 0;
+  bool deferred_ = true, last_deferred_ = false;
+  glm::vec3 bounds_lo_{0.0f}, bounds_hi_{0.0f};  // the mesh's world box (the deferred pass's scissor)
   GLuint empty_vao_ = 0, dome_vao_ = 0, dome_vbo_ = 0;
   GLuint level0_sampler_ = 0;  // bilinear, no mip levels: the background when it is magnified
   GLsizei dome_vertices_ = 0;

@@ -216,6 +216,85 @@ TEST(Render, CentrePixelMatchesTheFormulas) {
   }
 }
 
+// The deferred ibl path (G-buffer, then one shading pass over the mesh's pixels) runs the same
+// shading code as the forward one on the same inputs: a pixel centre's interpolated normal, AO and
+// albedo, and its position rebuilt from the distance along the pixel's ray. So the two images agree
+// up to float rounding, the mesh's coverage exactly. Checked on the golden scene (baked IBL of an HDR
+// cube, two lights) and on a textured sphere under a rotated environment.
+struct PathImages {
+  Image forward, deferred, multisampled;
+  bool deferred_taken = false, multisampled_deferred = true;
+};
+PathImages render_both_paths(const fs::path& scene_file, Mode mode) {
+  SceneData data = load_scene_data(load_scene(scene_file));
+  HeadlessContext context;
+  Renderer renderer(data);
+  renderer.prepare(mode);
+  const Camera& cam = data.scene.camera;
+  PathImages out;
+  {
+    Framebuffer fb(cam.width, cam.height, 0);
+    renderer.set_deferred(false);
+    renderer.draw(mode, cam, data.scene.background);
+    out.forward = fb.read_rgba();
+    renderer.set_deferred(true);
+    renderer.draw(mode, cam, data.scene.background);
+    out.deferred_taken = renderer.last_draw_deferred();
+    out.deferred = fb.read_rgba();
+  }
+  Framebuffer msaa(cam.width, cam.height, 4);
+  renderer.draw(mode, cam, data.scene.background);
+  out.multisampled_deferred = renderer.last_draw_deferred();
+  out.multisampled = msaa.read_rgba();
+  return out;
+}
+
+void expect_paths_agree(const fs::path& scene_file) {
+  for (Mode mode : {Mode::kIbl, Mode::kIblNoAo}) {
+    SCOPED_TRACE(to_string(mode));
+    PathImages p = render_both_paths(scene_file, mode);
+    EXPECT_TRUE(p.deferred_taken) << "a single-sampled framebuffer object must take the deferred path";
+    EXPECT_FALSE(p.multisampled_deferred) << "a multisampled target must take the forward path";
+    int mesh = 0;
+    double worst = 0.0, scale = 0.0;
+    for (int y = 0; y < p.forward.height; ++y)
+      for (int x = 0; x < p.forward.width; ++x) {
+        ASSERT_EQ(p.forward.at(x, y, 3), p.deferred.at(x, y, 3)) << "coverage differs at " << x << "," << y;
+        if (p.forward.at(x, y, 3) > 0.5f) ++mesh;
+        for (int k = 0; k < 3; ++k) {
+          worst = std::max(worst, std::abs(double(p.forward.at(x, y, k)) - p.deferred.at(x, y, k)));
+          scale = std::max(scale, double(p.forward.at(x, y, k)));
+        }
+      }
+    EXPECT_GT(mesh, 500);
+    EXPECT_GT(scale, 0.0);
+    // Rounding only (measured: 2e-6 of the brightest value): any real difference in the model, a
+    // term or a texel, is far larger.
+    EXPECT_LT(worst, 1e-5 * scale) << "largest difference " << worst << " (brightest value " << scale << ")";
+  }
+}
+
+TEST(Render, DeferredIblMatchesForwardOnTheGoldenScene) {
+  expect_paths_agree(fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small" / "scene.json");
+}
+
+TEST(Render, DeferredIblMatchesForwardWithTextureAndRotation) {
+  fs::path dir = fresh_dir("deferred");
+  Image tex(16, 16, 3);
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 16; ++x) tex.set_rgb(x, y, ((x / 4 + y / 4) % 2) ? glm::vec3(0.8f, 0.3f, 0.2f) : glm::vec3(0.2f, 0.5f, 0.7f));
+  write_image(dir / "albedo.png", tex);
+  write_gradient_cube(dir / "cube", 16);
+  SceneSpec spec;
+  spec.material = R"({"base_texture": "albedo.png", "roughness": 0.3, "ior": 1.45})";
+  spec.lights = R"([{"type": "scope", "intensity": [0.01, 0.01, 0.01]},
+                    {"type": "spot", "position": [0.1, 0.1, 0.1], "direction": [-1, -1, -1], "inner_deg": 10, "outer_deg": 30,
+                     "intensity": [0.02, 0.02, 0.02]}])";
+  spec.environment = R"({"cube": "cube", "rotation_deg": 40, "ibl": "ibl"})";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 24), 0.7f);
+  expect_paths_agree(scene);
+}
+
 // The camera: a world point on the ray through pixel (x+.5, y+.5) projects back to that pixel,
 // through the matrices the renderer draws with.
 TEST(Projection, MatchesCoreCameraRays) {

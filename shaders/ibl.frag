@@ -1,57 +1,18 @@
 #version 330 core
-// `ibl`: physically based, the material of core/brdf.h (GGX coat over a diffuse base).
-//  - environment diffuse: SH9 irradiance E(n) * albedo / pi * (1 - F(n.v)) * T, where T is the
-//    coat's hemispherical diffuse transmission (brdf.h coat_diffuse_transmission) standing in for
-//    the (1 - F(n.l)) factor averaged over the incoming light (u_sh9 is already times the
-//    environment intensity);
-//  - environment specular: split sum, prefiltered mip at lod sqrt(alpha) (L - 1) times the DFG
-//    table: Schlick with F0 from the IOR and F90 = clamp(50 F0) (Filament's convention), so that an
-//    IOR of 1 (no coat) reflects nothing, as the exact Fresnel of brdf.h does;
-//  - point, spot and scope lights: the full brdf.h BRDF with exact Fresnel, evaluated analytically;
-//  - per-vertex ambient occlusion multiplies the environment terms only (u_use_ao false: ibl-noao).
+// `ibl`, forward: shades each mesh fragment as it is rasterised (ibl.glsl has the model). The
+// renderer uses it where the deferred pass cannot run: a multisampled target, or the window's own.
 #include "brdf.glsl"
+#include "ibl.glsl"
 
 in vec3 v_position;
 in vec3 v_normal;
 in vec2 v_uv;
 in float v_ao;
 
-uniform samplerCube u_prefiltered;
-uniform sampler2D u_dfg;
-uniform float u_prefiltered_lod;   // sqrt(alpha) (L - 1): the level of the material's alpha
-uniform float u_dfg_v;             // sqrt(alpha), the DFG table's second coordinate
-uniform float u_env_intensity;
-uniform float u_alpha;
-uniform float u_eta;
-uniform float u_f0;
-uniform float u_f90;
-uniform float u_coat_transmission;
-uniform bool u_use_ao;
-
 out vec4 out_color;
 
 void main() {
   vec3 n = shading_normal(v_normal, v_position);
   vec3 v = normalize(u_camera_position - v_position);
-  vec3 albedo = base_albedo(v_uv);
-  float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
-
-  float view_transmission = 1.0 - fresnel_dielectric(n_dot_v, u_eta);
-  vec3 irradiance = max(sh9_irradiance(u_env_rotation * n), vec3(0.0));
-  vec3 diffuse = irradiance * albedo * ((view_transmission * u_coat_transmission) * (1.0 / PI));
-
-  vec3 r = u_env_rotation * reflect(-v, n);
-  vec3 prefiltered = textureLod(u_prefiltered, r, u_prefiltered_lod).rgb * u_env_intensity;
-  vec2 dfg = texture(u_dfg, vec2(n_dot_v, u_dfg_v)).rg;
-  vec3 specular = prefiltered * (u_f0 * dfg.x + u_f90 * dfg.y);
-
-  vec3 color = (diffuse + specular) * (u_use_ao ? v_ao : 1.0);
-  ViewTerms view = view_terms(dot(n, v), u_alpha, view_transmission);
-  for (int i = 0; i < LIGHT_COUNT; ++i) {
-    vec3 l;
-    vec3 e = light_arriving(i, v_position, l);
-    // Zero for n.l <= 0 (tissue_brdf_v is zero there too).
-    color += tissue_brdf_v(n, l, v, view, albedo, u_alpha, u_eta) * e * max(dot(n, l), 0.0);
-  }
-  out_color = vec4(color, 1.0);
+  out_color = vec4(ibl_shade(n, v_position, v, base_albedo(v_uv), v_ao), 1.0);
 }

@@ -1,0 +1,48 @@
+// The `ibl` shading of one surface point, physically based, the material of core/brdf.h (GGX coat
+// over a diffuse base). Shared by the forward pass (ibl.frag) and the deferred one (ibl_deferred.frag).
+//  - environment diffuse: SH9 irradiance E(n) * albedo / pi * (1 - F(n.v)) * T, where T is the
+//    coat's hemispherical diffuse transmission (brdf.h coat_diffuse_transmission) standing in for
+//    the (1 - F(n.l)) factor averaged over the incoming light (u_sh9 is already times the
+//    environment intensity);
+//  - environment specular: split sum, prefiltered mip at lod sqrt(alpha) (L - 1) times the DFG
+//    table: Schlick with F0 from the IOR and F90 = clamp(50 F0) (Filament's convention), so that an
+//    IOR of 1 (no coat) reflects nothing, as the exact Fresnel of brdf.h does;
+//  - point, spot and scope lights: the full brdf.h BRDF with exact Fresnel, evaluated analytically;
+//  - per-vertex ambient occlusion multiplies the environment terms only (u_use_ao false: ibl-noao).
+// Needs brdf.glsl first.
+
+uniform samplerCube u_prefiltered;
+uniform sampler2D u_dfg;
+uniform float u_prefiltered_lod;   // sqrt(alpha) (L - 1): the level of the material's alpha
+uniform float u_dfg_v;             // sqrt(alpha), the DFG table's second coordinate
+uniform float u_env_intensity;
+uniform float u_alpha;
+uniform float u_eta;
+uniform float u_f0;
+uniform float u_f90;
+uniform float u_coat_transmission;
+uniform bool u_use_ao;
+
+// n: shading normal (unit, facing the viewer), p: world position, v: unit direction to the camera.
+vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
+  float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
+
+  float view_transmission = 1.0 - fresnel_dielectric(n_dot_v, u_eta);
+  vec3 irradiance = max(sh9_irradiance(u_env_rotation * n), vec3(0.0));
+  vec3 diffuse = irradiance * albedo * ((view_transmission * u_coat_transmission) * (1.0 / PI));
+
+  vec3 r = u_env_rotation * reflect(-v, n);
+  vec3 prefiltered = textureLod(u_prefiltered, r, u_prefiltered_lod).rgb * u_env_intensity;
+  vec2 dfg = texture(u_dfg, vec2(n_dot_v, u_dfg_v)).rg;
+  vec3 specular = prefiltered * (u_f0 * dfg.x + u_f90 * dfg.y);
+
+  vec3 color = (diffuse + specular) * (u_use_ao ? ao : 1.0);
+  ViewTerms view = view_terms(dot(n, v), u_alpha, view_transmission);
+  for (int i = 0; i < LIGHT_COUNT; ++i) {
+    vec3 l;
+    vec3 e = light_arriving(i, p, l);
+    // Zero for n.l <= 0 (tissue_brdf_v is zero there too).
+    color += tissue_brdf_v(n, l, v, view, albedo, u_alpha, u_eta) * e * max(dot(n, l), 0.0);
+  }
+  return color;
+}
