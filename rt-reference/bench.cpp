@@ -26,7 +26,7 @@ namespace {
 
 const char* kUsage =
     "rt-reference bench SCENE.json [--spp N] [--crop N] [--environment CUBE_DIR|EQUIRECT] [--memory-triangles N]\n"
-    "                   [--threads T] [--rounds R] [--env-seconds S]\n"
+    "                   [--threads T] [--rounds R] [--env-seconds S] [--env-only] [--env-max-depth D]\n"
     "Prints one JSON line, all measured in this run on the scene's mesh. Throughput runs R rounds\n"
     "(default 5) of every measurement back to back (raw Embree, 1 thread, 2 threads, two independent\n"
     "renders, raw Embree again): rates are the best round's, ratios and scalings the median of each\n"
@@ -55,8 +55,12 @@ const char* kUsage =
     "                           cosine-only sampling (no GGX lobe sampling). Reference: importance\n"
     "                           sampling at 16x the test's spp. The environment is --environment, else\n"
     "                           the scene's, else (constant) a synthetic dark cavity with a bright opening;\n"
-    "                           env_samples_above_horizon: the share of environment samples that can\n"
-    "                           light the crop (above the surface normal of its first hits), the rest are lost\n"
+    "                           env_samples_above_horizon: the share of environment samples (drawn for\n"
+    "                           the normal of the crop's first hits) above that normal, the rest are lost;\n"
+    "                           env_sampler_build_cpu_seconds, env_sampler_mib: the sampler's tables\n"
+    "  --env-only               only the environment comparison (env_* keys)\n"
+    "  --env-max-depth D        scattering events in the environment comparison (default 8; 1: direct\n"
+    "                           light only, to see what indirect light costs)\n"
     "  --memory-triangles N     also render a generated N-triangle sphere in a child process and report\n"
     "                           its peak_rss_mib";
 
@@ -269,6 +273,8 @@ int run_bench(Args& args) {
   const int rounds = int(args.get_int("--rounds", 5, 1, 100));
   const double env_seconds = args.get_double("--env-seconds", 1.0, 0.05, 600.0);
   const fs::path env_file = args.get("--environment", "");
+  const bool env_only = args.flag("--env-only");
+  const int env_depth = int(args.get_int("--env-max-depth", RenderSettings{}.max_depth, 1, 1000));
   args.finish();
   const Scene scene = load_scene(args.positional()[0]);
   nlohmann::json j;
@@ -283,108 +289,111 @@ int run_bench(Args& args) {
   j["width"] = cam.width;
   j["height"] = cam.height;
 
-  j["load_average_1min"] = load_average();
-  j["rounds"] = rounds;
-
-  // Throughput: `rounds` rounds of every measurement back to back. Rates: the best of the rounds;
-  // ratios and scalings: the median of each round's own, so that a burst of other work on a shared
-  // machine costs a round, not the figure, and neither side of a ratio gets a quieter moment.
-  Throughput best;
-  RenderStats mix;  // what the path tracer's rays are
-  Image full;
-  std::vector<double> ratio_cpu, ratio_wall, scaling, scaling_cpu, scaling_independent, efficiency;
-  for (int r = 0; r < rounds; ++r) {
-    // Raw Embree before and after the renders of the round: their mean is what the renders are
-    // compared with, under the same load.
-    double raw_wall[2], raw_cpu[2], pt_wall[3] = {0, 0, 0}, pt_cpu[3] = {0, 0, 0};
-    raw_embree_rays_per_second(*rs, 1000000, raw_wall[0], raw_cpu[0]);
-    for (int t : {1, 2}) {
-      Film film(RenderKey{cam.width, cam.height, 1, 0, spp}, 0, spp);
-      RenderJob job;
-      job.threads = t;
-      double c0 = thread_cpu_seconds(), p0 = process_cpu_seconds();
-      RenderStats st = render_film(*rs, film, job);
-      pt_cpu[t] = st.rays / (t == 1 ? thread_cpu_seconds() - c0 : process_cpu_seconds() - p0);
-      pt_wall[t] = st.rays / st.seconds;
-      if (t == 1) mix = st;
-      if (t == 2) {
-        best.seconds_2t = std::min(best.seconds_2t, st.seconds);
-        if (r == rounds - 1) full = film_image(film);
-      }
-    }
-    const double independent = independent_renders_rays_per_second(*rs, spp);
-    raw_embree_rays_per_second(*rs, 1000000, raw_wall[1], raw_cpu[1]);
-    best.raw_wall = std::max({best.raw_wall, raw_wall[0], raw_wall[1]});
-    best.raw_cpu = std::max({best.raw_cpu, raw_cpu[0], raw_cpu[1]});
-    best.pt_wall_1t = std::max(best.pt_wall_1t, pt_wall[1]);
-    best.pt_cpu_1t = std::max(best.pt_cpu_1t, pt_cpu[1]);
-    best.pt_wall_2t = std::max(best.pt_wall_2t, pt_wall[2]);
-    best.pt_cpu_2t = std::max(best.pt_cpu_2t, pt_cpu[2]);
-    best.independent = std::max(best.independent, independent);
-    ratio_cpu.push_back(pt_cpu[1] / (0.5 * (raw_cpu[0] + raw_cpu[1])));
-    ratio_wall.push_back(pt_wall[1] / (0.5 * (raw_wall[0] + raw_wall[1])));
-    scaling.push_back(pt_wall[2] / pt_wall[1]);
-    scaling_cpu.push_back(2.0 * pt_cpu[2] / pt_cpu[1]);
-    scaling_independent.push_back(independent / pt_wall[1]);
-    efficiency.push_back(pt_wall[2] / independent);
-  }
-  j["embree_rays_per_second"] = best.raw_wall;
-  j["embree_rays_per_cpu_second"] = best.raw_cpu;
-  j["pt_rays_per_second_1t"] = best.pt_wall_1t;
-  j["pt_rays_per_second_2t"] = best.pt_wall_2t;
-  j["pt_rays_per_cpu_second_1t"] = best.pt_cpu_1t;
-  // Ratios: the median over the rounds of each round's own (its measurements back to back).
-  j["pt_to_embree_ratio"] = median(ratio_cpu);  // CPU time: fair even when the machine is shared
-  j["pt_to_embree_ratio_wall"] = median(ratio_wall);
-  j["scaling_2t"] = median(scaling);
-  // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
-  // machine the wall-clock scaling above only shows how many cores the bench got.
-  j["scaling_2t_cpu_normalised"] = median(scaling_cpu);
-  // Two independent 1-thread renders at once (own films, own workers): what this machine gives two
-  // workers right now. The renderer's own loss is the gap between the two scalings.
-  j["independent_2x1t_rays_per_second"] = best.independent;
-  j["scaling_2x1t_independent"] = median(scaling_independent);
-  j["parallel_efficiency_2t"] = median(efficiency);
-  j["spp_bench"] = spp;
-  // The rays counted: camera rays (traced 16 to a packet; the AOV ray of every pixel included),
-  // bounce rays (one at a time) and shadow rays (occlusion, up to 4 to a packet from one point).
-  j["pt_rays_camera_fraction"] = double(mix.camera_rays) / mix.rays;
-  j["pt_rays_bounce_fraction"] = double(mix.rays - mix.camera_rays - mix.shadow_rays) / mix.rays;
-  j["pt_rays_shadow_fraction"] = double(mix.shadow_rays) / mix.rays;
-  j["scaling_2t"] = best.pt_wall_2t / best.pt_wall_1t;
-  // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
-  // machine the wall-clock scaling above only shows how many cores the bench got.
-  j["scaling_2t_cpu_normalised"] = 2.0 * best.pt_cpu_2t / best.pt_cpu_1t;
-  // Two independent 1-thread renders at once (own films, own workers): what this machine gives two
-  // workers right now. The renderer's own loss is the gap between the two scalings.
-  j["independent_2x1t_rays_per_second"] = best.independent;
-  j["scaling_2x1t_independent"] = best.independent / best.pt_wall_1t;
-  j["parallel_efficiency_2t"] = best.pt_wall_2t / best.independent;
-  j["spp_bench"] = spp;
-
-  // 1% relative RMSE: the variance of the pixel mean falls as 1/spp.
-  const double mean = mean_radiance(full), rel_mse = mean_variance(full) / (mean * mean);
-  const double spp_1pct = std::max(1.0, std::ceil(spp * rel_mse / 1e-4));
-  j["rel_rmse_at_bench_spp"] = std::sqrt(rel_mse);
-  j["spp_for_1pct"] = spp_1pct;
-  j["seconds_for_1pct"] = best.seconds_2t * spp_1pct / spp * 2.0 / threads;  // assumes linear scaling beyond 2
   const int cx = std::max(0, cam.width / 2 - crop / 2), cy = std::max(0, cam.height / 2 - crop / 2);
   const int cs = std::min(crop, std::min(cam.width, cam.height));
-  const uint64_t ref_spp = uint64_t(std::min(16.0 * spp_1pct, 4e6 / (cs * cs)));
-  CropResult ref = render_crop(*rs, cx, cy, cs, 101, std::max<uint64_t>(ref_spp, 64), threads);
-  CropResult test = render_crop(*rs, cx, cy, cs, 202, uint64_t(spp_1pct), threads);
-  j["crop"] = cs;
-  j["crop_ref_spp"] = ref.spp;
-  // The prediction for the crop's own pixels, from the same variance, against the measurement.
-  j["crop_rel_rmse_predicted"] = std::sqrt(mean_variance(full, cx, cy, cs) * spp / spp_1pct) / mean_radiance_in(full, cx, cy, cs);
-  j["crop_rel_rmse_measured"] = rmse_against(test.image, ref.image) / mean_radiance(ref.image);
+  j["load_average_1min"] = load_average();
+  if (!env_only) {
+    j["rounds"] = rounds;
+
+    // Throughput: `rounds` rounds of every measurement back to back. Rates: the best of the rounds;
+    // ratios and scalings: the median of each round's own, so that a burst of other work on a shared
+    // machine costs a round, not the figure, and neither side of a ratio gets a quieter moment.
+    Throughput best;
+    RenderStats mix;  // what the path tracer's rays are
+    Image full;
+    std::vector<double> ratio_cpu, ratio_wall, scaling, scaling_cpu, scaling_independent, efficiency;
+    for (int r = 0; r < rounds; ++r) {
+      // Raw Embree before and after the renders of the round: their mean is what the renders are
+      // compared with, under the same load.
+      double raw_wall[2], raw_cpu[2], pt_wall[3] = {0, 0, 0}, pt_cpu[3] = {0, 0, 0};
+      raw_embree_rays_per_second(*rs, 1000000, raw_wall[0], raw_cpu[0]);
+      for (int t : {1, 2}) {
+        Film film(RenderKey{cam.width, cam.height, 1, 0, spp}, 0, spp);
+        RenderJob job;
+        job.threads = t;
+        double c0 = thread_cpu_seconds(), p0 = process_cpu_seconds();
+        RenderStats st = render_film(*rs, film, job);
+        pt_cpu[t] = st.rays / (t == 1 ? thread_cpu_seconds() - c0 : process_cpu_seconds() - p0);
+        pt_wall[t] = st.rays / st.seconds;
+        if (t == 1) mix = st;
+        if (t == 2) {
+          best.seconds_2t = std::min(best.seconds_2t, st.seconds);
+          if (r == rounds - 1) full = film_image(film);
+        }
+      }
+      const double independent = independent_renders_rays_per_second(*rs, spp);
+      raw_embree_rays_per_second(*rs, 1000000, raw_wall[1], raw_cpu[1]);
+      best.raw_wall = std::max({best.raw_wall, raw_wall[0], raw_wall[1]});
+      best.raw_cpu = std::max({best.raw_cpu, raw_cpu[0], raw_cpu[1]});
+      best.pt_wall_1t = std::max(best.pt_wall_1t, pt_wall[1]);
+      best.pt_cpu_1t = std::max(best.pt_cpu_1t, pt_cpu[1]);
+      best.pt_wall_2t = std::max(best.pt_wall_2t, pt_wall[2]);
+      best.pt_cpu_2t = std::max(best.pt_cpu_2t, pt_cpu[2]);
+      best.independent = std::max(best.independent, independent);
+      ratio_cpu.push_back(pt_cpu[1] / (0.5 * (raw_cpu[0] + raw_cpu[1])));
+      ratio_wall.push_back(pt_wall[1] / (0.5 * (raw_wall[0] + raw_wall[1])));
+      scaling.push_back(pt_wall[2] / pt_wall[1]);
+      scaling_cpu.push_back(2.0 * pt_cpu[2] / pt_cpu[1]);
+      scaling_independent.push_back(independent / pt_wall[1]);
+      efficiency.push_back(pt_wall[2] / independent);
+    }
+    j["embree_rays_per_second"] = best.raw_wall;
+    j["embree_rays_per_cpu_second"] = best.raw_cpu;
+    j["pt_rays_per_second_1t"] = best.pt_wall_1t;
+    j["pt_rays_per_second_2t"] = best.pt_wall_2t;
+    j["pt_rays_per_cpu_second_1t"] = best.pt_cpu_1t;
+    // Ratios: the median over the rounds of each round's own (its measurements back to back).
+    j["pt_to_embree_ratio"] = median(ratio_cpu);  // CPU time: fair even when the machine is shared
+    j["pt_to_embree_ratio_wall"] = median(ratio_wall);
+    j["scaling_2t"] = median(scaling);
+    // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
+    // machine the wall-clock scaling above only shows how many cores the bench got.
+    j["scaling_2t_cpu_normalised"] = median(scaling_cpu);
+    // Two independent 1-thread renders at once (own films, own workers): what this machine gives two
+    // workers right now. The renderer's own loss is the gap between the two scalings.
+    j["independent_2x1t_rays_per_second"] = best.independent;
+    j["scaling_2x1t_independent"] = median(scaling_independent);
+    j["parallel_efficiency_2t"] = median(efficiency);
+    j["spp_bench"] = spp;
+    // The rays counted: camera rays (traced 16 to a packet; the AOV ray of every pixel included),
+    // bounce rays (one at a time) and shadow rays (occlusion, up to 4 to a packet from one point).
+    j["pt_rays_camera_fraction"] = double(mix.camera_rays) / mix.rays;
+    j["pt_rays_bounce_fraction"] = double(mix.rays - mix.camera_rays - mix.shadow_rays) / mix.rays;
+    j["pt_rays_shadow_fraction"] = double(mix.shadow_rays) / mix.rays;
+    j["scaling_2t"] = best.pt_wall_2t / best.pt_wall_1t;
+    // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
+    // machine the wall-clock scaling above only shows how many cores the bench got.
+    j["scaling_2t_cpu_normalised"] = 2.0 * best.pt_cpu_2t / best.pt_cpu_1t;
+    // Two independent 1-thread renders at once (own films, own workers): what this machine gives two
+    // workers right now. The renderer's own loss is the gap between the two scalings.
+    j["independent_2x1t_rays_per_second"] = best.independent;
+    j["scaling_2x1t_independent"] = best.independent / best.pt_wall_1t;
+    j["parallel_efficiency_2t"] = best.pt_wall_2t / best.independent;
+    j["spp_bench"] = spp;
+
+    // 1% relative RMSE: the variance of the pixel mean falls as 1/spp.
+    const double mean = mean_radiance(full), rel_mse = mean_variance(full) / (mean * mean);
+    const double spp_1pct = std::max(1.0, std::ceil(spp * rel_mse / 1e-4));
+    j["rel_rmse_at_bench_spp"] = std::sqrt(rel_mse);
+    j["spp_for_1pct"] = spp_1pct;
+    j["seconds_for_1pct"] = best.seconds_2t * spp_1pct / spp * 2.0 / threads;  // assumes linear scaling beyond 2
+    const uint64_t ref_spp = uint64_t(std::min(16.0 * spp_1pct, 4e6 / (cs * cs)));
+    CropResult ref = render_crop(*rs, cx, cy, cs, 101, std::max<uint64_t>(ref_spp, 64), threads);
+    CropResult test = render_crop(*rs, cx, cy, cs, 202, uint64_t(spp_1pct), threads);
+    j["crop"] = cs;
+    j["crop_ref_spp"] = ref.spp;
+    // The prediction for the crop's own pixels, from the same variance, against the measurement.
+    j["crop_rel_rmse_predicted"] = std::sqrt(mean_variance(full, cx, cy, cs) * spp / spp_1pct) / mean_radiance_in(full, cx, cy, cs);
+    j["crop_rel_rmse_measured"] = rmse_against(test.image, ref.image) / mean_radiance(ref.image);
+  }
 
   // Environment importance sampling + MIS against BSDF sampling alone and against cosine-only
   // sampling (the goal's baseline), the environment the only light: the scene's delta lights (the
   // scope light above all) would otherwise swamp how well the environment itself is estimated.
-  Scene env_only = scene;
-  env_only.lights.clear();
+  Scene env_scene = scene;
+  env_scene.lights.clear();
   RenderSettings with_is, bsdf_only, cosine_only;
+  with_is.max_depth = bsdf_only.max_depth = cosine_only.max_depth = env_depth;
   bsdf_only.env_sampling = false;
   cosine_only.env_sampling = false;
   cosine_only.cosine_only = true;
@@ -392,7 +401,7 @@ int run_bench(Args& args) {
   int k = 0;
   for (const RenderSettings& settings : {with_is, bsdf_only, cosine_only}) {
     auto& e = estimators[k++];
-    e = make_render_scene(env_only, rs->mesh, settings);
+    e = make_render_scene(env_scene, rs->mesh, settings);
     if (!env_file.empty()) {
       EnvironmentDesc d = scene.environment;
       d.kind = fs::is_directory(env_file) ? EnvironmentKind::kCube : EnvironmentKind::kEquirect;
@@ -402,6 +411,14 @@ int run_bench(Args& args) {
     } else if (scene.environment.kind == EnvironmentKind::kConstant) {
       e->env = std::make_unique<EnvironmentLight>(synthetic_environment(), scene.environment);
     }
+  }
+  {  // What the sampler's tables cost: built again from the same cube, timed (1 thread).
+    CubeMap cube = estimators[0]->env->cube();
+    const double c0 = thread_cpu_seconds();
+    EnvironmentLight again(std::move(cube), scene.environment);
+    j["env_sampler_build_cpu_seconds"] = thread_cpu_seconds() - c0;
+    j["env_sampler_mib"] = again.memory_bytes() / 1048576.0;
+    j["env_face_size"] = again.cube().size;
   }
   if (!env_file.empty()) j["env_source"] = env_file;
   else if (scene.environment.kind == EnvironmentKind::kConstant)
@@ -437,8 +454,8 @@ int run_bench(Args& args) {
       for (int i = 0; i < 256; ++i) {
         glm::vec3 wi;
         float pdf;
-        float ue = g.uniform(), u1 = g.uniform(), u2 = g.uniform();
-        if (!estimators[0]->env->sample(ue, u1, u2, wi, pdf)) continue;
+        float uc = g.uniform(), ue = g.uniform(), u1 = g.uniform(), u2 = g.uniform();
+        if (!estimators[0]->env->sample(n, uc, ue, u1, u2, wi, pdf)) continue;
         ++total;
         above += glm::dot(n, wi) > 0.0f;
       }
@@ -452,6 +469,7 @@ int run_bench(Args& args) {
   }
   j["env_ref_spp"] = env_ref.spp;
   j["env_equal_time_seconds"] = budget;
+  j["env_max_depth"] = env_depth;
   j["env_is_spp"] = timed[0].spp;
   j["env_bsdf_only_spp"] = timed[1].spp;
   j["env_cosine_only_spp"] = timed[2].spp;
@@ -470,7 +488,8 @@ int run_bench(Args& args) {
   return 0;
 }
 
-CommandRegistration reg{{"bench", "path tracer throughput, scaling, convergence and memory (one JSON line)", kUsage, {}, run_bench}};
+CommandRegistration reg{
+    {"bench", "path tracer throughput, scaling, convergence and memory (one JSON line)", kUsage, {"--env-only"}, run_bench}};
 
 }  // namespace
 

@@ -9,6 +9,8 @@
 #include <numeric>
 
 #include "bsdf.h"
+#include "color.h"
+#include "environment.h"
 #include "lights.h"
 #include "sampling.h"
 
@@ -16,7 +18,7 @@ namespace envmap {
 namespace {
 
 constexpr int kSamples = 1000000;
-constexpr int kCorrectSamplerTests = 16;  // the tests below that must pass
+constexpr int kCorrectSamplerTests = 22;  // the tests below that must pass
 const double kAlpha = 1.0 - std::pow(1.0 - 0.01, 1.0 / kCorrectSamplerTests);
 
 // Regularised upper incomplete gamma Q(a, x) (series below a + 1, Lentz continued fraction above).
@@ -207,35 +209,61 @@ TEST(Chi2, RejectsAWrongSampler) {
   EXPECT_LT(s.p_value, kAlpha);
 }
 
-// An 8x8 cube of random luminance with some black texels.
+// A cube of random colours, 15% of its texels black.
 CubeMap random_cube(int n, uint64_t seed) {
   CubeMap cube;
   cube.size = n;
   Rng g(seed, 5);
   for (auto& f : cube.faces) {
     f = Image(n, n, 3);
-    for (float& v : f.pixels) v = g.uniform() < 0.15f ? 0.0f : 4.0f * g.uniform() * g.uniform();
+    for (size_t t = 0; t < f.pixels.size(); t += 3) {
+      bool black = g.uniform() < 0.15f;
+      for (int c = 0; c < 3; ++c) f.pixels[t + c] = black ? 0.0f : 4.0f * g.uniform() * g.uniform();
+    }
   }
   return cube;
 }
 
-TEST(Chi2, EnvironmentSampler) {
-  const int n = 8, sub = 2, side = n * sub;  // 2x2 bins per texel
-  EnvironmentDesc desc;
-  EnvironmentLight env(random_cube(n, 11), desc);
-  std::vector<double> obs(6 * side * side, 0.0), exp(obs.size(), 0.0);
-  Rng g(12, 1);
+// Shading normals to condition the environment sampler on: a face centre, a cube corner (where
+// normal bins meet), a bin edge and a generic direction.
+const glm::vec3 kNormals[] = {{0, 1, 0}, glm::normalize(glm::vec3(1, 1, 1)), glm::normalize(glm::vec3(0.25f, -1, 0.5f)),
+                              glm::normalize(glm::vec3(-0.6f, 0.3f, 0.74f))};
+
+// Samples of `sample_normal`'s distribution binned per block of the sampling grid (world directions
+// taken back to the map's frame), against `pdf_normal`'s pdf integrated over each block. The pdf
+// over the Jacobian (1 + u^2 + v^2)^(3/2) is constant in a block, so 3x3 Gauss-Legendre is exact.
+Chi2 run_environment_test(const EnvironmentLight& env, const EnvironmentDesc& desc, const glm::vec3& sample_normal,
+                          const glm::vec3& pdf_normal, uint64_t seed, int* edge_round_off) {
+  const int side = env.grid_size();
+  std::vector<double> obs(6 * side * side + 1, 0.0), exp(obs.size(), 0.0);
+  Rng g(seed, 1);
   for (int k = 0; k < kSamples; ++k) {
     glm::vec3 d;
     float pdf;
-    if (!env.sample(g.uniform(), g.uniform(), g.uniform(), d, pdf)) continue;
+    float a = g.uniform(), b = g.uniform(), c = g.uniform(), e = g.uniform();
+    if (!env.sample(sample_normal, a, b, c, e, d, pdf)) {
+      obs.back() += 1;
+      continue;
+    }
     int f;
     float u, v;
-    cube_face_uv(d, f, u, v);
+    cube_face_uv(environment_lookup_direction(desc, d), f, u, v);
     int x = std::clamp(int((u + 1) * 0.5f * side), 0, side - 1), y = std::clamp(int((v + 1) * 0.5f * side), 0, side - 1);
+    // A direction within float round-off of a block edge can project into the neighbour (once in
+    // ~1e6 here): where that neighbour has no density it is counted apart, not as a failure.
+    auto near_edge = [&](float t) {
+      float s = (t + 1) * 0.5f * side;
+      return std::abs(s - std::round(s)) < 1e-5f;
+    };
+    if (sample_normal == pdf_normal && env.pdf(pdf_normal, d) == 0 && (near_edge(u) || near_edge(v))) {
+      ++*edge_round_off;
+      continue;
+    }
     obs[(f * side + y) * side + x] += 1;
   }
-  // Expected: the pdf integrated over each bin, d omega = du dv / (1 + u^2 + v^2)^(3/2).
+  EnvironmentDesc back;
+  back.rotation_deg = -desc.rotation_deg;
+  double total = 0;
   for (int f = 0; f < 6; ++f)
     for (int y = 0; y < side; ++y)
       for (int x = 0; x < side; ++x) {
@@ -244,50 +272,138 @@ TEST(Chi2, EnvironmentSampler) {
           for (int b = 0; b < 3; ++b) {
             double u = -1 + (x + 0.5) * h + 0.5 * h * kGaussX[a], v = -1 + (y + 0.5) * h + 0.5 * h * kGaussX[b];
             double r2 = 1 + u * u + v * v;
-            glm::vec3 d = glm::normalize(cube_direction(f, float(u), float(v)));
-            acc += kGaussW[a] * kGaussW[b] * env.pdf(d) / (r2 * std::sqrt(r2));
+            glm::vec3 d = environment_lookup_direction(back, glm::normalize(cube_direction(f, float(u), float(v))));
+            acc += kGaussW[a] * kGaussW[b] * env.pdf(pdf_normal, d) / (r2 * std::sqrt(r2));
           }
         exp[(f * side + y) * side + x] = acc * 0.25 * h * h * kSamples;
+        total += exp[(f * side + y) * side + x];
       }
-  Chi2 r = chi2(obs, exp);
-  std::printf("environment: chi2 %.1f dof %d p %.4f\n", r.statistic, r.dof, r.p_value);
-  EXPECT_GT(r.p_value, kAlpha);
+  exp.back() = std::max(0.0, kSamples - total);
+  return chi2(obs, exp);
 }
 
-TEST(EnvironmentPdf, IntegratesToOneOverTheSphere) {
+TEST(Chi2, EnvironmentSamplerForAShadingNormal) {
+  // 32 px: cells of 2 x 2 texels, so both the cell and the texel choice are tested.
+  int k = 0;
+  {  // 256 px: blocks of 2 x 2 texels in the sampling grid, cells of 8 x 8 blocks
+    EnvironmentDesc desc;
+    EnvironmentLight env(random_cube(256, 13), desc);
+    ASSERT_EQ(env.grid_size(), 128);
+    int edge = 0;
+    Chi2 r = run_environment_test(env, desc, kNormals[3], kNormals[3], 59, &edge);
+    std::printf("environment 256 px, normal 3: chi2 %.1f dof %d p %.4f (%d on block edges)\n", r.statistic, r.dof, r.p_value, edge);
+    EXPECT_GT(r.p_value, kAlpha);
+    EXPECT_LE(edge, 10);
+  }
+  for (float rotation : {0.0f, 30.0f})
+    for (const glm::vec3& n : {kNormals[0], kNormals[1], kNormals[2], kNormals[3]}) {
+      if (rotation != 0.0f && k % 2) {  // the rotated map: two of the normals are enough
+        ++k;
+        continue;
+      }
+      EnvironmentDesc desc;
+      desc.rotation_deg = rotation;
+      EnvironmentLight env(random_cube(32, 11), desc);
+      int edge = 0;
+      Chi2 r = run_environment_test(env, desc, n, n, 60 + k++, &edge);
+      std::printf("environment, normal (%.2f %.2f %.2f), rotation %.0f: chi2 %.1f dof %d p %.4f (%d on block edges)\n", n.x,
+                  n.y, n.z, rotation, r.statistic, r.dof, r.p_value, edge);
+      EXPECT_LE(edge, 10);
+      EXPECT_GT(r.p_value, kAlpha) << "normal " << n.x << " " << n.y << " " << n.z << " rotation " << rotation;
+    }
+}
+
+// The test must see a pdf taken from the wrong normal bin: samples for one normal judged against
+// the pdf of a normal 20 degrees away, in the next bin (the face-centre bin reaches 14 degrees).
+TEST(Chi2, EnvironmentRejectsThePdfOfAnotherBin) {
+  EnvironmentDesc desc;
+  EnvironmentLight env(random_cube(32, 11), desc);
+  const float t = 20 * kPi / 180;
+  int edge = 0;
+  Chi2 r = run_environment_test(env, desc, glm::vec3(0, 1, 0), glm::vec3(std::sin(t), std::cos(t), 0), 71, &edge);
+  std::printf("environment, pdf of the neighbouring bin: chi2 %.1f dof %d p %.3g\n", r.statistic, r.dof, r.p_value);
+  EXPECT_LT(r.p_value, kAlpha);
+}
+
+TEST(EnvironmentPdf, IntegratesToOneOverTheSphereForEachNormal) {
   EnvironmentDesc desc;
   desc.rotation_deg = 30;  // the rotation must not break normalisation
-  EnvironmentLight env(random_cube(8, 21), desc);
-  // Midpoint rule in (cos theta, phi), independent of the cube parameterisation.
-  const int nc = 1000, np = 2000;
-  double sum = 0;
-  for (int i = 0; i < nc; ++i)
-    for (int j = 0; j < np; ++j) sum += env.pdf(sphere_dir(-1 + 2.0 * (i + 0.5) / nc, 2 * M_PI * (j + 0.5) / np));
-  double integral = sum * (2.0 / nc) * (2 * M_PI / np);
-  std::printf("integral of the environment pdf: %.5f\n", integral);
-  EXPECT_NEAR(integral, 1.0, 2e-3);
-  // Samples report the pdf of their direction, and carry the rotated radiance.
-  Rng g(3, 3);
-  for (int k = 0; k < 1000; ++k) {
-    glm::vec3 d;
-    float pdf;
-    ASSERT_TRUE(env.sample(g.uniform(), g.uniform(), g.uniform(), d, pdf));
-    EXPECT_FLOAT_EQ(pdf, env.pdf(d));
-    EXPECT_GT(pdf, 0.0f);
+  for (int size : {8, 40}) {  // 40: cells of unequal size (texels 2 and 3 to a cell edge)
+    EnvironmentLight env(random_cube(size, 21), desc);
+    for (const glm::vec3& n : kNormals) {
+      // Midpoint rule in (cos theta, phi), independent of the cube parameterisation.
+      const int nc = 1000, np = 2000;
+      double sum = 0;
+      for (int i = 0; i < nc; ++i)
+        for (int j = 0; j < np; ++j) sum += env.pdf(n, sphere_dir(-1 + 2.0 * (i + 0.5) / nc, 2 * M_PI * (j + 0.5) / np));
+      double integral = sum * (2.0 / nc) * (2 * M_PI / np);
+      std::printf("cube %d, normal (%.2f %.2f %.2f): integral of the environment pdf %.5f\n", size, n.x, n.y, n.z, integral);
+      EXPECT_NEAR(integral, 1.0, 2e-3) << "cube " << size << " normal " << n.x << " " << n.y << " " << n.z;
+      // Samples report the pdf of their direction for that normal.
+      Rng g(3, 3);
+      for (int k = 0; k < 1000; ++k) {
+        glm::vec3 d;
+        float pdf;
+        ASSERT_TRUE(env.sample(n, g.uniform(), g.uniform(), g.uniform(), g.uniform(), d, pdf));
+        // The same formula; only the direction's float round trip through the cube differs.
+        EXPECT_NEAR(pdf, env.pdf(n, d), 1e-5f * pdf);
+        EXPECT_GT(pdf, 0.0f);
+      }
+    }
   }
 }
 
+// The bins' cosine is a bound, so the sampler alone covers its integrand: every direction above a
+// normal's horizon on a texel with light has a non-zero pdf for that normal. And most samples land
+// above the horizon (the luminance-only sampler put about half below it for any normal).
+TEST(EnvironmentPdf, CoversTheLitHemisphereOfEveryNormal) {
+  EnvironmentDesc desc;
+  desc.rotation_deg = 50;
+  EnvironmentLight env(random_cube(32, 41), desc);
+  Rng g(8, 8);
+  int checked = 0, above = 0, drawn = 0;
+  for (int k = 0; k < 200000; ++k) {
+    glm::vec3 n = sphere_dir(2 * g.uniform() - 1, 2 * M_PI * g.uniform());
+    glm::vec3 w = sphere_dir(2 * g.uniform() - 1, 2 * M_PI * g.uniform());
+    if (glm::dot(n, w) <= 1e-4f) continue;
+    int f;
+    float u, v;
+    cube_face_uv(environment_lookup_direction(desc, w), f, u, v);
+    int x = std::clamp(int((u + 1) * 16), 0, 31), y = std::clamp(int((v + 1) * 16), 0, 31);
+    if (!(luminance(env.cube().texel(f, x, y)) > 0.0f)) continue;
+    ++checked;
+    ASSERT_GT(env.pdf(n, w), 0.0f) << "normal " << n.x << " " << n.y << " " << n.z << ", direction " << w.x << " " << w.y << " " << w.z;
+    glm::vec3 d;
+    float pdf;
+    if (env.sample(n, g.uniform(), g.uniform(), g.uniform(), g.uniform(), d, pdf)) {
+      ++drawn;
+      above += glm::dot(n, d) > 0.0f;
+    }
+  }
+  std::printf("%d lit directions checked; %.1f%% of the samples above the horizon\n", checked, 100.0 * above / drawn);
+  EXPECT_GT(checked, 50000);
+  EXPECT_GT(double(above) / drawn, 0.85);
+}
+
+// Over every direction, for a normal and a view: the two strategies' weights sum to 1, also where
+// the environment's pdf for that normal is zero (below the bin's reach) and BSDF sampling is alone.
 TEST(Mis, PowerHeuristicWeightsSumToOne) {
   EnvironmentLight env(random_cube(8, 31), EnvironmentDesc{});
   TissueBsdf bsdf(glm::vec3(0.6f, 0.3f, 0.2f), 0.15f, 1.38f);
   glm::vec3 v = view_at(35);
   Rng g(4, 4);
-  for (int k = 0; k < 10000; ++k) {
-    glm::vec3 d = glm::normalize(glm::vec3(g.uniform() - 0.5f, g.uniform() - 0.5f, g.uniform()));
-    float pe = env.pdf(d), pb = bsdf.pdf(v, d);
-    if (pe == 0 && pb == 0) continue;
-    EXPECT_NEAR(power_heuristic(pe, pb) + power_heuristic(pb, pe), 1.0f, 1e-6f);
+  int env_zero = 0;
+  for (const glm::vec3& n : kNormals) {
+    const Frame frame(n);
+    for (int k = 0; k < 10000; ++k) {
+      glm::vec3 local = glm::normalize(glm::vec3(g.uniform() - 0.5f, g.uniform() - 0.5f, g.uniform()));
+      float pe = env.pdf(n, frame.to_world(local)), pb = bsdf.pdf(v, local);
+      if (pe == 0 && pb == 0) continue;
+      env_zero += pe == 0;
+      EXPECT_NEAR(power_heuristic(pe, pb) + power_heuristic(pb, pe), 1.0f, 1e-6f);
+    }
   }
+  EXPECT_GT(env_zero, 0);  // the case where BSDF sampling alone covers a direction did occur
   EXPECT_EQ(power_heuristic(0.0f, 2.0f), 0.0f);
   EXPECT_EQ(power_heuristic(2.0f, 0.0f), 1.0f);
 }

@@ -1,6 +1,7 @@
 // pbrt-style furnaces: closed or convex scenes whose every pixel has a known value.
 #include <gtest/gtest.h>
 
+#include "cubemap.h"
 #include "image.h"
 #include "renderer.h"
 #include "scene.h"
@@ -45,6 +46,29 @@ void check_furnace(const Rendered& r, double expected, const char* what) {
   EXPECT_NEAR(mean, expected, 0.005) << what;
   EXPECT_LT(worst, 6.0) << what;
   EXPECT_EQ(r.film.rejected, 0u) << what;
+}
+
+// Two unbiased estimators of one image, pixel by pixel: the largest difference in units of their
+// joint standard error, the image means, and the means' difference in its own standard errors.
+struct Agreement {
+  double worst = 0.0, mean_a = 0.0, mean_b = 0.0, z_mean = 0.0;
+};
+Agreement agreement(const Image& a, const Image& b) {
+  Agreement r;
+  double var_sum = 0.0;
+  const int n = a.width * a.height * 3;
+  for (int y = 0; y < a.height; ++y)
+    for (int x = 0; x < a.width; ++x)
+      for (int c = 0; c < 3; ++c) {
+        double va = a.at(x, y, c), vb = b.at(x, y, c);
+        double var = a.at(x, y, 10 + c) + b.at(x, y, 10 + c);
+        r.worst = std::max(r.worst, std::abs(va - vb) / (std::sqrt(var) + 1e-4));
+        r.mean_a += va / n;
+        r.mean_b += vb / n;
+        var_sum += var;
+      }
+  r.z_mean = std::abs(r.mean_a - r.mean_b) * n / std::sqrt(var_sum);  // pixels are independent
+  return r;
 }
 
 class Furnace : public ::testing::Test {
@@ -102,20 +126,46 @@ TEST_F(Furnace, CosineOnlySamplingAgreesWithFullSampling) {
   cosine.env_sampling = false;
   cosine.cosine_only = true;
   Rendered full = render_scene(f, 1024, 8), cos = render_scene(f, 1024, 8, 2, cosine);
-  double worst = 0.0, sum_full = 0.0, sum_cos = 0.0;
-  for (int y = 0; y < 16; ++y)
-    for (int x = 0; x < 16; ++x)
-      for (int c = 0; c < 3; ++c) {
-        double a = full.image.at(x, y, c), b = cos.image.at(x, y, c);
-        double se = std::sqrt(full.image.at(x, y, 10 + c) + cos.image.at(x, y, 10 + c));
-        worst = std::max(worst, std::abs(a - b) / (se + 1e-4));
-        sum_full += a;
-        sum_cos += b;
-      }
-  std::printf("cosine-only vs full sampling: means %.5f %.5f, worst pixel %.2f sigma\n", sum_full / 768, sum_cos / 768, worst);
-  EXPECT_LT(worst, 6.0);
-  EXPECT_NEAR(sum_cos / 768, sum_full / 768, 0.005);
+  Agreement r = agreement(full.image, cos.image);
+  std::printf("cosine-only vs full sampling: means %.5f %.5f, worst pixel %.2f sigma\n", r.mean_a, r.mean_b, r.worst);
+  EXPECT_LT(r.worst, 6.0);
+  EXPECT_NEAR(r.mean_b, r.mean_a, 0.005);
   EXPECT_EQ(cos.film.rejected, 0u);
+}
+
+// The environment sampled for the shading normal (its pdf zero below the reach of the normal's
+// bin and on black texels, where bilinear filtering still gives light) + BSDF sampling by MIS is
+// unbiased: on a coated sphere in a high-contrast map, rotated, it agrees pixel by pixel with BSDF
+// sampling alone within their joint standard error.
+TEST_F(Furnace, NormalBinnedEnvironmentSamplingAgreesWithBsdfSampling) {
+  CubeMap cube;
+  cube.size = 16;
+  Rng g(5, 5);
+  const glm::vec3 spot = glm::normalize(glm::vec3(0.5f, 1.0f, -0.2f));
+  for (int f = 0; f < 6; ++f) {
+    cube.faces[f] = Image(16, 16, 3);
+    for (int y = 0; y < 16; ++y)
+      for (int x = 0; x < 16; ++x) {
+        bool bright = glm::dot(cube_texel_direction(f, x, y, 16), spot) > 0.95f;
+        float l = bright ? 20.0f : g.uniform() < 0.3f ? 0.0f : 0.5f * g.uniform();
+        cube.faces[f].set_rgb(x, y, glm::vec3(l, 0.8f * l, 0.6f * l));
+      }
+  }
+  std::filesystem::create_directories(dir_ / "cube");
+  save_cubemap(dir_ / "cube", cube, false);
+  auto f = scene("binned.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16,
+                                           "{\"base_color\": [0.6, 0.4, 0.3], \"roughness\": 0.15, \"ior\": 1.38}", "[]",
+                                           "{\"cube\": \"cube\", \"rotation_deg\": 40}"));
+  RenderSettings bsdf_only;
+  bsdf_only.env_sampling = false;
+  Rendered full = render_scene(f, 1024, 8), bsdf = render_scene(f, 1024, 8, 2, bsdf_only);
+  Agreement r = agreement(full.image, bsdf.image);
+  std::printf("binned environment sampling vs BSDF sampling: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n",
+              r.mean_a, r.mean_b, r.z_mean, r.worst);
+  EXPECT_LT(r.worst, 6.0);
+  EXPECT_LT(r.z_mean, 5.0);  // the image means differ by less than 5 standard errors of their difference
+  EXPECT_EQ(full.film.rejected, 0u);
+  EXPECT_EQ(bsdf.film.rejected, 0u);
 }
 
 // The same furnace lit by an equirect file (resampled to a cube by core), rotated: still 1.

@@ -164,6 +164,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
   const bool env_nee = rs.settings.env_sampling;
   glm::vec3 L(0.0f), beta(1.0f), o = origin, d = direction;
   float prev_pdf = 0.0f;  // solid-angle pdf of the BSDF sample that made the current ray
+  glm::vec3 prev_normal(0.0f);  // and the shading normal it left: the environment pdf depends on it
   for (int depth = 0;;) {
     Hit hit;
     bool found;
@@ -176,7 +177,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
       found = rs.tracer->intersect(o, d, 0.0f, kInf, hit);
     }
     if (!found) {
-      float w = (depth == 0 || !env_nee) ? 1.0f : power_heuristic(prev_pdf, env.pdf(d));
+      float w = (depth == 0 || !env_nee) ? 1.0f : power_heuristic(prev_pdf, env.pdf(prev_normal, d));
       L += beta * env.radiance(d) * w;
       break;
     }
@@ -224,11 +225,11 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
       if (pending == 4) flush();
     }
 
-    // The environment: light sampling weighted against BSDF sampling.
-    float ue = rng.uniform(), u1 = rng.uniform(), u2 = rng.uniform();
+    // The environment, sampled for the shading normal: light sampling weighted against BSDF sampling.
+    float uc = rng.uniform(), ue = rng.uniform(), u1 = rng.uniform(), u2 = rng.uniform();
     glm::vec3 wi;
     float pe;
-    if (env_nee && env.sample(ue, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {
+    if (env_nee && env.sample(s.ns, uc, ue, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {
       glm::vec3 wl = frame.to_local(wi);
       glm::vec3 f = bsdf.eval(wo, wl);
       if (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) {
@@ -251,6 +252,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     if (glm::dot(s.ng, next) <= 0.0f) break;  // the shading normal let it through the surface
     beta *= bs.weight;
     prev_pdf = bs.pdf;
+    prev_normal = s.ns;
     o = po;
     d = next;
     if (depth >= 3) {

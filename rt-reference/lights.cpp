@@ -10,52 +10,137 @@
 
 namespace envmap {
 
+namespace {
+
+// Angular radius of a square of a cube face about the direction of its centre: the largest angle
+// to its corners (the angle from a point is quasi-convex on the face plane, so a corner attains it).
+float square_radius(int face, float u0, float v0, float u1, float v1, glm::vec3& centre) {
+  centre = glm::normalize(cube_direction(face, 0.5f * (u0 + u1), 0.5f * (v0 + v1)));
+  float min_cos = 1.0f;
+  for (float u : {u0, u1})
+    for (float v : {v0, v1}) min_cos = std::min(min_cos, glm::dot(centre, glm::normalize(cube_direction(face, u, v))));
+  return std::acos(std::clamp(min_cos, -1.0f, 1.0f));
+}
+
+}  // namespace
+
 EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : cube_(std::move(cube)) {
   to_env_.rotation_deg = desc.rotation_deg;
   to_world_.rotation_deg = -desc.rotation_deg;
-  const int n = cube_.size;
   // Negative texels (ringing in a resampled map) are not light: clamp them once here.
   for (auto& f : cube_.faces)
     for (float& v : f.pixels) v = std::max(v, 0.0f);
-  std::vector<double> w(size_t(6) * n * n);
+  // The sampling grid: blocks of k x k texels, k the largest divisor of the face size up to
+  // size / kSampleFace.
+  int k = std::max(1, cube_.size / kSampleFace);
+  while (cube_.size % k) --k;
+  const int n = cube_.size / k, c = std::min(kCells, n);
+  grid_ = n;
+  cells_per_edge_ = c;
+  cell_of_column_.resize(n);
+  for (int i = 0; i < c; ++i)
+    for (int x = i * n / c; x < (i + 1) * n / c; ++x) cell_of_column_[x] = i;
+  // Cells: their blocks' distribution, power, and the direction and angular radius they span.
+  std::vector<double> power;
+  std::vector<glm::vec3> centre;
+  std::vector<float> radius;
   for (int f = 0; f < 6; ++f)
-    for (int y = 0; y < n; ++y)
-      for (int x = 0; x < n; ++x)
-        w[(size_t(f) * n + y) * n + x] = double(luminance(cube_.texel(f, x, y))) * cube_texel_solid_angle(x, y, n);
-  texels_ = Distribution(w);
+    for (int cy = 0; cy < c; ++cy)
+      for (int cx = 0; cx < c; ++cx) {
+        Cell cell{f, cx * n / c, cy * n / c, (cx + 1) * n / c, (cy + 1) * n / c, {}};
+        std::vector<double> w;
+        for (int y = cell.y0; y < cell.y1; ++y)
+          for (int x = cell.x0; x < cell.x1; ++x) {  // a block's power: its texels' luminance x solid angle
+            double p = 0.0;
+            for (int ty = y * k; ty < (y + 1) * k; ++ty)
+              for (int tx = x * k; tx < (x + 1) * k; ++tx)
+                p += double(luminance(cube_.texel(f, tx, ty))) * cube_texel_solid_angle(tx, ty, cube_.size);
+            w.push_back(p);
+          }
+        cell.blocks = Distribution(w);
+        power.push_back(cell.blocks.total());
+        glm::vec3 d;
+        radius.push_back(square_radius(f, 2.0f * cell.x0 / n - 1, 2.0f * cell.y0 / n - 1, 2.0f * cell.x1 / n - 1,
+                                       2.0f * cell.y1 / n - 1, d));
+        centre.push_back(d);
+        cells_.push_back(std::move(cell));
+      }
+  // Normal bins: cell power x the largest max(0, n.w) over the bin's normals and the cell's
+  // directions, cos(max(0, angle between centres - both radii)) by the triangle inequality.
+  const int b = kNormalBins;
+  std::vector<double> w(cells_.size());
+  for (int f = 0; f < 6; ++f)
+    for (int by = 0; by < b; ++by)
+      for (int bx = 0; bx < b; ++bx) {
+        glm::vec3 nb;
+        float rb = square_radius(f, 2.0f * bx / b - 1, 2.0f * by / b - 1, 2.0f * (bx + 1) / b - 1, 2.0f * (by + 1) / b - 1, nb);
+        for (size_t i = 0; i < cells_.size(); ++i) {
+          float angle = std::acos(std::clamp(glm::dot(nb, centre[i]), -1.0f, 1.0f)) - rb - radius[i];
+          w[i] = angle >= 0.5f * kPi ? 0.0 : power[i] * std::cos(std::max(angle, 0.0f));
+        }
+        bins_.emplace_back(w);
+      }
 }
 
 glm::vec3 EnvironmentLight::radiance(const glm::vec3& world_dir) const {
   return cube_.sample(environment_lookup_direction(to_env_, world_dir));
 }
 
-bool EnvironmentLight::sample(float u_texel, float u1, float u2, glm::vec3& world_dir, float& pdf_out) const {
-  if (texels_.empty()) return false;
-  const int n = cube_.size;
-  size_t i = texels_.sample(u_texel);
-  int f = int(i / (size_t(n) * n)), y = int(i / n % n), x = int(i % n);
-  // Uniform in the texel's (u, v) square; the Jacobian to solid angle is (1 + u^2 + v^2)^(3/2).
-  float u = 2.0f * (x + u1) / n - 1.0f, v = 2.0f * (y + u2) / n - 1.0f;
-  glm::vec3 d = glm::normalize(cube_direction(f, u, v));
-  world_dir = environment_lookup_direction(to_world_, d);
-  // The density of this very sample, from its texel and (u, v): pdf(world_dir)'s formula without
-  // projecting the direction back onto the cube.
+int EnvironmentLight::bin_of(const glm::vec3& world_normal) const {
+  int f;
+  float u, v;
+  cube_face_uv(environment_lookup_direction(to_env_, world_normal), f, u, v);
+  const int b = kNormalBins;
+  int x = std::clamp(int((u + 1.0f) * 0.5f * b), 0, b - 1), y = std::clamp(int((v + 1.0f) * 0.5f * b), 0, b - 1);
+  return (f * b + y) * b + x;
+}
+
+// Probability p of a block of the sampling grid -> solid-angle density at (u, v) in it: the Jacobian is (1 + u^2 + v^2)^(3/2).
+float EnvironmentLight::texel_pdf(double p, float u, float v) const {
+  const int n = grid_;
   double texel_area = 4.0 / (double(n) * n), r2 = 1.0 + double(u) * u + double(v) * v;
-  pdf_out = float(texels_.probability(i) / texel_area * r2 * std::sqrt(r2));
+  return float(p / texel_area * r2 * std::sqrt(r2));
+}
+
+bool EnvironmentLight::sample(const glm::vec3& normal, float u_cell, float u_block, float u1, float u2,
+                              glm::vec3& world_dir, float& pdf_out) const {
+  const Distribution& bin = bins_[bin_of(normal)];
+  if (bin.empty()) return false;
+  const size_t ci = bin.sample(u_cell);
+  const Cell& cell = cells_[ci];
+  const size_t t = cell.blocks.sample(u_block);
+  const int n = grid_, width = cell.x1 - cell.x0;
+  const int x = cell.x0 + int(t % width), y = cell.y0 + int(t / width);
+  // Uniform in the texel's (u, v) square, in double: x + u1 in float keeps only 24 bits in all, and
+  // rounded up to the next texel's edge once in 2^16 draws on a 512 px face.
+  float u = float(2.0 * (x + double(u1)) / n - 1.0), v = float(2.0 * (y + double(u2)) / n - 1.0);
+  world_dir = environment_lookup_direction(to_world_, glm::normalize(cube_direction(cell.face, u, v)));
+  // The density of this very sample, from its texel and (u, v): pdf()'s formula without projecting
+  // the direction back onto the cube.
+  pdf_out = texel_pdf(bin.probability(ci) * cell.blocks.probability(t), u, v);
   return pdf_out > 0.0f;
 }
 
-float EnvironmentLight::pdf(const glm::vec3& world_dir) const {
-  if (texels_.empty()) return 0.0f;
-  const int n = cube_.size;
+float EnvironmentLight::pdf(const glm::vec3& normal, const glm::vec3& world_dir) const {
+  const Distribution& bin = bins_[bin_of(normal)];
+  if (bin.empty()) return 0.0f;
+  const int n = grid_, c = cells_per_edge_;
   int f;
   float u, v;
   cube_face_uv(environment_lookup_direction(to_env_, world_dir), f, u, v);
   int x = std::clamp(int((u + 1.0f) * 0.5f * n), 0, n - 1), y = std::clamp(int((v + 1.0f) * 0.5f * n), 0, n - 1);
-  double p = texels_.probability((size_t(f) * n + y) * n + x);
-  double texel_area = 4.0 / (double(n) * n);
-  double r2 = 1.0 + double(u) * u + double(v) * v;
-  return float(p / texel_area * r2 * std::sqrt(r2));
+  const size_t ci = (size_t(f) * c + cell_of_column_[y]) * c + cell_of_column_[x];
+  const double p_cell = bin.probability(ci);
+  if (!(p_cell > 0.0)) return 0.0f;
+  const Cell& cell = cells_[ci];
+  return texel_pdf(p_cell * cell.blocks.probability(size_t(y - cell.y0) * (cell.x1 - cell.x0) + (x - cell.x0)), u, v);
+}
+
+size_t EnvironmentLight::memory_bytes() const {
+  size_t bytes = cell_of_column_.capacity() * sizeof(int);
+  for (const Cell& c : cells_) bytes += sizeof(Cell) + c.blocks.memory_bytes();
+  for (const Distribution& d : bins_) bytes += sizeof(Distribution) + d.memory_bytes();
+  return bytes;
 }
 
 std::vector<DeltaLight> delta_lights(const Scene& scene) {

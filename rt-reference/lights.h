@@ -1,6 +1,6 @@
 #pragma once
-// The emitters: the environment as an infinitely distant light, importance-sampled by texel
-// luminance times solid angle, and the delta lights (point, spot, scope) of the scene.
+// The emitters: the environment as an infinitely distant light, importance-sampled for a shading
+// normal, and the delta lights (point, spot, scope) of the scene.
 #include <vector>
 
 #include <glm/vec3.hpp>
@@ -11,21 +11,48 @@
 
 namespace envmap {
 
+// The environment, sampled for a shading normal n roughly in proportion to L(w) max(0, n.w), the
+// integrand of diffuse direct lighting: a sampler by luminance alone spends most samples below the
+// horizon when the bright part of the map is behind the surface. Normals are quantised to the bins
+// of a small cube (kNormalBins per face edge); each bin holds a distribution over coarse cells of
+// the map (kCells per face edge): cell power (luminance x solid angle) times the largest clamped
+// cosine any normal of the bin can have with any direction of the cell, a bound, so every direction
+// that can light a normal of the bin has a non-zero pdf. Within a cell a block of the sampling grid
+// (texels, or k x k of them on faces over kSampleFace: the tables then stay in cache) is chosen by
+// its power, and a point uniformly in its (u, v) square. pdf(n, w) is exact for that distribution:
+// P(cell | bin of n) P(block | cell) / (2/G)^2 (1 + u^2 + v^2)^(3/2), G blocks to a face edge.
 class EnvironmentLight {
  public:
+  static constexpr int kNormalBins = 8, kCells = 16, kSampleFace = 128;
+
   // `cube` already carries the scene's intensity (load_environment); desc gives the rotation.
   EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc);
 
   glm::vec3 radiance(const glm::vec3& world_dir) const;
-  // A world direction with probability density pdf (solid angle). False when the map is black.
-  bool sample(float u_texel, float u1, float u2, glm::vec3& world_dir, float& pdf) const;
-  float pdf(const glm::vec3& world_dir) const;
+  // A world direction for the (unit, world) shading normal, with its solid-angle pdf given that
+  // normal. False when nothing of the map can light that normal.
+  bool sample(const glm::vec3& normal, float u_cell, float u_block, float u1, float u2, glm::vec3& world_dir,
+              float& pdf) const;
+  float pdf(const glm::vec3& normal, const glm::vec3& world_dir) const;
   const CubeMap& cube() const { return cube_; }
+  int grid_size() const { return grid_; }  // blocks of the sampling grid to a face edge
+  size_t memory_bytes() const;  // the sampling tables
 
  private:
+  struct Cell {
+    int face, x0, y0, x1, y1;  // blocks [x0, x1) x [y0, y1) of the sampling grid
+    Distribution blocks;       // row-major within the cell
+  };
+  int bin_of(const glm::vec3& world_normal) const;
+  float texel_pdf(double p, float u, float v) const;
+
   CubeMap cube_;
   EnvironmentDesc to_env_, to_world_;  // rotations: world -> environment frame, and back
-  Distribution texels_;                // face-major, then row, then column
+  int grid_ = 0;                       // blocks of the sampling grid to a face edge
+  int cells_per_edge_ = 0;             // min(kCells, grid_)
+  std::vector<int> cell_of_column_;    // block column (or row) -> cell column (or row)
+  std::vector<Cell> cells_;            // face-major, then row, then column
+  std::vector<Distribution> bins_;     // per normal bin (face-major): P(cell | bin)
 };
 
 // A delta light as seen from a surface point.

@@ -87,6 +87,7 @@ class Distribution {
   size_t sample(float u) const;
   double probability(size_t i) const { return (cdf_[i + 1] - cdf_[i]); }
   double total() const { return total_; }
+  size_t memory_bytes() const { return cdf_.capacity() * sizeof(double) + guide_.capacity() * sizeof(uint32_t); }
 
  private:
   size_t search(double u, size_t lo, size_t hi) const;  // the index for u, known to be in [lo, hi]
