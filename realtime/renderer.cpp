@@ -195,6 +195,26 @@ Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.a
     prefiltered_ = Texture::from_cube_levels(data.ibl->prefiltered);
     dfg_ = Texture::from_image(data.ibl->dfg, false, true);
   }
+  {
+    // Per triangle, per corner: (position, ao), (normal, u), (v, 0, 0, 0), for ibl_deferred.frag.
+    const Mesh& m = data.mesh;
+    std::vector<float> corners;
+    corners.reserve(m.triangle_count() * 36);
+    for (const auto& t : m.triangles)
+      for (uint32_t i : {t.x, t.y, t.z}) {
+        const glm::vec3 &p = m.positions[i], &n = m.normals[i];
+        glm::vec2 uv = m.uvs.empty() ? glm::vec2(0.0f) : m.uvs[i];
+        corners.insert(corners.end(), {p.x, p.y, p.z, data.ao.empty() ? 1.0f : data.ao[i], n.x, n.y, n.z, uv.x, uv.y, 0, 0, 0});
+      }
+    glGenBuffers(1, &triangle_buffer_);
+    glBindBuffer(GL_TEXTURE_BUFFER, triangle_buffer_);
+    glBufferData(GL_TEXTURE_BUFFER, GLsizeiptr(corners.size() * sizeof(float)), corners.data(), GL_STATIC_DRAW);
+    glGenTextures(1, &triangle_texture_);
+    glBindTexture(GL_TEXTURE_BUFFER, triangle_texture_);
+    glTexBuffer(GL_TEXTURE_BUFFER, GL_RGBA32F, triangle_buffer_);
+    glBindTexture(GL_TEXTURE_BUFFER, 0);
+    glBindBuffer(GL_TEXTURE_BUFFER, 0);
+  }
   glGenSamplers(1, &level0_sampler_);
   glSamplerParameteri(level0_sampler_, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
   glSamplerParameteri(level0_sampler_, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
@@ -225,10 +245,10 @@ Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.a
 }
 
 Renderer::~Renderer() {
-  if (gbuffer_fbo_) {
-    glDeleteFramebuffers(1, &gbuffer_fbo_);
-    glDeleteTextures(2, gbuffer_textures_.data());
-  }
+  glDeleteFramebuffers(1, &visibility_fbo_);
+  GLuint textures[2] = {visibility_texture_, triangle_texture_};
+  glDeleteTextures(2, textures);
+  glDeleteBuffers(1, &triangle_buffer_);
   glDeleteSamplers(1, &level0_sampler_);
   glDeleteBuffers(1, &dome_vbo_);
   GLuint vaos[2] = {empty_vao_, dome_vao_};
@@ -256,7 +276,7 @@ void Renderer::prepare(Mode mode) {
   background_program(data_.scene.background);
   if (mode == Mode::kIbl || mode == Mode::kIblNoAo) {
     const std::string lights = "#define LIGHT_COUNT " + std::to_string(data_.scene.lights.size());
-    if (!gbuffer_program_) gbuffer_program_ = std::make_unique<Program>("mesh.vert", "gbuffer.frag", lights);
+    if (!visibility_program_) visibility_program_ = std::make_unique<Program>("mesh.vert", "visibility.frag", lights);
     if (!deferred_program_) deferred_program_ = std::make_unique<Program>("fullscreen.vert", "ibl_deferred.frag", lights);
   }
 }
@@ -354,41 +374,37 @@ static std::array<GLint, 4> screen_rectangle(const glm::mat4& vp, glm::vec3 lo, 
 }
 
 void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, GLint target_fbo) {
-  if (!gbuffer_fbo_ || gbuffer_width_ != camera.width || gbuffer_height_ != camera.height) {
-    if (!gbuffer_fbo_) {
-      glGenFramebuffers(1, &gbuffer_fbo_);
-      glGenTextures(2, gbuffer_textures_.data());
+  if (!visibility_fbo_ || visibility_width_ != camera.width || visibility_height_ != camera.height) {
+    if (!visibility_fbo_) {
+      glGenFramebuffers(1, &visibility_fbo_);
+      glGenTextures(1, &visibility_texture_);
     }
-    for (GLuint t : gbuffer_textures_) {
-      glBindTexture(GL_TEXTURE_2D, t);
-      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA32F, camera.width, camera.height, 0, GL_RGBA, GL_FLOAT, nullptr);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
-      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
-    }
-    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, gbuffer_fbo_);
-    for (int i = 0; i < 2; ++i) glFramebufferTexture2D(GL_DRAW_FRAMEBUFFER, GL_COLOR_ATTACHMENT0 + i, GL_TEXTURE_2D, gbuffer_textures_[i], 0);
-    const GLenum buffers[2] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1};
-    glDrawBuffers(2, buffers);
-    gbuffer_width_ = camera.width;
-    gbuffer_height_ = camera.height;
-    gbuffer_depth_ = 0;
+    glBindTexture(GL_TEXTURE_2D, visibility_texture_);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_R32UI, camera.width, camera.height, 0, GL_RED_INTEGER, GL_UNSIGNED_INT, nullptr);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_NEAREST);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_NEAREST);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, visibility_fbo_);
+    glFramebufferTexture2D(GL_DRAW_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, visibility_texture_, 0);
+    visibility_width_ = camera.width;
+    visibility_height_ = camera.height;
+    visibility_depth_ = 0;
   }
-  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, gbuffer_fbo_);
-  if (gbuffer_depth_ != depth) {
+  glBindFramebuffer(GL_DRAW_FRAMEBUFFER, visibility_fbo_);
+  if (visibility_depth_ != depth) {
     glFramebufferRenderbuffer(GL_DRAW_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth);
-    gbuffer_depth_ = depth;
+    visibility_depth_ = depth;
     GLenum status = glCheckFramebufferStatus(GL_DRAW_FRAMEBUFFER);
     if (status != GL_FRAMEBUFFER_COMPLETE)
-      throw Error("OpenGL", "G-buffer " + std::to_string(camera.width) + "x" + std::to_string(camera.height) + " is incomplete (status " + std::to_string(status) + ")");
+      throw Error("OpenGL", "visibility buffer " + std::to_string(camera.width) + "x" + std::to_string(camera.height) + " is incomplete (status " + std::to_string(status) + ")");
   }
-  // Pass 1: the mesh's surface inputs, and its depth into the target's (shared) depth buffer.
+
+  // Pass 1: the triangle at each pixel, and its depth into the target's (shared) depth buffer.
   float z_near, z_far;
   clip_planes(camera, data_.bounds_center, data_.bounds_radius, z_near, z_far);
   const glm::mat4 vp = view_projection(camera, z_near, z_far);
-  Program& g = *gbuffer_program_;
+  Program& g = *visibility_program_;
   g.use();
   g.set("u_view_projection", vp);
-  set_surface(g, camera);
   mesh_.draw();
 
   // Pass 2: shading where the mesh is: a full-screen triangle at depth 1, scissored to the mesh's
@@ -404,12 +420,13 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, 
   const float w = float(camera.width), h = float(camera.height);
   glm::mat3 viewport(glm::vec3(0.5f * w, 0, 0), glm::vec3(0, 0.5f * h, 0), glm::vec3(0.5f * w, 0.5f * h, 1));
   d.set("u_pixel_to_ray", glm::inverse(viewport * a));
-  d.set("u_gbuffer_normal_ao", 4);
-  d.set("u_gbuffer_albedo_distance", 5);
-  for (int i = 0; i < 2; ++i) {
-    glActiveTexture(GLenum(GL_TEXTURE4 + i));
-    glBindTexture(GL_TEXTURE_2D, gbuffer_textures_[i]);
-  }
+  set_surface(d, camera);
+  d.set("u_visibility", 4);
+  glActiveTexture(GL_TEXTURE4);
+  glBindTexture(GL_TEXTURE_2D, visibility_texture_);
+  d.set("u_triangles", 5);
+  glActiveTexture(GL_TEXTURE5);
+  glBindTexture(GL_TEXTURE_BUFFER, triangle_texture_);
   const auto rect = screen_rectangle(vp, bounds_lo_, bounds_hi_, camera.width, camera.height);
   glEnable(GL_SCISSOR_TEST);
   glScissor(rect[0], rect[1], rect[2], rect[3]);

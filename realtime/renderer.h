@@ -90,7 +90,7 @@ class Renderer {
   void set_surface(Program& p, const Camera& camera);
   void set_ibl(Program& p, Mode mode, const Camera& camera);
   // The deferred ibl path needs a single-sampled framebuffer object with a depth renderbuffer:
-  // its G-buffer shares that depth. Returns the renderbuffer, or 0 where only forward works.
+  // its visibility buffer shares that depth. Returns the renderbuffer, or 0 where only forward works.
   GLuint deferrable_depth() const;
   void draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, GLint target_fbo);
 
@@ -99,13 +99,14 @@ class Renderer {
   Texture base_texture_, environment_, prefiltered_, dfg_;
   std::array<std::unique_ptr<Program>, 3> mesh_programs_;  // local, seed, ibl (ibl-noao shares ibl)
   std::unique_ptr<Program> skybox_program_, skydome_program_;
-  std::unique_ptr<Program> gbuffer_program_, deferred_program_;
-  // G-buffer of the deferred ibl path (RGBA32F: normal + AO, albedo + distance), sized on use.
-  GLuint gbuffer_fbo_ = 0, gbuffer_depth_ = 0;
-  std::array<GLuint, 2> gbuffer_textures_{};
-  int gbuffer_width_ = 0, gbuffer_height_ = 0;
-  bool deferred_ = true, last_deferred_ = false;
+  std::unique_ptr<Program> visibility_program_, deferred_program_;
+  // The deferred ibl path: a visibility buffer (R32UI: triangle + 1), sized on use, and the mesh's
+  // corners per triangle in a buffer texture (position + AO, normal + u, v).
+  GLuint visibility_fbo_ = 0, visibility_texture_ = 0, visibility_depth_ = 0;
+  int visibility_width_ = 0, visibility_height_ = 0;
+  GLuint triangle_buffer_ = 0, triangle_texture_ = 0;
   glm::vec3 bounds_lo_{0.0f}, bounds_hi_{0.0f};  // the mesh's world box (the deferred pass's scissor)
+  bool deferred_ = true, last_deferred_ = false;
   GLuint empty_vao_ = 0, dome_vao_ = 0, dome_vbo_ = 0;
   GLuint level0_sampler_ = 0;  // bilinear, no mip levels: the background when it is magnified
   GLsizei dome_vertices_ = 0;

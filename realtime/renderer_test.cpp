@@ -216,11 +216,11 @@ TEST(Render, CentrePixelMatchesTheFormulas) {
   }
 }
 
-// The deferred ibl path (G-buffer, then one shading pass over the mesh's pixels) runs the same
-// shading code as the forward one on the same inputs: a pixel centre's interpolated normal, AO and
-// albedo, and its position rebuilt from the distance along the pixel's ray. So the two images agree
-// up to float rounding, the mesh's coverage exactly. Checked on the golden scene (baked IBL of an HDR
-// cube, two lights) and on a textured sphere under a rotated environment.
+// The deferred ibl path (a visibility buffer, then one shading pass over the mesh's pixels) runs the
+// same shading code as the forward one on inputs rebuilt the way the rasteriser makes them (the
+// pixel centre's ray on the triangle's plane; the texture's quad derivatives). So the two images
+// agree up to float rounding, the mesh's coverage exactly. Checked on the golden scene (baked IBL of
+// an HDR cube, two lights) and on a textured sphere under a rotated environment.
 struct PathImages {
   Image forward, deferred, multisampled;
   bool deferred_taken = false, multisampled_deferred = true;
@@ -268,9 +268,9 @@ void expect_paths_agree(const fs::path& scene_file) {
       }
     EXPECT_GT(mesh, 500);
     EXPECT_GT(scale, 0.0);
-    // Rounding only (measured: 2e-6 of the brightest value): any real difference in the model, a
-    // term or a texel, is far larger.
-    EXPECT_LT(worst, 1e-5 * scale) << "largest difference " << worst << " (brightest value " << scale << ")";
+    // Rounding only (measured: 1.6e-5 to 3.5e-5 of the brightest value): a real difference is far
+    // larger (the texture read at level 0 instead of its own level: 3e-2).
+    EXPECT_LT(worst, 1e-4 * scale) << "largest difference " << worst << " (brightest value " << scale << ")";
   }
 }
 
