@@ -353,10 +353,11 @@ TEST(EnvironmentPdf, IntegratesToOneOverTheSphereForEachNormal) {
   }
 }
 
-// The bins' cosine is a bound, so the sampler alone covers its integrand: every direction above a
-// normal's horizon on a texel with light has a non-zero pdf for that normal. And most samples land
-// above the horizon (the luminance-only sampler put about half below it for any normal).
-TEST(EnvironmentPdf, CoversTheLitHemisphereOfEveryNormal) {
+// The sampler follows the clamped cosine: for random normals nearly every sample lands above the
+// horizon (the luminance-only sampler put about half below it for any normal), and the pdf is
+// non-zero for every lit direction within 60 degrees of the normal (bins and cells span less than
+// 30 degrees together, so their centres' cosine is positive there).
+TEST(EnvironmentPdf, FollowsTheHemisphereOfEveryNormal) {
   EnvironmentDesc desc;
   desc.rotation_deg = 50;
   EnvironmentLight env(random_cube(32, 41), desc);
@@ -365,7 +366,13 @@ TEST(EnvironmentPdf, CoversTheLitHemisphereOfEveryNormal) {
   for (int k = 0; k < 200000; ++k) {
     glm::vec3 n = sphere_dir(2 * g.uniform() - 1, 2 * M_PI * g.uniform());
     glm::vec3 w = sphere_dir(2 * g.uniform() - 1, 2 * M_PI * g.uniform());
-    if (glm::dot(n, w) <= 1e-4f) continue;
+    glm::vec3 d;
+    float pdf;
+    if (env.sample(n, g.uniform(), g.uniform(), g.uniform(), g.uniform(), d, pdf)) {
+      ++drawn;
+      above += glm::dot(n, d) > 0.0f;
+    }
+    if (glm::dot(n, w) < 0.5f) continue;
     int f;
     float u, v;
     cube_face_uv(environment_lookup_direction(desc, w), f, u, v);
@@ -373,16 +380,10 @@ TEST(EnvironmentPdf, CoversTheLitHemisphereOfEveryNormal) {
     if (!(luminance(env.cube().texel(f, x, y)) > 0.0f)) continue;
     ++checked;
     ASSERT_GT(env.pdf(n, w), 0.0f) << "normal " << n.x << " " << n.y << " " << n.z << ", direction " << w.x << " " << w.y << " " << w.z;
-    glm::vec3 d;
-    float pdf;
-    if (env.sample(n, g.uniform(), g.uniform(), g.uniform(), g.uniform(), d, pdf)) {
-      ++drawn;
-      above += glm::dot(n, d) > 0.0f;
-    }
   }
   std::printf("%d lit directions checked; %.1f%% of the samples above the horizon\n", checked, 100.0 * above / drawn);
-  EXPECT_GT(checked, 50000);
-  EXPECT_GT(double(above) / drawn, 0.85);
+  EXPECT_GT(checked, 20000);
+  EXPECT_GT(double(above) / drawn, 0.9);
 }
 
 // Over every direction, for a normal and a view: the two strategies' weights sum to 1, also where

@@ -10,20 +10,6 @@
 
 namespace envmap {
 
-namespace {
-
-// Angular radius of a square of a cube face about the direction of its centre: the largest angle
-// to its corners (the angle from a point is quasi-convex on the face plane, so a corner attains it).
-float square_radius(int face, float u0, float v0, float u1, float v1, glm::vec3& centre) {
-  centre = glm::normalize(cube_direction(face, 0.5f * (u0 + u1), 0.5f * (v0 + v1)));
-  float min_cos = 1.0f;
-  for (float u : {u0, u1})
-    for (float v : {v0, v1}) min_cos = std::min(min_cos, glm::dot(centre, glm::normalize(cube_direction(face, u, v))));
-  return std::acos(std::clamp(min_cos, -1.0f, 1.0f));
-}
-
-}  // namespace
-
 EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : cube_(std::move(cube)) {
   to_env_.rotation_deg = desc.rotation_deg;
   to_world_.rotation_deg = -desc.rotation_deg;
@@ -40,10 +26,9 @@ EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : 
   cell_of_column_.resize(n);
   for (int i = 0; i < c; ++i)
     for (int x = i * n / c; x < (i + 1) * n / c; ++x) cell_of_column_[x] = i;
-  // Cells: their blocks' distribution, power, and the direction and angular radius they span.
+  // Cells: their blocks' distribution, power, and the direction of their centre.
   std::vector<double> power;
   std::vector<glm::vec3> centre;
-  std::vector<float> radius;
   for (int f = 0; f < 6; ++f)
     for (int cy = 0; cy < c; ++cy)
       for (int cx = 0; cx < c; ++cx) {
@@ -59,25 +44,21 @@ EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : 
           }
         cell.blocks = Distribution(w);
         power.push_back(cell.blocks.total());
-        glm::vec3 d;
-        radius.push_back(square_radius(f, 2.0f * cell.x0 / n - 1, 2.0f * cell.y0 / n - 1, 2.0f * cell.x1 / n - 1,
-                                       2.0f * cell.y1 / n - 1, d));
-        centre.push_back(d);
+        centre.push_back(glm::normalize(cube_direction(f, float(cell.x0 + cell.x1) / n - 1, float(cell.y0 + cell.y1) / n - 1)));
         cells_.push_back(std::move(cell));
       }
-  // Normal bins: cell power x the largest max(0, n.w) over the bin's normals and the cell's
-  // directions, cos(max(0, angle between centres - both radii)) by the triangle inequality.
+  // Normal bins: cell power x max(0, n.w) between the centres of bin and cell. Not a bound: a
+  // direction that lights a normal of the bin but whose cell is below the centre normal's horizon
+  // has pdf 0 and is BSDF sampling's alone under MIS. (The largest cosine over bin and cell, a bound,
+  // flattened the lobe so much that on a near-uniform map it had 1.5x the variance of cosine
+  // sampling on a diffuse surface; the centres' cosine had 0.7x.)
   const int b = kNormalBins;
   std::vector<double> w(cells_.size());
   for (int f = 0; f < 6; ++f)
     for (int by = 0; by < b; ++by)
       for (int bx = 0; bx < b; ++bx) {
-        glm::vec3 nb;
-        float rb = square_radius(f, 2.0f * bx / b - 1, 2.0f * by / b - 1, 2.0f * (bx + 1) / b - 1, 2.0f * (by + 1) / b - 1, nb);
-        for (size_t i = 0; i < cells_.size(); ++i) {
-          float angle = std::acos(std::clamp(glm::dot(nb, centre[i]), -1.0f, 1.0f)) - rb - radius[i];
-          w[i] = angle >= 0.5f * kPi ? 0.0 : power[i] * std::cos(std::max(angle, 0.0f));
-        }
+        const glm::vec3 nb = glm::normalize(cube_direction(f, 2.0f * (bx + 0.5f) / b - 1, 2.0f * (by + 0.5f) / b - 1));
+        for (size_t i = 0; i < cells_.size(); ++i) w[i] = power[i] * std::max(0.0f, glm::dot(nb, centre[i]));
         bins_.emplace_back(w);
       }
 }
@@ -95,7 +76,8 @@ int EnvironmentLight::bin_of(const glm::vec3& world_normal) const {
   return (f * b + y) * b + x;
 }
 
-// Probability p of a block of the sampling grid -> solid-angle density at (u, v) in it: the Jacobian is (1 + u^2 + v^2)^(3/2).
+// Probability p of a block of the sampling grid -> solid-angle density at (u, v) in it; the
+// Jacobian is (1 + u^2 + v^2)^(3/2).
 float EnvironmentLight::texel_pdf(double p, float u, float v) const {
   const int n = grid_;
   double texel_area = 4.0 / (double(n) * n), r2 = 1.0 + double(u) * u + double(v) * v;

@@ -15,12 +15,13 @@ namespace envmap {
 // integrand of diffuse direct lighting: a sampler by luminance alone spends most samples below the
 // horizon when the bright part of the map is behind the surface. Normals are quantised to the bins
 // of a small cube (kNormalBins per face edge); each bin holds a distribution over coarse cells of
-// the map (kCells per face edge): cell power (luminance x solid angle) times the largest clamped
-// cosine any normal of the bin can have with any direction of the cell, a bound, so every direction
-// that can light a normal of the bin has a non-zero pdf. Within a cell a block of the sampling grid
-// (texels, or k x k of them on faces over kSampleFace: the tables then stay in cache) is chosen by
-// its power, and a point uniformly in its (u, v) square. pdf(n, w) is exact for that distribution:
-// P(cell | bin of n) P(block | cell) / (2/G)^2 (1 + u^2 + v^2)^(3/2), G blocks to a face edge.
+// the map (kCells per face edge): cell power (luminance x solid angle) times max(0, n.w) between
+// the centres of bin and cell. Within a cell a block of the sampling grid (texels, or k x k of them
+// on faces over kSampleFace: the tables then stay small) is chosen by its power, and a point
+// uniformly in its (u, v) square. pdf(n, w) is exact for that distribution:
+// P(cell | bin of n) P(block | cell) / (2/G)^2 (1 + u^2 + v^2)^(3/2), G blocks to a face edge. It is 0
+// for a few directions above n's horizon (cells below the bin centre's): BSDF sampling covers
+// those, with MIS weight 1.
 class EnvironmentLight {
  public:
   static constexpr int kNormalBins = 8, kCells = 16, kSampleFace = 128;
