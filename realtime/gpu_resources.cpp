@@ -283,6 +283,29 @@ Texture Texture::from_cube(const CubeMap& cube, bool mipmaps) {
   return t;
 }
 
+Texture Texture::from_cube_faces(const CubeMap& cube, bool mipmaps) {
+  Texture t;
+  t.target_ = GL_TEXTURE_2D_ARRAY;
+  GLenum internal, format;
+  channel_formats(3, false, internal, format);
+  glGenTextures(1, &t.id_);
+  glBindTexture(GL_TEXTURE_2D_ARRAY, t.id_);
+  glTexImage3D(GL_TEXTURE_2D_ARRAY, 0, GLint(internal), cube.size, cube.size, 6, 0, format, GL_FLOAT, nullptr);
+  for (int f = 0; f < 6; ++f) {
+    const Image& img = cube.faces[f];
+    if (img.channels != 3 || img.width != cube.size || img.height != cube.size)
+      throw Error(std::string("cube face ") + kFaceNames[f], "expected " + std::to_string(cube.size) + "x" + std::to_string(cube.size) + " RGB");
+    glTexSubImage3D(GL_TEXTURE_2D_ARRAY, 0, 0, 0, f, cube.size, cube.size, 1, format, GL_FLOAT, img.pixels.data());
+  }
+  glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MIN_FILTER, mipmaps ? GL_LINEAR_MIPMAP_LINEAR : GL_LINEAR);
+  glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  glTexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  if (mipmaps) glGenerateMipmap(GL_TEXTURE_2D_ARRAY);
+  check_gl("uploading the faces of a cube map of face size " + std::to_string(cube.size));
+  return t;
+}
+
 Texture Texture::from_cube_levels(const std::vector<CubeMap>& levels) {
   Texture t;
   t.target_ = GL_TEXTURE_CUBE_MAP;

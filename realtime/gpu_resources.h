@@ -65,6 +65,9 @@ class Texture {
   static Texture from_image(const Image& image, bool mipmaps, bool full_float = false);
   // One cube map; `mipmaps` generates a chain for trilinear minification (seamless filtering on).
   static Texture from_cube(const CubeMap& cube, bool mipmaps);
+  // The six faces as the layers of a 2D array texture (core/cubemap.h order), each filtered on its
+  // own and clamped at its edges: for drawing the faces themselves (the skybox).
+  static Texture from_cube_faces(const CubeMap& cube, bool mipmaps);
   // An explicit mip chain: levels[i] has face size levels[0].size >> i.
   static Texture from_cube_levels(const std::vector<CubeMap>& levels);
 

@@ -191,6 +191,7 @@ Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.a
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_REPEAT);
   }
   environment_ = Texture::from_cube(data.environment, true);
+  environment_faces_ = Texture::from_cube_faces(data.environment, true);
   if (data.ibl) {
     prefiltered_ = Texture::from_cube_levels(data.ibl->prefiltered);
     dfg_ = Texture::from_image(data.ibl->dfg, false, true);
@@ -265,7 +266,7 @@ Program& Renderer::program(Mode mode) {
 
 Program& Renderer::background_program(Background b) {
   auto& p = b == Background::kSkybox ? skybox_program_ : skydome_program_;
-  if (!p) p = std::make_unique<Program>(b == Background::kSkybox ? "skybox.vert" : "skydome.vert", "background.frag");
+  if (!p) p = b == Background::kSkybox ? std::make_unique<Program>("skybox.vert", "skybox.frag") : std::make_unique<Program>("skydome.vert", "background.frag");
   return *p;
 }
 
@@ -497,20 +498,26 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   glm::mat4 rot_view = glm::mat4(glm::mat3(camera.view_matrix()));
   bg.set("u_view_rotation_projection", camera.projection_matrix(0.05f, 10.0f) * rot_view);
   bg.set("u_env_rotation", env_rotation);
-  bg.set("u_environment", 0);
-  environment_.bind(0);
-  // Magnified everywhere: level 0 without the level-of-detail computation (the same pixels, and
-  // llvmpipe's cheapest cube lookup; the mip chain stays for the seed mode's reflections).
-  const bool level0 = background_is_magnified(camera, data_.environment.size);
-  if (level0) glBindSampler(0, level0_sampler_);
-  if ((parts & kBackground) && background == Background::kSkybox) {
-    glBindVertexArray(empty_vao_);
-    glDrawArrays(GL_TRIANGLES, 0, 36);
-  } else if (parts & kBackground) {
-    glBindVertexArray(dome_vao_);
-    glDrawArrays(GL_TRIANGLES, 0, dome_vertices_);
+  // The skybox draws each face from its own image (unit 6), the skydome looks the cube up (unit 0).
+  const bool skybox = background == Background::kSkybox;
+  const int unit = skybox ? 6 : 0;
+  if (skybox) {
+    bg.set("u_environment_faces", unit);
+    environment_faces_.bind(unit);
+  } else {
+    bg.set("u_environment", unit);
+    environment_.bind(unit);
   }
-  if (level0) glBindSampler(0, 0);
+  // Magnified everywhere: level 0 without the level-of-detail computation (the same pixels, and
+  // llvmpipe's cheapest lookup; the mip chains stay for the seed mode's reflections and for views
+  // that minify).
+  const bool level0 = background_is_magnified(camera, data_.environment.size);
+  if (level0) glBindSampler(GLuint(unit), level0_sampler_);
+  if (parts & kBackground) {
+    glBindVertexArray(skybox ? empty_vao_ : dome_vao_);
+    glDrawArrays(GL_TRIANGLES, 0, skybox ? 36 : dome_vertices_);
+  }
+  if (level0) glBindSampler(GLuint(unit), 0);
   glDepthRange(0.0, 1.0);
   glDepthMask(GL_TRUE);
   glDepthFunc(GL_LESS);

@@ -96,7 +96,7 @@ class Renderer {
 
   const SceneData& data_;
   MeshBuffers mesh_;
-  Texture base_texture_, environment_, prefiltered_, dfg_;
+  Texture base_texture_, environment_, environment_faces_, prefiltered_, dfg_;
   std::array<std::unique_ptr<Program>, 3> mesh_programs_;  // local, seed, ibl (ibl-noao shares ibl)
   std::unique_ptr<Program> skybox_program_, skydome_program_;
   std::unique_ptr<Program> visibility_program_, deferred_program_;

@@ -378,10 +378,12 @@ TEST(Render, BackgroundMatchesCoreCubeLookup) {
       }
     EXPECT_GT(n, 3 * 128 * 100);
     // Radiance runs 0.15 .. 1.35. Away from face seams both are the same bilinear lookup (half-float
-    // texels: ~1e-3). At a seam GL filters across faces where core clamps to the edge texel: at most
-    // half a texel (1/32 of a face, 0.031 in direction) of the gradient 1.5 * 0.4 = 0.019.
+    // texels: ~1e-3). The skybox samples each face image on its own, clamped at its edges as core
+    // does, so the seams agree too (measured max 4e-4). The skydome's cube lookup filters across
+    // faces where core clamps to the edge texel: at most half a texel (1/32 of a face, 0.031 in
+    // direction) of the gradient 1.5 * 0.4 = 0.019 (measured 6.8e-3).
     EXPECT_LT(err_sum / n, 1e-3) << bg;
-    EXPECT_LT(err_max, 0.019 + 2e-3) << bg;
+    EXPECT_LT(err_max, std::string(bg) == "skybox" ? 2e-3 : 0.019 + 2e-3) << bg;
   }
 }
 

@@ -1,5 +1,5 @@
 #version 330 core
-// The background of both the skybox and the skydome: environment radiance along the pixel's ray
+// The skydome background: environment radiance along the pixel's ray
 // (intensity already in the texels, rotation applied here). Alpha 0 marks "no surface".
 #include "brdf.glsl"
 
