@@ -68,6 +68,8 @@ int run_bench(Args& args) {
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   const double cpu_ms = (cpu_now() - cpu0) / frames;
+  // The path the frames took (deferred falls back to forward where the target or the mesh does not allow it).
+  const std::string path_taken = mode != Mode::kIbl && mode != Mode::kIblNoAo ? "forward" : renderer.last_draw_deferred() ? "deferred" : "forward";
   // The share of pixels the mesh covers (alpha 1): what the background pass leaves to early depth.
   double coverage = 0.0;
   if (parts != Renderer::kClearOnly) {
@@ -81,7 +83,7 @@ int run_bench(Args& args) {
   const double mean = std::accumulate(ms.begin(), ms.end(), 0.0) / frames;
   const double p95 = sorted[std::min(sorted.size() - 1, size_t(std::ceil(0.95 * frames)) - 1)];
   nlohmann::json j = {{"mode", to_string(mode)}, {"width", width}, {"height", height}, {"frames", frames},
-                      {"mean_ms", mean}, {"p95_ms", p95}, {"cpu_ms", cpu_ms}, {"msaa", msaa}, {"format", format}, {"part", part}, {"ibl_path", path}, {"mesh_coverage", coverage}, {"gl_renderer", context.info().renderer},
+                      {"mean_ms", mean}, {"p95_ms", p95}, {"cpu_ms", cpu_ms}, {"msaa", msaa}, {"format", format}, {"part", part}, {"ibl_path", path_taken}, {"mesh_coverage", coverage}, {"gl_renderer", context.info().renderer},
                       {"gl_version", context.info().version}, {"triangles", renderer.triangles()}};
   std::cout << j.dump() << std::endl;
   return 0;

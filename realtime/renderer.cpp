@@ -207,6 +207,11 @@ Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.a
         glm::vec2 uv = m.uvs.empty() ? glm::vec2(0.0f) : m.uvs[i];
         corners.insert(corners.end(), {p.x, p.y, p.z, data.ao.empty() ? 1.0f : data.ao[i], n.x, n.y, n.z, uv.x, uv.y, 0, 0, 0});
       }
+    // The deferred path needs every triangle addressable; where the buffer texture cannot hold them
+    // all (GL guarantees only 65536 texels) the ibl modes stay forward.
+    GLint max_texels = 0;
+    glGetIntegerv(GL_MAX_TEXTURE_BUFFER_SIZE, &max_texels);
+    deferred_possible_ = corners.size() / 4 <= size_t(max_texels);
     glGenBuffers(1, &triangle_buffer_);
     glBindBuffer(GL_TEXTURE_BUFFER, triangle_buffer_);
     glBufferData(GL_TEXTURE_BUFFER, GLsizeiptr(corners.size() * sizeof(float)), corners.data(), GL_STATIC_DRAW);
@@ -459,7 +464,7 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   const bool ibl = mode == Mode::kIbl || mode == Mode::kIblNoAo;
   GLint target_fbo = 0;
   glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &target_fbo);
-  const GLuint depth = ibl && deferred_ && (parts & kMesh) ? deferrable_depth() : 0;
+  const GLuint depth = ibl && deferred_ && deferred_possible_ && (parts & kMesh) ? deferrable_depth() : 0;
   last_deferred_ = depth != 0;
   if (depth) {
     draw_ibl_deferred(mode, camera, depth, target_fbo);

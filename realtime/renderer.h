@@ -106,7 +106,7 @@ class Renderer {
   int visibility_width_ = 0, visibility_height_ = 0;
   GLuint triangle_buffer_ = 0, triangle_texture_ = 0;
   glm::vec3 bounds_lo_{0.0f}, bounds_hi_{0.0f};  // the mesh's world box (the deferred pass's scissor)
-  bool deferred_ = true, last_deferred_ = false;
+  bool deferred_ = true, deferred_possible_ = true, last_deferred_ = false;
   GLuint empty_vao_ = 0, dome_vao_ = 0, dome_vbo_ = 0;
   GLuint level0_sampler_ = 0;  // bilinear, no mip levels: the background when it is magnified
   GLsizei dome_vertices_ = 0;
