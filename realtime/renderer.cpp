@@ -396,8 +396,10 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, 
     visibility_depth_ = 0;
   }
   glBindFramebuffer(GL_DRAW_FRAMEBUFFER, visibility_fbo_);
+  // Attached on every frame: a renderbuffer name can come back for a new target after the old one
+  // was deleted, and this framebuffer would still hold the old one (GL keeps it alive).
+  glFramebufferRenderbuffer(GL_DRAW_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth);
   if (visibility_depth_ != depth) {
-    glFramebufferRenderbuffer(GL_DRAW_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth);
     visibility_depth_ = depth;
     GLenum status = glCheckFramebufferStatus(GL_DRAW_FRAMEBUFFER);
     if (status != GL_FRAMEBUFFER_COMPLETE)

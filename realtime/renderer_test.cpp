@@ -295,6 +295,32 @@ TEST(Render, DeferredIblMatchesForwardWithTextureAndRotation) {
   expect_paths_agree(scene);
 }
 
+// The view makes a new target when the window changes: the deferred path must draw into each new
+// target's depth (its visibility buffer shares it), also when the size stays the same and nothing
+// else tells the renderer. (Whether GL hands the deleted renderbuffer's name back is up to the
+// driver; Mesa did not here, so this does not prove the name-reuse case, which draw attaches for.)
+TEST(Render, DeferredIblFollowsANewTargetOfTheSameSize) {
+  SceneData data = load_scene_data(load_scene(fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small" / "scene.json"));
+  HeadlessContext context;
+  Renderer renderer(data);
+  const Camera& cam = data.scene.camera;
+  std::vector<Image> images;
+  for (int i = 0; i < 3; ++i) {
+    Framebuffer fb(cam.width, cam.height, 0);
+    renderer.set_deferred(i < 2);
+    renderer.draw(Mode::kIbl, cam, data.scene.background);
+    images.push_back(fb.read_rgba());
+  }
+  int mesh = 0;
+  for (size_t k = 3; k < images[2].pixels.size(); k += 4) mesh += images[2].pixels[k] > 0.5f;
+  ASSERT_GT(mesh, 500);
+  for (int i = 0; i < 2; ++i) {
+    double worst = 0.0;
+    for (size_t k = 0; k < images[2].pixels.size(); ++k) worst = std::max(worst, std::abs(double(images[i].pixels[k]) - images[2].pixels[k]));
+    EXPECT_LT(worst, 1e-4) << "target " << i << " against forward";
+  }
+}
+
 // The camera: a world point on the ray through pixel (x+.5, y+.5) projects back to that pixel,
 // through the matrices the renderer draws with.
 TEST(Projection, MatchesCoreCameraRays) {
