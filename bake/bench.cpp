@@ -119,16 +119,18 @@ double cpu_seconds() {
 // Both ours and the Stitcher's runs start from the same 8-bit frames (converted before timing);
 // ours includes finding the validity masks.
 nlohmann::json run_ours(const PanSequence& s, const std::vector<cv::Mat3b>& bgr, MosaicMethod method, FeatureType features,
-                        double work_mp) {
+                        bool refine, double work_mp) {
   const auto t0 = std::chrono::steady_clock::now();
   MosaicInput in = input_from_bgr(bgr, &s.camera);
   MosaicOptions o;
   o.method = method;
   o.features.type = features;
+  o.refine_matches = refine;
   if (work_mp > 0) o.work_megapixels = work_mp;
   const MosaicResult r = build_mosaic(in, o);
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   nlohmann::json j = {{"status", r.ok ? "ok" : r.failure}, {"seconds", total}, {"stages_s", r.times}, {"model", r.model},
+                      {"features", feature_type_name(o.features.type)}, {"refine", refine ? "lk" : "none"},
                       {"frames_used", r.used_count()}};
   if (r.ok) {
     std::vector<cv::Matx33d> truth = s.to_ref;
@@ -274,29 +276,43 @@ int run_bench(Args& args) {
   const bool no_stitcher = args.flag("--no-stitcher");
   std::vector<std::string> methods;
   {
-    std::stringstream ss(args.get("--methods", "seed,global,scans,panorama"));
+    std::stringstream ss(args.get("--methods", "seed,global,global-fast,scans,panorama"));
     std::string item;
     while (std::getline(ss, item, ','))
-      if (item == "seed" || item == "global" || item == "scans" || item == "panorama") methods.push_back(item);
-      else throw Error("--methods", "expected a comma-separated list of seed, global, scans, panorama; got '" + item + "'");
+      if (item == "seed" || item == "global" || item == "global-fast" || item == "scans" || item == "panorama") methods.push_back(item);
+      else throw Error("--methods", "expected a comma-separated list of seed, global, global-fast, scans, panorama; got '" + item + "'");
   }
   const FeatureType features = parse_feature_type(args.get("--features", "sift"), "--features");
+  const std::string refine_name = args.get("--refine", "none");
+  if (refine_name != "lk" && refine_name != "none") throw Error("--refine", "expected lk or none, got '" + refine_name + "'");
+  const bool refine = refine_name == "lk";
   const double work_mp = args.get_double("--work-mp", 0, 0.01, 100);
   auto wanted = [&](const char* m) { return std::find(methods.begin(), methods.end(), m) != methods.end(); };
   args.finish();
   nlohmann::json out = {{"bench", "mosaic"}, {"size", {w, h}}, {"runs", nlohmann::json::array()}};
   for (int n : counts) {
     nlohmann::json run = {{"frames", n}};
-    auto ours = [&](MosaicMethod m) {
-      return isolated(n, w, h, [&](const BenchFrames& f) { return run_ours(f.s, f.bgr, m, features, work_mp); });
+    auto ours = [&](MosaicMethod m, FeatureType type, bool lk) {
+      return isolated(n, w, h, [&](const BenchFrames& f) { return run_ours(f.s, f.bgr, m, type, lk, work_mp); });
     };
     auto stitcher = [&](cv::Stitcher::Mode m) {
       return isolated(n, w, h, [&](const BenchFrames& f) { return run_stitcher(f.s, f.bgr, m); });
     };
-    if (wanted("seed")) run["seed"] = ours(MosaicMethod::kSeed);
-    if (wanted("global")) run["global"] = ours(MosaicMethod::kGlobal);
+    if (wanted("seed")) run["seed"] = ours(MosaicMethod::kSeed, features, false);
+    if (wanted("global")) run["global"] = ours(MosaicMethod::kGlobal, features, refine);
+    // ORB, as SCANS uses, with the Lucas-Kanade refinement: for scenes a homography fits exactly.
+    if (wanted("global-fast")) run["global_fast"] = ours(MosaicMethod::kGlobal, FeatureType::kOrb, true);
     if (!no_stitcher && wanted("scans")) run["stitcher_scans"] = stitcher(cv::Stitcher::SCANS);
     if (!no_stitcher && wanted("panorama")) run["stitcher_panorama"] = stitcher(cv::Stitcher::PANORAMA);
+    // The goal's ratios, from this run: Stitcher SCANS' seconds over ours, and its corner error over ours.
+    if (run.contains("stitcher_scans") && run["stitcher_scans"].contains("corner_error_px"))
+      for (const char* key : {"global", "global_fast"}) {
+        if (!run.contains(key) || !run[key].contains("corner_error_px")) continue;
+        nlohmann::json& g = run[key];
+        const nlohmann::json& sc = run["stitcher_scans"];
+        g["speedup_vs_scans"] = sc["seconds"].get<double>() / g["seconds"].get<double>();
+        g["error_ratio_vs_scans"] = sc["corner_error_px"].get<double>() / std::max(1e-9, g["corner_error_px"].get<double>());
+      }
     out["runs"].push_back(run);
   }
   std::cout << out.dump() << "\n";
@@ -304,12 +320,14 @@ int run_bench(Args& args) {
 }
 
 CommandRegistration reg{{"bench", "mosaic speed, memory and registration error against OpenCV's Stitcher (JSON)",
-    "[--frames 8,25] [--size 1280x720] [--methods seed,global,scans,panorama] [--features sift|akaze|orb] [--work-mp MP]\n"
-    "[--no-stitcher]\n"
-    "Synthetic pans (exact homographies) of each frame count; the seed and global methods and\n"
+    "[--frames 8,25] [--size 1280x720] [--methods seed,global,global-fast,scans,panorama] [--features sift|akaze|orb]\n"
+    "[--refine none|lk] [--work-mp MP] [--no-stitcher]\n"
+    "Synthetic pans (exact homographies) of each frame count; the seed and global methods (with\n"
+    "--features and --refine, default sift and none), global-fast (orb with the lk refinement) and\n"
     "cv::Stitcher SCANS and PANORAMA on the same frames, each in its own process: seconds, time per\n"
     "stage, CPU seconds, peak resident memory (VmHWM from when the frames exist), mean corner\n"
-    "registration error. One JSON line.",
+    "registration error. The global entries carry speedup_vs_scans and error_ratio_vs_scans (SCANS'\n"
+    "seconds and corner error over ours, this run). One JSON line.",
     {"--no-stitcher"}, run_bench}};
 
 }  // namespace

@@ -345,6 +345,7 @@ nlohmann::json MosaicResult::summary(const MosaicInput& input, const MosaicOptio
   nlohmann::json pj = nlohmann::json::array();
   for (const auto& p : pairs) {
     nlohmann::json q = {{"i", p.i}, {"j", p.j}, {"matches", p.matches}, {"inliers", p.inliers}};
+    if (p.observations >= 0) q["observations"] = p.observations;
     if (p.residual_px >= 0) q["residual_px"] = p.residual_px;
     if (!p.note.empty()) q["note"] = p.note;
     pj.push_back(q);
@@ -370,8 +371,12 @@ nlohmann::json MosaicResult::summary(const MosaicInput& input, const MosaicOptio
   return j;
 }
 
-std::vector<Features> detect_frame_features(const MosaicInput& input, const MosaicOptions& options) {
-  std::vector<Features> out(input.frames.size());
+DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOptions& options) {
+  DetectedFeatures d;
+  std::vector<Features>& out = d.frames;
+  out.resize(input.frames.size());
+  d.work_gray.resize(input.frames.size());
+  d.refine_mask.resize(input.frames.size());
   const cv::Size size = input.frames[0].image.size();
   const double scale = std::min(1.0, std::sqrt(options.work_megapixels * 1e6 / (double(size.width) * size.height)));
   // The work size is a multiple of 32 px on each side, and the way back uses each axis's own
@@ -383,6 +388,8 @@ std::vector<Features> detect_frame_features(const MosaicInput& input, const Mosa
                                              std::max(32, int(std::lround(size.height * scale / 32)) * 32))
                                   : size;
   const double sx = double(work.width) / size.width, sy = double(work.height) / size.height;
+  d.sx = sx;
+  d.sy = sy;
   // Descriptors straddling the rim or a highlight would describe the mask's edge, not tissue.
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
   // Frames are independent: one per worker (each result depends on its frame only).
@@ -398,9 +405,16 @@ std::vector<Features> detect_frame_features(const MosaicInput& input, const Mosa
       out[i] = detect_features(gray, mask, options.features);
       if (work != size)
         for (auto& k : out[i].keypoints) k.pt = cv::Point2f(float((k.pt.x + 0.5) / sx - 0.5), float((k.pt.y + 0.5) / sy - 0.5));
+      d.work_gray[i] = gray;
+      cv::Mat1b full_mask = input.frames[i].mask, work_mask;
+      if (work != size) cv::resize(full_mask, work_mask, work, 0, 0, cv::INTER_NEAREST);
+      else work_mask = full_mask;
+      const int r = DetectedFeatures::kRefineRadius + 1;
+      cv::erode(work_mask, d.refine_mask[i], cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)),
+                cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, 0);
     }
   });
-  return out;
+  return d;
 }
 
 cv::Matx33d translation(double dx, double dy) { return cv::Matx33d(1, 0, dx, 0, 1, dy, 0, 0, 1); }
@@ -519,11 +533,10 @@ static Image to_image(const cv::Mat3b& m) {
 
 static int run_mosaic(Args& args) {
   const auto t_start = std::chrono::steady_clock::now();
-  MosaicOptions o;
   const std::string method = args.get("--method", "seed");
-  if (method == "seed") o.method = MosaicMethod::kSeed;
-  else if (method == "global") o.method = MosaicMethod::kGlobal;
-  else throw Error("--method", "expected seed or global, got '" + method + "'");
+  if (method != "seed" && method != "global") throw Error("--method", "expected seed or global, got '" + method + "'");
+  MosaicOptions o;
+  o.method = method == "seed" ? MosaicMethod::kSeed : MosaicMethod::kGlobal;
   o.features.type = parse_feature_type(args.get("--features", "sift"), "--features");
   o.features.match = parse_match_rule(args.get("--match", "band"), "--match");
   const std::string model = args.get("--model", "auto");
@@ -539,6 +552,10 @@ static int run_mosaic(Args& args) {
   o.min_inliers = int(args.get_int("--min-inliers", o.min_inliers, 8, 100000));
   o.max_residual_px = args.get_double("--max-residual", o.max_residual_px, 0.01, 1000);
   o.work_megapixels = args.get_double("--work-mp", o.work_megapixels, 0.01, 100);
+  const std::string refine = args.get("--refine", "none");
+  if (refine == "lk") o.refine_matches = true;
+  else if (refine == "none") o.refine_matches = false;
+  else throw Error("--refine", "expected lk or none, got '" + refine + "'");
   const int count = int(args.get_int("--count", 10, 2, 200));
   const fs::path out = args.require("--out");
   const bool has_camera = args.has("--camera");
@@ -586,10 +603,17 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (seed = the thesis's
     "                    global: homographies/rotations between overlapping frames, bundle-adjusted\n"
     "                    over all frames, gain-compensated, feathered seams.\n"
     "  --features F      sift (default) | akaze | orb. SURF is not available: Debian's OpenCV has no\n"
-    "                    non-free module. On bake bench's 25-frame 1280x720 pan the global method's\n"
-    "                    mean corner error is 0.30 px with sift, 0.69 px with akaze and 3.6 px with\n"
-    "                    orb (its keypoints sit on whole pixels of its pyramid levels).\n"
-    "  --match R         band (default: distance <= max(3 x min, floor), as the thesis) | ratio (Lowe 0.75).\n"
+    "                    non-free module. On bake bench's 1280x720 pans (8 / 25 frames) the global\n"
+    "                    method's mean corner error is 0.04 / 0.30 px with sift, 0.69 px (25) with\n"
+    "                    akaze and 1.5 / 3.6 px with orb (its keypoints sit on whole pixels of its\n"
+    "                    pyramid levels); orb detects 5-10x faster.\n"
+    "  --refine R        global: none (default) | lk. Lucas-Kanade moves each inlier of a pair onto\n"
+    "                    the other frame's patch, warped by the pair's homography, inside the masks; a\n"
+    "                    point it cannot confirm both ways is dropped, and a pair left with fewer than\n"
+    "                    --min-inliers points is not used. Where a homography fits exactly (the bench's\n"
+    "                    pans) orb then reaches 0.03 / 0.26 px. Where it does not (parallax: bake\n"
+    "                    study's cavity, endo.mp4), the exact points expose the misfit and frames are\n"
+    "                    dropped: hence not the default.\n"    "  --match R         band (default: distance <= max(3 x min, floor), as the thesis) | ratio (Lowe 0.75).\n"
     "                    The global method uses it for its coarse match of the 500 strongest features;\n"
     "                    its guided matching then takes Lowe's ratio among the candidates near the\n"
     "                    prediction, mutual, within the band's floor.\n"

@@ -49,6 +49,7 @@ struct MosaicOptions {
   double alpha = 0.5;           // seed: alpha of each quad over what is already drawn
   double inpaint_radius = 5.0;  // Telea radius (px)
   double work_megapixels = 0.35;  // features are detected at this resolution at most
+  bool refine_matches = false;  // global: Lucas-Kanade refinement of every pair's inliers
 };
 
 struct PairReport {
@@ -56,6 +57,7 @@ struct PairReport {
   int matches = 0, inliers = 0;
   double residual_px = -1;  // RMS of the pair's inliers under the final model
   std::string note;
+  int observations = -1;    // global: the inliers the adjustment uses (subsampled, refined)
 };
 
 struct MosaicResult {
@@ -97,8 +99,19 @@ cv::Mat3b linear_to_bgr8(const Image& linear);
 void undistort_input(MosaicInput& input);
 
 // Features of every frame inside its (slightly eroded) mask, detected at the work resolution
-// of `options` but with keypoints in full-resolution pixels.
-std::vector<Features> detect_frame_features(const MosaicInput& input, const MosaicOptions& options);
+// of `options` but with keypoints in full-resolution pixels. The grey work images are kept for
+// the global method's sub-pixel refinement of matches.
+struct DetectedFeatures {
+  std::vector<Features> frames;
+  std::vector<cv::Mat1b> work_gray;
+  // Where a refinement window (radius kRefineRadius) lies inside the frame's validity mask: the
+  // black rim and the glare do not move with the tissue, and a window touching them is pulled
+  // towards zero motion.
+  std::vector<cv::Mat1b> refine_mask;
+  static constexpr int kRefineRadius = 5;
+  double sx = 1, sy = 1;  // work / full size per axis: work x = (full x + 0.5) sx - 0.5
+};
+DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOptions& options);
 
 // Matched keypoint positions of a pair (a in frame i, b in frame j).
 struct PointPairs {

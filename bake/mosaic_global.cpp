@@ -7,6 +7,7 @@
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
 #include <opencv2/stitching/detail/blenders.hpp>
 
 #include "color.h"
@@ -235,6 +236,11 @@ static double predicted_overlap(const cv::Matx33d& j_to_i, cv::Size size) {
 
 struct PairFit {
   int matches = 0, inliers = 0;
+  // Inliers the refinement confirmed (all inliers without it). A homography fits a handful of
+  // points whatever they are, so a pair needs min_inliers of these too: on heavy noise a few
+  // tracked points gave 9 px wrong successes with a small residual.
+  int confirmed = 0;
+  bool usable(const MosaicOptions& o) const { return inliers >= o.min_inliers && confirmed >= o.min_inliers; }
   cv::Matx33d H;  // frame j -> frame i
   PairObservations obs;
 };
@@ -255,11 +261,63 @@ static bool coarse_homography(const Features& fi, const Features& fj, const Mosa
   return true;
 }
 
+// Keypoints sit where their detector found them: on whole pixels of a pyramid level for ORB, and
+// each frame's own detection of a corner carries its own error. Lucas-Kanade moves each match's
+// point in frame j onto where frame i's patch around its point really lands, to a fraction of a
+// pixel. Frame j is first warped into frame i by the pair's homography, so that the patches agree
+// in scale and rotation (endo.mp4's neighbours differ by up to a third in scale, where a plain
+// translation patch fails); a match the tracking cannot confirm both ways is dropped.
+static void refine_matches(PairObservations& obs, const cv::Matx33d& j_to_i, const DetectedFeatures& d) {
+  if (obs.p.empty()) return;
+  // Full -> work pixels: x_w = (x + 0.5) s - 0.5 per axis.
+  const cv::Matx33d A(d.sx, 0, 0.5 * d.sx - 0.5, 0, d.sy, 0.5 * d.sy - 0.5, 0, 0, 1);
+  const cv::Matx33d H = A * j_to_i * A.inv(), Hinv = H.inv();
+  auto apply = [](const cv::Matx33d& M, const cv::Point2f& x) {
+    const cv::Vec3d v = M * cv::Vec3d(x.x, x.y, 1);
+    return cv::Point2f(float(v[0] / v[2]), float(v[1] / v[2]));
+  };
+  const cv::Mat1b& gi = d.work_gray[obs.i];
+  cv::Mat1b warped;
+  cv::warpPerspective(d.work_gray[obs.j], warped, H, gi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  std::vector<cv::Point2f> p, at, back;
+  for (size_t k = 0; k < obs.p.size(); ++k) {
+    p.push_back(apply(A, obs.p[k]));
+    at.push_back(apply(A * j_to_i, obs.q[k]));  // j's keypoint, in the warped image
+  }
+  std::vector<cv::Point2f> tracked = p;
+  back = p;
+  std::vector<uchar> ok, ok_back;
+  std::vector<float> err;
+  const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.01);
+  // An 11 px window, no pyramid: after the warp the points are within a pixel or two.
+  const int r = DetectedFeatures::kRefineRadius;
+  const cv::Size window(2 * r + 1, 2 * r + 1);
+  cv::calcOpticalFlowPyrLK(gi, warped, p, tracked, ok, err, window, 0, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
+  cv::calcOpticalFlowPyrLK(warped, gi, tracked, back, ok_back, err, window, 0, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
+  auto inside = [](const cv::Mat1b& m, const cv::Point2f& x) {
+    const int u = int(std::lround(x.x)), v = int(std::lround(x.y));
+    return u >= 0 && v >= 0 && u < m.cols && v < m.rows && m(v, u) != 0;
+  };
+  PairObservations kept;
+  kept.i = obs.i;
+  kept.j = obs.j;
+  for (size_t k = 0; k < p.size(); ++k) {
+    // Back within 0.5 px (work pixels) of where it started, and within 2 px of j's keypoint.
+    if (!ok[k] || !ok_back[k] || cv::norm(back[k] - p[k]) > 0.5 || cv::norm(tracked[k] - at[k]) > 2.0) continue;
+    const cv::Point2f qw = apply(Hinv, tracked[k]);
+    if (!inside(d.refine_mask[obs.i], p[k]) || !inside(d.refine_mask[obs.j], qw)) continue;
+    kept.p.push_back(obs.p[k]);
+    kept.q.push_back(apply(A.inv(), qw));
+  }
+  obs = kept;
+}
+
 // `predicted` (j -> i), when given, guides the matching within `radius_px` (see
 // match_frames_guided); without it a coarse match of the strongest features makes the prediction,
 // and without that the pair is matched by brute force.
-static PairFit fit_pair(int i, int j, const std::vector<Features>& f, const MosaicOptions& o, double px_scale,
+static PairFit fit_pair(int i, int j, const DetectedFeatures& d, const MosaicOptions& o, double px_scale,
                         const std::optional<cv::Matx33d>& predicted = std::nullopt, double radius_px = 0) {
+  const std::vector<Features>& f = d.frames;
   PairFit fit;
   fit.obs.i = i;
   fit.obs.j = j;
@@ -284,7 +342,7 @@ static PairFit fit_pair(int i, int j, const std::vector<Features>& f, const Mosa
     }
   fit.inliers = int(fit.obs.p.size());
   // Enough observations for the adjustment; an even subsample keeps its cost bounded.
-  const size_t cap = 1000;
+  const size_t cap = 500;
   if (fit.obs.p.size() > cap) {
     PairObservations s;
     s.i = i;
@@ -296,6 +354,8 @@ static PairFit fit_pair(int i, int j, const std::vector<Features>& f, const Mosa
     }
     fit.obs = s;
   }
+  if (o.refine_matches) refine_matches(fit.obs, fit.H, d);
+  fit.confirmed = o.refine_matches ? int(fit.obs.p.size()) : fit.inliers;
   return fit;
 }
 
@@ -371,7 +431,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   r.reference = 0;
 
   auto t = Clock::now();
-  const std::vector<Features> features = detect_frame_features(input, o);
+  const DetectedFeatures features = detect_frame_features(input, o);
   r.times["features"] = since(t);
 
   // 1. The chain: each frame against the nearest earlier registered frame that fits.
@@ -398,9 +458,12 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       if (!r.dropped[j].empty()) continue;
       tried[j][i] = true;
       PairFit fit = back == 1 ? std::move(neighbour[i]) : fit_pair(j, i, features, o, px_scale);
-      PairReport pr{j, i, fit.matches, fit.inliers, -1, "chain"};
+      PairReport pr{j, i, fit.matches, fit.inliers, -1, "chain", int(fit.obs.p.size())};
       std::string bad;
       if (fit.inliers < o.min_inliers) bad = "too_few_inliers: " + std::to_string(fit.inliers) + " homography inliers with " + input.frames[j].name;
+      else if (fit.confirmed < o.min_inliers)
+        bad = "too_few_confirmed: the refinement confirmed " + std::to_string(fit.confirmed) + " of " + std::to_string(fit.inliers) +
+              " homography inliers with " + input.frames[j].name;
       else bad = implausible_transform(fit.H, size, o);
       if (bad.empty()) {
         r.to_ref[i] = r.to_ref[j] * fit.H;
@@ -440,16 +503,16 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       // still contradict the chain (the check below).
       const cv::Matx33d j_to_i = r.to_ref[i].inv() * r.to_ref[j];
       loop_fits[k] = fit_pair(i, j, features, o, px_scale, j_to_i, 20.0 * px_scale * std::sqrt(double(j - i)));
-      if (loop_fits[k].inliers < o.min_inliers) loop_fits[k] = fit_pair(i, j, features, o, px_scale);
+      if (!loop_fits[k].usable(o)) loop_fits[k] = fit_pair(i, j, features, o, px_scale);
     }
   });
   for (size_t k = 0; k < loops.size(); ++k) {
       const auto [i, j] = loops[k];
       const cv::Matx33d j_to_i = r.to_ref[i].inv() * r.to_ref[j];
       PairFit& fit = loop_fits[k];
-      PairReport pr{i, j, fit.matches, fit.inliers, -1, "overlap"};
-      if (fit.inliers < o.min_inliers) {
-        pr.note = "unused: too few inliers";
+      PairReport pr{i, j, fit.matches, fit.inliers, -1, "overlap", int(fit.obs.p.size())};
+      if (!fit.usable(o)) {
+        pr.note = fit.inliers < o.min_inliers ? "unused: too few inliers" : "unused: too few inliers confirmed by the refinement";
       } else {
         // The pair's own homography must agree with the chain, else the match is a false one.
         double dev = 0;

@@ -33,7 +33,7 @@ MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
   r.to_ref.assign(n, cv::Matx33d::eye());
 
   auto t = Clock::now();
-  const std::vector<Features> features = detect_frame_features(input, o);
+  const std::vector<Features> features = detect_frame_features(input, o).frames;
   r.times["features"] = since(t);
 
   // Consecutive-pair matches (against the last placed frame).

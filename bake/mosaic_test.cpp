@@ -111,6 +111,28 @@ TEST(MosaicPlanarPan, GlobalRegistersEightFramesWithinHalfAPixel) {
   }
 }
 
+TEST(MosaicPlanarPan, RefinementMakesOrbSubPixelWhereAHomographyHolds) {
+  // ORB's keypoints sit on whole pixels of its pyramid levels; Lucas-Kanade on the frames warped
+  // by each pair's homography moves them onto the patch they match.
+  const PanSequence& s = planar8();
+  MosaicInput in = input_from_images(s.frames, &s.camera);
+  const cv::Size size = in.frames[0].image.size();
+  double e[2] = {-1, -1};
+  for (int refine = 0; refine < 2; ++refine) {
+    MosaicOptions o;
+    o.method = MosaicMethod::kGlobal;
+    o.features.type = FeatureType::kOrb;
+    o.refine_matches = refine == 1;
+    const MosaicResult r = build_mosaic(in, o);
+    ASSERT_TRUE(r.ok) << r.failure;
+    EXPECT_EQ(r.used_count(), 8);
+    e[refine] = corner_error(r.to_ref, s.to_ref, size, r.dropped);
+  }
+  std::cout << "[ figures ] planar pan, global orb: corner error " << e[0] << " px, with the refinement " << e[1] << " px\n";
+  EXPECT_LE(e[1], 0.5);
+  EXPECT_LT(e[1], e[0]);
+}
+
 TEST(MosaicPlanarPan, LongPanIsNotBentByTheAdjustment) {
   // 25 frames: residuals measured in the reference frame let the adjustment shrink the far frames
   // (34 px mean corner error here, 40 px at the end of a 1280x720 pan, with a 0.13 px residual and

@@ -178,9 +178,12 @@ Run run_method(const std::string& method, const MosaicInput& input, const std::v
   std::vector<cv::Matx33d> to_ref;
   std::vector<std::string> dropped;
   int reference = 0;
-  if (method == "seed" || method == "global") {
+  const std::string base = method.substr(0, method.find(':'));
+  if (base == "seed" || base == "global") {
     MosaicOptions o;
-    o.method = method == "seed" ? MosaicMethod::kSeed : MosaicMethod::kGlobal;
+    o.method = base == "seed" ? MosaicMethod::kSeed : MosaicMethod::kGlobal;
+    // "global:orb": the method with another detector than SIFT.
+    if (base != method) o.features.type = parse_feature_type(method.substr(base.size() + 1), "--methods");
     MosaicResult r = build_mosaic(input, o);
     run.ok = r.ok;
     run.failure = r.failure;
@@ -262,6 +265,20 @@ int run_study(Args& args) {
   const int seeds = int(args.get_int("--seeds", quick ? 1 : 2, 1, 20));
   const std::string only = args.get("--factor", "");
   const int threads = thread_count(args);
+  const std::vector<std::string> known = {"seed", "global", "stitcher-scans", "stitcher-panorama"};
+  std::vector<std::string> methods;
+  {
+    std::stringstream list(args.get("--methods", "seed,global,stitcher-scans,stitcher-panorama"));
+    for (std::string m; std::getline(list, m, ',');) {
+      const std::string base = m.substr(0, m.find(':'));
+      if (std::find(known.begin(), known.end(), base) == known.end())
+        throw Error("--methods", "unknown method '" + m + "' (seed, global, stitcher-scans, stitcher-panorama)");
+      if (m != base && base != "seed" && base != "global") throw Error("--methods", "only seed and global take a detector: '" + m + "'");
+      if (m != base) parse_feature_type(m.substr(base.size() + 1), "--methods");
+      methods.push_back(m);
+    }
+    if (methods.empty()) throw Error("--methods", "no method given");
+  }
   args.finish();
 
   std::vector<Factor> all = factors(quick);
@@ -276,7 +293,6 @@ int run_study(Args& args) {
   require_writable_parent(out / "study.csv");
   const fs::path work = out / "sequences";
 
-  const std::vector<std::string> methods = {"seed", "global", "stitcher-scans", "stitcher-panorama"};
   std::vector<Run> runs;
   for (const auto& f : all) {
     for (const auto& lv : f.levels) {
@@ -351,14 +367,14 @@ int run_study(Args& args) {
   for (const auto& f : all) write_chart(out, f, runs, methods);
 
   int wrong_own = 0;
-  for (const auto& r : runs) wrong_own += r.wrong() && (r.method == "seed" || r.method == "global");
+  for (const auto& r : runs) wrong_own += r.wrong() && (r.method.rfind("seed", 0) == 0 || r.method.rfind("global", 0) == 0);
   std::cout << "bake study: " << runs.size() << " runs, " << wrong_own << " wrong successes by the tool's own methods -> "
             << (out / "study.csv").string() << "\n";
   return 0;
 }
 
 CommandRegistration reg{{"study", "degradation study: where each registration method breaks (CSV + charts)",
-                         R"(--out DIR [--quick] [--seeds N] [--factor NAME] [--threads T]
+                         R"(--out DIR [--quick] [--seeds N] [--factor NAME] [--methods LIST] [--threads T]
 
 Sweeps one factor at a time on `bake synth` sequences with known poses (overlap, noise, blur,
 exposure, highlights, contrast, motion, frames, order, instruments) and registers each level with
@@ -368,7 +384,9 @@ corner error against poses.json (px), wrong_success (a success with error > 5 px
 DIR/<factor>.svg: success rate and error against the level, per method (gnuplot).
   --quick      two levels per factor, 320x240 frames, 5 frames, 1 seed (the ctest version)
   --seeds N    sequences per level (default 2; 1 with --quick)
-  --factor F   one factor only)",
+  --factor F   one factor only
+  --methods L  comma-separated subset of seed,global,stitcher-scans,stitcher-panorama (all);
+               seed and global take another detector than SIFT as global:orb etc.)",
                          {"--quick"}, run_study}};
 
 }  // namespace
