@@ -342,7 +342,9 @@ static PairFit fit_pair(int i, int j, const DetectedFeatures& d, const MosaicOpt
     }
   fit.inliers = int(fit.obs.p.size());
   // Enough observations for the adjustment; an even subsample keeps its cost bounded.
-  const size_t cap = 500;
+  // Refined points are exact to a fraction of a pixel: 500 hold the adjustment as well as 1000
+  // (0.029 / 0.26 px against 0.031 / 0.29 on the bench's 8 / 25-frame pans) at half its cost.
+  const size_t cap = o.refine_matches ? 500 : 1000;
   if (fit.obs.p.size() > cap) {
     PairObservations s;
     s.i = i;
