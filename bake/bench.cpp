@@ -304,10 +304,14 @@ int run_bench(Args& args) {
     if (wanted("global-fast")) run["global_fast"] = ours(MosaicMethod::kGlobal, FeatureType::kOrb, true);
     if (!no_stitcher && wanted("scans")) run["stitcher_scans"] = stitcher(cv::Stitcher::SCANS);
     if (!no_stitcher && wanted("panorama")) run["stitcher_panorama"] = stitcher(cv::Stitcher::PANORAMA);
-    // The goal's ratios, from this run: Stitcher SCANS' seconds over ours, and its corner error over ours.
-    if (run.contains("stitcher_scans") && run["stitcher_scans"].contains("corner_error_px"))
+    // The goal's ratios, from this run: Stitcher SCANS' seconds over ours, and its corner error over
+    // ours; only where both registered every frame (an error over fewer frames compares nothing).
+    auto all_frames = [&](const char* key) {
+      return run.contains(key) && run[key].contains("corner_error_px") && run[key].value("frames_used", 0) == n;
+    };
+    if (all_frames("stitcher_scans"))
       for (const char* key : {"global", "global_fast"}) {
-        if (!run.contains(key) || !run[key].contains("corner_error_px")) continue;
+        if (!all_frames(key)) continue;
         nlohmann::json& g = run[key];
         const nlohmann::json& sc = run["stitcher_scans"];
         g["speedup_vs_scans"] = sc["seconds"].get<double>() / g["seconds"].get<double>();
@@ -323,11 +327,12 @@ CommandRegistration reg{{"bench", "mosaic speed, memory and registration error a
     "[--frames 8,25] [--size 1280x720] [--methods seed,global,global-fast,scans,panorama] [--features sift|akaze|orb]\n"
     "[--refine none|lk] [--work-mp MP] [--no-stitcher]\n"
     "Synthetic pans (exact homographies) of each frame count; the seed and global methods (with\n"
-    "--features and --refine, default sift and none), global-fast (orb with the lk refinement) and\n"
+    "--features, default sift; global with --refine, default none), global-fast (orb with the lk\n"
+    "refinement) and\n"
     "cv::Stitcher SCANS and PANORAMA on the same frames, each in its own process: seconds, time per\n"
     "stage, CPU seconds, peak resident memory (VmHWM from when the frames exist), mean corner\n"
     "registration error. The global entries carry speedup_vs_scans and error_ratio_vs_scans (SCANS'\n"
-    "seconds and corner error over ours, this run). One JSON line.",
+    "seconds and corner error over ours, this run) where both registered every frame. One JSON line.",
     {"--no-stitcher"}, run_bench}};
 
 }  // namespace

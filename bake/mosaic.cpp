@@ -405,6 +405,7 @@ DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOpt
       out[i] = detect_features(gray, mask, options.features);
       if (work != size)
         for (auto& k : out[i].keypoints) k.pt = cv::Point2f(float((k.pt.x + 0.5) / sx - 0.5), float((k.pt.y + 0.5) / sy - 0.5));
+      if (!options.refine_matches || options.method != MosaicMethod::kGlobal) continue;
       d.work_gray[i] = gray;
       cv::Mat1b full_mask = input.frames[i].mask, work_mask;
       if (work != size) cv::resize(full_mask, work_mask, work, 0, 0, cv::INTER_NEAREST);

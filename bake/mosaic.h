@@ -57,7 +57,7 @@ struct PairReport {
   int matches = 0, inliers = 0;
   double residual_px = -1;  // RMS of the pair's inliers under the final model
   std::string note;
-  int observations = -1;    // global: the inliers the adjustment uses (subsampled, refined)
+  int observations = -1;    // global: inlier points left after the subsample and any refinement
 };
 
 struct MosaicResult {
@@ -99,14 +99,15 @@ cv::Mat3b linear_to_bgr8(const Image& linear);
 void undistort_input(MosaicInput& input);
 
 // Features of every frame inside its (slightly eroded) mask, detected at the work resolution
-// of `options` but with keypoints in full-resolution pixels. The grey work images are kept for
-// the global method's sub-pixel refinement of matches.
+// of `options` but with keypoints in full-resolution pixels. The grey work images and refinement
+// masks are kept only for the global method's refinement of matches (options.refine_matches).
 struct DetectedFeatures {
   std::vector<Features> frames;
   std::vector<cv::Mat1b> work_gray;
-  // Where a refinement window (radius kRefineRadius) lies inside the frame's validity mask: the
-  // black rim and the glare do not move with the tissue, and a window touching them is pulled
-  // towards zero motion.
+  // Where a refinement window (radius kRefineRadius) centred on a pixel lies inside the frame's
+  // validity mask: the black rim and the glare do not move with the tissue, and a window touching
+  // them is pulled towards zero motion. (Tested at the window's centre in each frame; where the
+  // pair's scale differs much, the warped window can still reach a little further into frame j.)
   std::vector<cv::Mat1b> refine_mask;
   static constexpr int kRefineRadius = 5;
   double sx = 1, sy = 1;  // work / full size per axis: work x = (full x + 0.5) sx - 0.5

@@ -240,6 +240,7 @@ struct PairFit {
   // points whatever they are, so a pair needs min_inliers of these too: on heavy noise a few
   // tracked points gave 9 px wrong successes with a small residual.
   int confirmed = 0;
+  int tried = 0;  // the inliers the refinement was given (the subsample)
   bool usable(const MosaicOptions& o) const { return inliers >= o.min_inliers && confirmed >= o.min_inliers; }
   cv::Matx33d H;  // frame j -> frame i
   PairObservations obs;
@@ -356,6 +357,7 @@ static PairFit fit_pair(int i, int j, const DetectedFeatures& d, const MosaicOpt
     }
     fit.obs = s;
   }
+  fit.tried = int(fit.obs.p.size());
   if (o.refine_matches) refine_matches(fit.obs, fit.H, d);
   fit.confirmed = o.refine_matches ? int(fit.obs.p.size()) : fit.inliers;
   return fit;
@@ -464,8 +466,8 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       std::string bad;
       if (fit.inliers < o.min_inliers) bad = "too_few_inliers: " + std::to_string(fit.inliers) + " homography inliers with " + input.frames[j].name;
       else if (fit.confirmed < o.min_inliers)
-        bad = "too_few_confirmed: the refinement confirmed " + std::to_string(fit.confirmed) + " of " + std::to_string(fit.inliers) +
-              " homography inliers with " + input.frames[j].name;
+        bad = "too_few_confirmed: the refinement confirmed " + std::to_string(fit.confirmed) + " of the " + std::to_string(fit.tried) +
+              " homography inliers it tried with " + input.frames[j].name;
       else bad = implausible_transform(fit.H, size, o);
       if (bad.empty()) {
         r.to_ref[i] = r.to_ref[j] * fit.H;

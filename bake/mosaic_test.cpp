@@ -118,17 +118,22 @@ TEST(MosaicPlanarPan, RefinementMakesOrbSubPixelWhereAHomographyHolds) {
   MosaicInput in = input_from_images(s.frames, &s.camera);
   const cv::Size size = in.frames[0].image.size();
   double e[2] = {-1, -1};
+  int used[2] = {0, 0};
   for (int refine = 0; refine < 2; ++refine) {
     MosaicOptions o;
     o.method = MosaicMethod::kGlobal;
     o.features.type = FeatureType::kOrb;
     o.refine_matches = refine == 1;
+    o.work_megapixels = 0.15;  // a work size below the frames' (448x320), unequal per axis
     const MosaicResult r = build_mosaic(in, o);
     ASSERT_TRUE(r.ok) << r.failure;
-    EXPECT_EQ(r.used_count(), 8);
+    // Unrefined, ORB's residual sits at the bound here and some frames are dropped by name.
+    if (refine == 1) EXPECT_EQ(r.used_count(), 8);
+    used[refine] = r.used_count();
     e[refine] = corner_error(r.to_ref, s.to_ref, size, r.dropped);
   }
-  std::cout << "[ figures ] planar pan, global orb: corner error " << e[0] << " px, with the refinement " << e[1] << " px\n";
+  std::cout << "[ figures ] planar pan, global orb at 0.15 MP: corner error " << e[0] << " px (" << used[0]
+            << " frames), with the refinement " << e[1] << " px (" << used[1] << " frames)\n";
   EXPECT_LE(e[1], 0.5);
   EXPECT_LT(e[1], e[0]);
 }

@@ -275,6 +275,7 @@ int run_study(Args& args) {
         throw Error("--methods", "unknown method '" + m + "' (seed, global, stitcher-scans, stitcher-panorama)");
       if (m != base && base != "seed" && base != "global") throw Error("--methods", "only seed and global take a detector: '" + m + "'");
       if (m != base) parse_feature_type(m.substr(base.size() + 1), "--methods");
+      if (std::find(methods.begin(), methods.end(), m) != methods.end()) throw Error("--methods", "'" + m + "' is given twice");
       methods.push_back(m);
     }
     if (methods.empty()) throw Error("--methods", "no method given");
