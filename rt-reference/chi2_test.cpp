@@ -283,7 +283,6 @@ Chi2 run_environment_test(const EnvironmentLight& env, const EnvironmentDesc& de
 }
 
 TEST(Chi2, EnvironmentSamplerForAShadingNormal) {
-  // 32 px: cells of 2 x 2 texels, so both the cell and the texel choice are tested.
   int k = 0;
   {  // 256 px: blocks of 2 x 2 texels in the sampling grid, cells of 8 x 8 blocks
     EnvironmentDesc desc;
@@ -295,9 +294,12 @@ TEST(Chi2, EnvironmentSamplerForAShadingNormal) {
     EXPECT_GT(r.p_value, kAlpha);
     EXPECT_LE(edge, 10);
   }
+  // 32 px: cells of 2 x 2 texels, so both the cell and the texel choice are tested.
   for (float rotation : {0.0f, 30.0f})
     for (const glm::vec3& n : {kNormals[0], kNormals[1], kNormals[2], kNormals[3]}) {
-      if (rotation != 0.0f && k % 2) {  // the rotated map: two of the normals are enough
+      // The rotated map: two of the normals are enough, but not normal 0, (0, 1, 0), which a
+      // rotation about y leaves where it is.
+      if (rotation != 0.0f && k % 2 == 0) {
         ++k;
         continue;
       }

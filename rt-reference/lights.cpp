@@ -93,7 +93,7 @@ bool EnvironmentLight::sample(const glm::vec3& normal, float u_cell, float u_blo
   const size_t t = cell.blocks.sample(u_block);
   const int n = grid_, width = cell.x1 - cell.x0;
   const int x = cell.x0 + int(t % width), y = cell.y0 + int(t / width);
-  // Uniform in the texel's (u, v) square, in double: x + u1 in float keeps only 24 bits in all, and
+  // Uniform in the block's (u, v) square, in double: x + u1 in float keeps only 24 bits in all, and
   // rounded up to the next texel's edge once in 2^16 draws on a 512 px face.
   float u = float(2.0 * (x + double(u1)) / n - 1.0), v = float(2.0 * (y + double(u2)) / n - 1.0);
   world_dir = environment_lookup_direction(to_world_, glm::normalize(cube_direction(cell.face, u, v)));

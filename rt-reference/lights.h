@@ -31,7 +31,8 @@ class EnvironmentLight {
 
   glm::vec3 radiance(const glm::vec3& world_dir) const;
   // A world direction for the (unit, world) shading normal, with its solid-angle pdf given that
-  // normal. False when nothing of the map can light that normal.
+  // normal. False when no lit cell lies above the horizon of the normal's bin centre (cells the
+  // bin leaves out are BSDF sampling's alone under MIS).
   bool sample(const glm::vec3& normal, float u_cell, float u_block, float u1, float u2, glm::vec3& world_dir,
               float& pdf) const;
   float pdf(const glm::vec3& normal, const glm::vec3& world_dir) const;
