@@ -93,7 +93,7 @@ CommandRegistration reg{{"bench", "frame time of one mode at 1280x720, headless:
                          "SCENE.json --mode local|seed|ibl|ibl-noao [--frames N] [--width W --height H] [--msaa N]\n"
                          "           [--format rgba16f|rgba32f]   (the colour target; render writes rgba32f)\n"
                          "           [--part frame|mesh|background|clear]   (cost split: default the whole frame)\n"
-                         "           [--ibl-path deferred|forward]   (ibl modes: G-buffer then shading, the default, or one pass)\n"
+                         "           [--ibl-path deferred|forward]   (ibl modes: visibility buffer then shading, the default, or one pass)\n"
                          "  Draws N frames (default 200) after 5 warm-up frames, glFinish after each, and prints\n"
                          "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"part\",\"ibl_path\",\"mesh_coverage\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
                          {}, run_bench}};

@@ -374,6 +374,11 @@ static std::array<GLint, 4> screen_rectangle(const glm::mat4& vp, glm::vec3 lo, 
     a = glm::min(a, w);
     b = glm::max(b, w);
   }
+  // Clamped as floats first: a corner just in front of the camera projects billions of pixels out,
+  // past what a GLint holds.
+  const glm::vec2 size(width, height);
+  a = glm::clamp(a, glm::vec2(0.0f), size);
+  b = glm::clamp(b, glm::vec2(0.0f), size);
   GLint x0 = std::clamp(GLint(std::floor(a.x)) - 1, 0, width), y0 = std::clamp(GLint(std::floor(a.y)) - 1, 0, height);
   GLint x1 = std::clamp(GLint(std::ceil(b.x)) + 1, 0, width), y1 = std::clamp(GLint(std::ceil(b.y)) + 1, 0, height);
   return {x0, y0, x1 - x0, y1 - y0};
@@ -400,10 +405,10 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, 
   // was deleted, and this framebuffer would still hold the old one (GL keeps it alive).
   glFramebufferRenderbuffer(GL_DRAW_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth);
   if (visibility_depth_ != depth) {
-    visibility_depth_ = depth;
     GLenum status = glCheckFramebufferStatus(GL_DRAW_FRAMEBUFFER);
     if (status != GL_FRAMEBUFFER_COMPLETE)
       throw Error("OpenGL", "visibility buffer " + std::to_string(camera.width) + "x" + std::to_string(camera.height) + " is incomplete (status " + std::to_string(status) + ")");
+    visibility_depth_ = depth;  // only once it is known complete: a retry after the throw checks again
   }
 
   // Pass 1: the triangle at each pixel, and its depth into the target's (shared) depth buffer.

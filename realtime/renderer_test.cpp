@@ -309,6 +309,7 @@ TEST(Render, DeferredIblFollowsANewTargetOfTheSameSize) {
     Framebuffer fb(cam.width, cam.height, 0);
     renderer.set_deferred(i < 2);
     renderer.draw(Mode::kIbl, cam, data.scene.background);
+    EXPECT_EQ(renderer.last_draw_deferred(), i < 2) << "target " << i;
     images.push_back(fb.read_rgba());
   }
   int mesh = 0;

@@ -30,6 +30,15 @@ void main() {
   vec3 e1 = c1.xyz - c0.xyz, e2 = c2.xyz - c0.xyz, s = u_camera_position - c0.xyz;
   vec2 b = plane_weights(u_pixel_to_ray * vec3(gl_FragCoord.xy, 1.0), e1, e2, s);
   vec3 weights = vec3(1.0 - b.x - b.y, b.x, b.y);
+  // An edge-on sliver: the exact ray can meet its plane far outside the triangle the rasteriser
+  // covered the pixel with (or not at all); then the weights are pulled into the triangle. Small
+  // overshoots at the edges stay as they are: clamping those moved the image further from the
+  // forward path's (1.1e-4 against 9e-5 of the brightest value in the textured test).
+  if (any(isnan(weights)) || any(isinf(weights))) weights = vec3(1.0 / 3.0);
+  if (any(lessThan(weights, vec3(-0.25)))) {
+    weights = max(weights, vec3(0.0));
+    weights /= weights.x + weights.y + weights.z;
+  }
   vec3 p = mat3(c0.xyz, c1.xyz, c2.xyz) * weights;
   vec3 n = mat3(n0.xyz, n1.xyz, n2.xyz) * weights;
   float ao = dot(vec3(c0.w, c1.w, c2.w), weights);
