@@ -283,9 +283,7 @@ int run_bench(Args& args) {
       else throw Error("--methods", "expected a comma-separated list of seed, global, global-fast, scans, panorama; got '" + item + "'");
   }
   const FeatureType features = parse_feature_type(args.get("--features", "sift"), "--features");
-  const std::string refine_name = args.get("--refine", "none");
-  if (refine_name != "lk" && refine_name != "none") throw Error("--refine", "expected lk or none, got '" + refine_name + "'");
-  const bool refine = refine_name == "lk";
+  const bool refine = parse_refine(args.get("--refine", "none"), "--refine");
   const double work_mp = args.get_double("--work-mp", 0, 0.01, 100);
   auto wanted = [&](const char* m) { return std::find(methods.begin(), methods.end(), m) != methods.end(); };
   args.finish();

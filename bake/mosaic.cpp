@@ -371,6 +371,12 @@ nlohmann::json MosaicResult::summary(const MosaicInput& input, const MosaicOptio
   return j;
 }
 
+bool parse_refine(const std::string& name, const std::string& option) {
+  if (name == "lk") return true;
+  if (name == "none") return false;
+  throw Error(option, "expected lk or none, got '" + name + "'");
+}
+
 DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOptions& options) {
   DetectedFeatures d;
   std::vector<Features>& out = d.frames;
@@ -553,10 +559,7 @@ static int run_mosaic(Args& args) {
   o.min_inliers = int(args.get_int("--min-inliers", o.min_inliers, 8, 100000));
   o.max_residual_px = args.get_double("--max-residual", o.max_residual_px, 0.01, 1000);
   o.work_megapixels = args.get_double("--work-mp", o.work_megapixels, 0.01, 100);
-  const std::string refine = args.get("--refine", "none");
-  if (refine == "lk") o.refine_matches = true;
-  else if (refine == "none") o.refine_matches = false;
-  else throw Error("--refine", "expected lk or none, got '" + refine + "'");
+  o.refine_matches = parse_refine(args.get("--refine", "none"), "--refine");
   const int count = int(args.get_int("--count", 10, 2, 200));
   const fs::path out = args.require("--out");
   const bool has_camera = args.has("--camera");
@@ -614,7 +617,8 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (seed = the thesis's
     "                    --min-inliers points is not used. Where a homography fits exactly (the bench's\n"
     "                    pans) orb then reaches 0.03 / 0.26 px. Where it does not (parallax: bake\n"
     "                    study's cavity, endo.mp4), the exact points expose the misfit and frames are\n"
-    "                    dropped: hence not the default.\n"    "  --match R         band (default: distance <= max(3 x min, floor), as the thesis) | ratio (Lowe 0.75).\n"
+    "                    dropped: hence not the default.\n"
+    "  --match R         band (default: distance <= max(3 x min, floor), as the thesis) | ratio (Lowe 0.75).\n"
     "                    The global method uses it for its coarse match of the 500 strongest features;\n"
     "                    its guided matching then takes Lowe's ratio among the candidates near the\n"
     "                    prediction, mutual, within the band's floor.\n"

@@ -52,6 +52,9 @@ struct MosaicOptions {
   bool refine_matches = false;  // global: Lucas-Kanade refinement of every pair's inliers
 };
 
+// Parses `--refine`'s "lk" | "none" (true for lk); throws Error naming `option`.
+bool parse_refine(const std::string& name, const std::string& option);
+
 struct PairReport {
   int i = 0, j = 0;
   int matches = 0, inliers = 0;

@@ -272,7 +272,8 @@ static void refine_matches(PairObservations& obs, const cv::Matx33d& j_to_i, con
   if (obs.p.empty()) return;
   // Full -> work pixels: x_w = (x + 0.5) s - 0.5 per axis.
   const cv::Matx33d A(d.sx, 0, 0.5 * d.sx - 0.5, 0, d.sy, 0.5 * d.sy - 0.5, 0, 0, 1);
-  const cv::Matx33d H = A * j_to_i * A.inv(), Hinv = H.inv();
+  const cv::Matx33d A_inv = A.inv(), full_j_to_work_i = A * j_to_i;
+  const cv::Matx33d H = full_j_to_work_i * A_inv, Hinv = H.inv();
   auto apply = [](const cv::Matx33d& M, const cv::Point2f& x) {
     const cv::Vec3d v = M * cv::Vec3d(x.x, x.y, 1);
     return cv::Point2f(float(v[0] / v[2]), float(v[1] / v[2]));
@@ -283,7 +284,7 @@ static void refine_matches(PairObservations& obs, const cv::Matx33d& j_to_i, con
   std::vector<cv::Point2f> p, at, back;
   for (size_t k = 0; k < obs.p.size(); ++k) {
     p.push_back(apply(A, obs.p[k]));
-    at.push_back(apply(A * j_to_i, obs.q[k]));  // j's keypoint, in the warped image
+    at.push_back(apply(full_j_to_work_i, obs.q[k]));  // j's keypoint, in the warped image
   }
   std::vector<cv::Point2f> tracked = p;
   back = p;
@@ -308,7 +309,7 @@ static void refine_matches(PairObservations& obs, const cv::Matx33d& j_to_i, con
     const cv::Point2f qw = apply(Hinv, tracked[k]);
     if (!inside(d.refine_mask[obs.i], p[k]) || !inside(d.refine_mask[obs.j], qw)) continue;
     kept.p.push_back(obs.p[k]);
-    kept.q.push_back(apply(A.inv(), qw));
+    kept.q.push_back(apply(A_inv, qw));
   }
   obs = kept;
 }

@@ -128,7 +128,9 @@ TEST(MosaicPlanarPan, RefinementMakesOrbSubPixelWhereAHomographyHolds) {
     const MosaicResult r = build_mosaic(in, o);
     ASSERT_TRUE(r.ok) << r.failure;
     // Unrefined, ORB's residual sits at the bound here and some frames are dropped by name.
-    if (refine == 1) EXPECT_EQ(r.used_count(), 8);
+    if (refine == 1) {
+      EXPECT_EQ(r.used_count(), 8);
+    }
     used[refine] = r.used_count();
     e[refine] = corner_error(r.to_ref, s.to_ref, size, r.dropped);
   }
