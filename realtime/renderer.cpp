@@ -128,7 +128,9 @@ SceneData load_scene_data(const Scene& scene) {
   d.environment = load_environment(scene.environment);
   if (!scene.environment.ibl.empty()) d.ibl = load_ibl(scene.environment.ibl);
   if (!scene.mesh.ao.empty()) d.ao = load_vertex_ao(scene.mesh.ao, scene.mesh.obj, d.mesh.vertex_count());
-  glm::vec3 lo(1e30f), hi(-1e30f);
+  glm::vec3 &lo = d.bounds_lo, &hi = d.bounds_hi;
+  lo = glm::vec3(1e30f);
+  hi = glm::vec3(-1e30f);
   for (const auto& p : d.mesh.positions) {
     lo = glm::min(lo, p);
     hi = glm::max(hi, p);
@@ -179,12 +181,6 @@ glm::vec2 project_to_pixel(const Camera& camera, const glm::vec3& world, float z
 
 Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.ao) {
   glEnable(GL_TEXTURE_CUBE_MAP_SEAMLESS);
-  bounds_lo_ = glm::vec3(1e30f);
-  bounds_hi_ = glm::vec3(-1e30f);
-  for (const auto& p : data.mesh.positions) {
-    bounds_lo_ = glm::min(bounds_lo_, p);
-    bounds_hi_ = glm::max(bounds_hi_, p);
-  }
   if (!data.base_texture.empty()) {
     base_texture_ = Texture::from_image(data.base_texture, true);
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_REPEAT);  // as rt-reference's lookup
@@ -440,7 +436,7 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, 
   d.set("u_triangles", 5);
   glActiveTexture(GL_TEXTURE5);
   glBindTexture(GL_TEXTURE_BUFFER, triangle_texture_);
-  const auto rect = screen_rectangle(vp, bounds_lo_, bounds_hi_, camera.width, camera.height);
+  const auto rect = screen_rectangle(vp, data_.bounds_lo, data_.bounds_hi, camera.width, camera.height);
   glEnable(GL_SCISSOR_TEST);
   glScissor(rect[0], rect[1], rect[2], rect[3]);
   glDepthFunc(GL_GREATER);

@@ -41,6 +41,7 @@ struct SceneData {
   CubeMap environment;           // intensity applied (core load_environment)
   std::optional<IblData> ibl;    // when scene.environment.ibl is set
   std::vector<float> ao;         // when scene.mesh.ao is set
+  glm::vec3 bounds_lo{0.0f}, bounds_hi{0.0f};  // the mesh's world box (the deferred pass's scissor)
   glm::vec3 bounds_center{0.0f};
   float bounds_radius = 0.0f;
 };
@@ -105,7 +106,6 @@ class Renderer {
   GLuint visibility_fbo_ = 0, visibility_texture_ = 0, visibility_depth_ = 0;
   int visibility_width_ = 0, visibility_height_ = 0;
   GLuint triangle_buffer_ = 0, triangle_texture_ = 0;
-  glm::vec3 bounds_lo_{0.0f}, bounds_hi_{0.0f};  // the mesh's world box (the deferred pass's scissor)
   bool deferred_ = true, deferred_possible_ = true, last_deferred_ = false;
   GLuint empty_vao_ = 0, dome_vao_ = 0, dome_vbo_ = 0;
   GLuint level0_sampler_ = 0;  // bilinear, no mip levels: the background when it is magnified
