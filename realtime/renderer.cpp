@@ -323,9 +323,7 @@ static float coat_f0(float eta) { return std::pow((eta - 1.0f) / (eta + 1.0f), 2
 void Renderer::set_ibl(Program& p, Mode mode, const Camera& camera) {
   const Scene& scene = data_.scene;
   const IblData& ibl = *data_.ibl;
-  set_lights(p, camera);
-  p.set("u_camera_position", camera.position);
-  p.set("u_env_rotation", environment_rotation(scene.environment));
+  set_lights(p, camera);  // (the camera and the environment's rotation come with set_surface)
   const float intensity = scene.environment.intensity;
   std::vector<glm::vec3> sh(ibl.sh9.begin(), ibl.sh9.end());
   for (auto& c : sh) c *= intensity;
