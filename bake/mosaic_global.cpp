@@ -1,5 +1,7 @@
 #include "mosaic_global.h"
 
+#include <sys/mman.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -425,6 +427,18 @@ static std::vector<cv::Vec3d> compensate_gains(const MosaicInput& input, const s
   return gains;
 }
 
+// A zeroed canvas-sized image whose pages are advised as transparent huge pages. This VM takes
+// about 11 us per 4 KiB page on first touch: for the 35 MB accumulators of an 8-frame 1280x720 pan
+// that was 0.1 s, a seventh of the whole bake. The advice may be refused; nothing depends on it.
+template <typename T> static cv::Mat_<T> zeroed_canvas(cv::Size size) {
+  cv::Mat_<T> m(size);
+  constexpr uintptr_t kHuge = uintptr_t(1) << 21;
+  const uintptr_t a = (uintptr_t(m.datastart) + kHuge - 1) & ~(kHuge - 1), b = uintptr_t(m.dataend) & ~(kHuge - 1);
+  if (b > a) madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE);
+  m.setTo(cv::Scalar::all(0));
+  return m;
+}
+
 MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   MosaicResult r;
   const int n = int(input.frames.size());
@@ -655,13 +669,15 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   const cv::Size canvas(int(std::ceil(x1 - std::floor(x0))) + 1, int(std::ceil(y1 - std::floor(y0))) + 1);
   std::vector<float> lut(256);
   for (int v = 0; v < 256; ++v) lut[v] = srgb_to_linear(v / 255.0f);
-  cv::Mat3f sum(canvas, cv::Vec3f(0, 0, 0));
-  cv::Mat1f wsum(canvas, 0.0f);
+  cv::Mat3f sum = zeroed_canvas<cv::Vec3f>(canvas);
+  cv::Mat1f wsum = zeroed_canvas<float>(canvas);
   cv::Ptr<cv::detail::MultiBandBlender> mb;
   if (o.blend == BlendMode::kMultiband) {
     mb = cv::makePtr<cv::detail::MultiBandBlender>(false, 5);
     mb->prepare(cv::Rect(0, 0, canvas.width, canvas.height));
   }
+  cv::Mat1b dist_mask;  // the mask `dist` was made from
+  cv::Mat1f dist;
   for (int i = 0; i < n; ++i) {
     if (!active[i]) continue;
     const cv::Matx33d H = r.canvas_from_ref * r.to_ref[i];
@@ -678,11 +694,16 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     // Feather weight: distance to the mask's edge (the frame border counts as an edge). Only
     // pixels whose bilinear footprint lies inside the mask count: nearer the edge the warp mixes
     // in the black rim (a dark line along the mosaic's border, through the inpainting too).
+    // Frames with equal masks (all valid, on footage without a rim or glare) share the distance map,
+    // the costliest step per frame.
     constexpr float kInside = 2.0f;
-    cv::Mat1b m = input.frames[i].mask.clone();
-    m.row(0).setTo(0); m.row(m.rows - 1).setTo(0); m.col(0).setTo(0); m.col(m.cols - 1).setTo(0);
-    cv::Mat1f dist;
-    cv::distanceTransform(m, dist, cv::DIST_L2, 3);
+    const cv::Mat1b& mask = input.frames[i].mask;
+    if (dist_mask.empty() || cv::norm(mask, dist_mask, cv::NORM_INF) != 0) {
+      dist_mask = mask;
+      cv::Mat1b m = mask.clone();
+      m.row(0).setTo(0); m.row(m.rows - 1).setTo(0); m.col(0).setTo(0); m.col(m.cols - 1).setTo(0);
+      cv::distanceTransform(m, dist, cv::DIST_L2, 3);
+    }
     cv::Mat3b wimg;
     cv::Mat1f wdist;
     cv::warpPerspective(corrected, wimg, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
@@ -707,8 +728,8 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
         }
     });
   }
-  r.raw = cv::Mat3b(canvas, cv::Vec3b(0, 0, 0));
-  r.coverage = cv::Mat1b(canvas, 0);
+  r.raw = zeroed_canvas<cv::Vec3b>(canvas);
+  r.coverage = zeroed_canvas<uchar>(canvas);
   if (mb) {
     cv::Mat dst, dst_mask;
     mb->blend(dst, dst_mask);

@@ -3,6 +3,9 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/photo.hpp>
 
+#include <algorithm>
+#include <cmath>
+
 namespace envmap {
 
 cv::Rect reduce_margins(const cv::Mat1b& coverage) {
@@ -21,6 +24,31 @@ cv::Rect reduce_margins(const cv::Mat1b& coverage) {
   }
   if (top >= bottom || left >= right) return {};
   return {left, top, right - left, bottom - top};
+}
+
+cv::Mat3b inpaint_band(const cv::Mat3b& image, const cv::Mat1b& band, double radius, int band_width) {
+  // A pixel is filled, as the marching reaches it, from pixels within `radius` already filled, whose
+  // distance from the band's edge is at least 1/sqrt(2) smaller. Across a band `band_width` px wide
+  // that chains fewer than 2 * (band_width + 1) fills, so nothing further than that many radii from
+  // a pixel can change it. Each tile
+  // is inpainted with that margin around it (its band pixels masked too, filled in the same order)
+  // and keeps only its own pixels. cv::inpaint on the whole canvas allocates and scans several
+  // image-sized buffers, which cost far more than the marching over a thin band.
+  const int range = std::clamp(int(std::lround(radius)), 1, 100);
+  const int margin = 2 * (band_width + 1) * (range + 1) + 2;
+  constexpr int kTile = 128;
+  const cv::Rect whole(0, 0, image.cols, image.rows);
+  cv::Mat3b out = image.clone();
+  for (int y = 0; y < image.rows; y += kTile)
+    for (int x = 0; x < image.cols; x += kTile) {
+      const cv::Rect core = cv::Rect(x, y, kTile, kTile) & whole;
+      if (cv::countNonZero(band(core)) == 0) continue;
+      const cv::Rect box = cv::Rect(x - margin, y - margin, kTile + 2 * margin, kTile + 2 * margin) & whole;
+      cv::Mat3b filled;
+      cv::inpaint(image(box), band(box), filled, radius, cv::INPAINT_TELEA);
+      filled(core - box.tl()).copyTo(out(core));
+    }
+  return out;
 }
 
 cv::Mat3b inpaint_holes(const cv::Mat3b& image, const cv::Mat1b& coverage, double radius) {
@@ -45,12 +73,10 @@ cv::Mat3b inpaint_holes(const cv::Mat3b& image, const cv::Mat1b& coverage, doubl
     cv::resize(small_filled, up, image.size(), 0, 0, cv::INTER_LINEAR);
     up.copyTo(base, holes);
     // Only the band near the hole border is re-inpainted at full resolution.
+    constexpr int kBandWidth = 4;
     cv::Mat1b inner;
-    cv::erode(holes, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(9, 9)));
-    cv::Mat1b band = holes & ~inner;
-    cv::Mat3b out;
-    cv::inpaint(base, band, out, radius, cv::INPAINT_TELEA);
-    return out;
+    cv::erode(holes, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kBandWidth + 1, 2 * kBandWidth + 1)));
+    return inpaint_band(base, holes & ~inner, radius, kBandWidth);
   }
   cv::Mat3b out;
   cv::inpaint(base, holes, out, radius, cv::INPAINT_TELEA);

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/photo.hpp>
 
 #include "postprocess.h"
 
@@ -36,6 +37,30 @@ TEST(Postprocess, TeleaFillsEveryHoleSmoothly) {
           ASSERT_EQ(out(y, x), holed(y, x)) << "a covered pixel changed";
         }
     EXPECT_LT(worst, 40) << "size " << size;
+  }
+}
+
+// The tiled band inpainting must give cv::inpaint's pixels exactly: a band 4 px wide around
+// holes that cross tile edges, reach the border, and lie near each other.
+TEST(Postprocess, TiledBandInpaintingEqualsWholeImageTelea) {
+  cv::Mat3b img(300, 420);
+  cv::randu(img, cv::Scalar::all(0), cv::Scalar::all(255));
+  cv::GaussianBlur(img, img, cv::Size(0, 0), 3);
+  cv::Mat1b holes(img.size(), uchar(0));
+  cv::circle(holes, {120, 130}, 60, 255, -1);
+  cv::circle(holes, {200, 130}, 30, 255, -1);
+  cv::rectangle(holes, {0, 250}, {300, 299}, 255, -1);
+  cv::ellipse(holes, {380, 60}, {60, 25}, 30, 0, 360, 255, -1);
+  for (int k = 0; k < 40; ++k) cv::circle(holes, {(37 * k) % 420, (53 * k) % 300}, 1 + k % 5, 255, -1);
+  cv::Mat1b inner;
+  cv::erode(holes, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(9, 9)));
+  const cv::Mat1b band = holes & ~inner;
+  for (double radius : {3.0, 5.0, 7.5}) {
+    cv::Mat3b whole;
+    cv::inpaint(img, band, whole, radius, cv::INPAINT_TELEA);
+    const cv::Mat3b tiled = inpaint_band(img, band, radius, 4);
+    EXPECT_EQ(cv::norm(whole, tiled, cv::NORM_INF), 0) << "radius " << radius;
+    EXPECT_GT(cv::norm(whole, img, cv::NORM_INF), 0) << "nothing was inpainted";
   }
 }
 
