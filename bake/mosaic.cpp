@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <opencv2/calib3d.hpp>
+#include <opencv2/core/hal/hal.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/stitching/detail/autocalib.hpp>
 #include <opencv2/videoio.hpp>
@@ -454,6 +455,17 @@ PointPairs match_frames(const Features& fi, const Features& fj, const FeatureOpt
 
 // For each keypoint of `from`, the index of its match among `to`'s keypoints within `radius_px`
 // of where `from_to` carries it (Lowe's ratio among those candidates), or -1.
+// The distance cv::norm gives for two descriptor rows, without its per-call setup, which cost 15x
+// the comparison itself for ORB's 32 bytes: guided matching spent most of a pan's registration there.
+static double descriptor_distance(const cv::Mat& da, int a, const cv::Mat& db, int b, int norm) {
+  if (norm == cv::NORM_HAMMING) return cv::hal::normHamming(da.ptr<uchar>(a), db.ptr<uchar>(b), da.cols);
+  const float* x = da.ptr<float>(a);
+  const float* y = db.ptr<float>(b);
+  double s = 0;
+  for (int k = 0; k < da.cols; ++k) s += double(x[k] - y[k]) * double(x[k] - y[k]);
+  return std::sqrt(s);
+}
+
 static std::vector<int> guided_best(const Features& from, const Features& to, const cv::Matx33d& from_to, double radius_px,
                                     const FeatureOptions& options) {
   std::vector<int> best_of(from.keypoints.size(), -1);
@@ -485,7 +497,7 @@ static std::vector<int> guided_best(const Features& from, const Features& to, co
         for (int a : grid[size_t(gy) * gw + gx]) {
           const cv::Point2f& q = to.keypoints[a].pt;
           if ((q.x - px) * (q.x - px) + (q.y - py) * (q.y - py) > radius_px * radius_px) continue;
-          const double d = cv::norm(to.descriptors.row(a), from.descriptors.row(b), norm);
+          const double d = descriptor_distance(to.descriptors, a, from.descriptors, b, norm);
           if (d < best) { second = best; best = d; best_a = a; }
           else if (d < second) second = d;
         }
