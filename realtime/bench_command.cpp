@@ -28,6 +28,7 @@ int run_bench(Args& args) {
   const std::string format = args.get("--format", "rgba16f");
   const std::string part = args.get("--part", "frame");
   const std::string path = args.get("--ibl-path", "deferred");
+  const std::string culling = args.get("--culling", "on");
   args.finish();
   int parts = Renderer::kFrame;
   if (part == "mesh") parts = Renderer::kMesh;
@@ -35,6 +36,7 @@ int run_bench(Args& args) {
   else if (part == "clear") parts = Renderer::kClearOnly;
   else if (part != "frame") throw Error("--part", "expected frame, mesh, background or clear, got '" + part + "'");
   if (path != "deferred" && path != "forward") throw Error("--ibl-path", "expected deferred or forward, got '" + path + "'");
+  if (culling != "on" && culling != "off") throw Error("--culling", "expected on or off, got '" + culling + "'");
   if (format != "rgba16f" && format != "rgba32f") throw Error("--format", "expected rgba16f or rgba32f, got '" + format + "'");
 
   SceneData data = load_scene_data(load_scene(scene_file));
@@ -44,6 +46,7 @@ int run_bench(Args& args) {
   Renderer renderer(data);
   renderer.prepare(mode);
   renderer.set_deferred(path == "deferred");
+  renderer.set_culling(culling == "on");
   Framebuffer fb(width, height, msaa, format == "rgba16f" ? GL_RGBA16F : GL_RGBA32F);
   Camera camera = data.scene.camera;  // same view, bench resolution (the vertical field of view is kept)
   camera.width = width;
@@ -83,7 +86,7 @@ int run_bench(Args& args) {
   const double mean = std::accumulate(ms.begin(), ms.end(), 0.0) / frames;
   const double p95 = sorted[std::min(sorted.size() - 1, size_t(std::ceil(0.95 * frames)) - 1)];
   nlohmann::json j = {{"mode", to_string(mode)}, {"width", width}, {"height", height}, {"frames", frames},
-                      {"mean_ms", mean}, {"p95_ms", p95}, {"cpu_ms", cpu_ms}, {"msaa", msaa}, {"format", format}, {"part", part}, {"ibl_path", path_taken}, {"mesh_coverage", coverage}, {"gl_renderer", context.info().renderer},
+                      {"mean_ms", mean}, {"p95_ms", p95}, {"cpu_ms", cpu_ms}, {"msaa", msaa}, {"format", format}, {"part", part}, {"ibl_path", path_taken}, {"culled", renderer.last_draw_culled()}, {"mesh_coverage", coverage}, {"gl_renderer", context.info().renderer},
                       {"gl_version", context.info().version}, {"triangles", renderer.triangles()}};
   std::cout << j.dump() << std::endl;
   return 0;
@@ -94,8 +97,9 @@ CommandRegistration reg{{"bench", "frame time of one mode at 1280x720, headless:
                          "           [--format rgba16f|rgba32f]   (the colour target; render writes rgba32f)\n"
                          "           [--part frame|mesh|background|clear]   (cost split: default the whole frame)\n"
                          "           [--ibl-path deferred|forward]   (ibl modes: visibility buffer then shading, the default, or one pass)\n"
+                         "           [--culling on|off]   (on: back faces culled where they cannot show, see culled)\n"
                          "  Draws N frames (default 200) after 5 warm-up frames, glFinish after each, and prints\n"
-                         "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"part\",\"ibl_path\",\"mesh_coverage\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
+                         "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"part\",\"ibl_path\",\"culled\",\"mesh_coverage\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",
                          {}, run_bench}};
 
 }  // namespace

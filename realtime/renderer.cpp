@@ -1,7 +1,11 @@
 #include "renderer.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <map>
+#include <unordered_map>
+#include <utility>
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -137,8 +141,36 @@ SceneData load_scene_data(const Scene& scene) {
   }
   d.bounds_center = 0.5f * (lo + hi);
   for (const auto& p : d.mesh.positions) d.bounds_radius = std::max(d.bounds_radius, glm::length(p - d.bounds_center));
+  d.closed_winding = closed_winding(d.mesh);
   if (scene.lights.size() > 8) throw Error(scene.file.string(), "lights: realtime supports at most 8 lights, the scene has " + std::to_string(scene.lights.size()));
   return d;
+}
+
+int closed_winding(const Mesh& mesh) {
+  std::map<std::array<float, 3>, uint32_t> ids;
+  std::vector<uint32_t> weld(mesh.positions.size());
+  for (size_t i = 0; i < mesh.positions.size(); ++i) {
+    const glm::vec3& p = mesh.positions[i];
+    weld[i] = ids.emplace(std::array<float, 3>{p.x, p.y, p.z}, uint32_t(ids.size())).first->second;
+  }
+  // Closed and consistently wound: every directed edge once, and its reverse once.
+  std::unordered_map<uint64_t, int> edges;
+  double volume = 0.0;
+  const glm::dvec3 origin = mesh.positions.empty() ? glm::dvec3(0.0) : glm::dvec3(mesh.positions[0]);
+  for (const glm::uvec3& t : mesh.triangles) {
+    const uint32_t a = weld[t.x], b = weld[t.y], c = weld[t.z];
+    if (a == b || b == c || c == a) continue;
+    for (const auto& [u, v] : {std::pair{a, b}, std::pair{b, c}, std::pair{c, a}}) ++edges[(uint64_t(u) << 32) | v];
+    const glm::dvec3 pa = glm::dvec3(mesh.positions[t.x]) - origin, pb = glm::dvec3(mesh.positions[t.y]) - origin,
+                     pc = glm::dvec3(mesh.positions[t.z]) - origin;
+    volume += glm::dot(pa, glm::cross(pb, pc)) / 6.0;
+  }
+  if (edges.empty()) return 0;
+  for (const auto& [key, count] : edges) {
+    const auto reverse = edges.find((key << 32) | (key >> 32));
+    if (count != 1 || reverse == edges.end() || reverse->second != 1) return 0;
+  }
+  return volume > 0.0 ? 1 : volume < 0.0 ? -1 : 0;
 }
 
 std::string missing_ibl_data(const SceneData& d, Mode mode) {
@@ -413,6 +445,7 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, 
   g.use();
   g.set("u_view_projection", vp);
   mesh_.draw();
+  glDisable(GL_CULL_FACE);  // the full-screen triangle below has either winding
 
   // Pass 2: shading where the mesh is: a full-screen triangle at depth 1, scissored to the mesh's
   // rectangle, passing the depth test only in front of the cleared depth (early depth test: the
@@ -457,7 +490,19 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   glClearDepth(1.0);
   glDepthMask(GL_TRUE);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  glDisable(GL_CULL_FACE);  // open meshes and the inside of the background both show
+  // A closed mesh seen from outside its bounding sphere (so that the near plane cuts nothing open)
+  // shows only front faces: every ray that meets a back face has passed a front face first. Culling
+  // the others halves the triangles llvmpipe sets up and rasterises (the demo's visibility pass:
+  // 6.2 -> 4.0 ms at 1280x720), and a back face can no longer win the depth test along a
+  // silhouette (one pixel of the 512x512 demo view did). Open meshes show both sides.
+  last_culled_ = culling_ && data_.closed_winding != 0 && glm::length(camera.position - data_.bounds_center) > data_.bounds_radius;
+  if (last_culled_) {
+    glEnable(GL_CULL_FACE);
+    glCullFace(GL_BACK);
+    glFrontFace(data_.closed_winding > 0 ? GL_CCW : GL_CW);
+  } else {
+    glDisable(GL_CULL_FACE);
+  }
 
   // The mesh first, so that the background shades only the pixels it leaves (early depth test).
   glEnable(GL_DEPTH_TEST);
@@ -494,6 +539,8 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
     if (parts & kMesh) mesh_.draw();
   }
 
+  glDisable(GL_CULL_FACE);  // the background is seen from inside
+  glFrontFace(GL_CCW);
   // Background: its geometry is clipped as usual but lands at depth 1 (the depth range), so it only
   // shades the pixels where the mesh left the clear depth.
   glDepthFunc(GL_LEQUAL);

@@ -44,7 +44,13 @@ struct SceneData {
   glm::vec3 bounds_lo{0.0f}, bounds_hi{0.0f};  // the mesh's world box (the deferred pass's scissor)
   glm::vec3 bounds_center{0.0f};
   float bounds_radius = 0.0f;
+  int closed_winding = 0;  // closed_winding(mesh)
 };
+// +1 when the mesh is closed and its triangles wind counter-clockwise seen from outside (positive
+// volume), -1 when clockwise, 0 when it is open or wound inconsistently. Positions are welded by
+// exact equality (UV seams split vertices), and triangles with two equal corners, which draw
+// nothing, are left out. Assumes the surface does not cross itself.
+int closed_winding(const Mesh& mesh);
 // Loads everything the scene names. The IBL folder and AO file are read when the scene has them.
 SceneData load_scene_data(const Scene& scene);
 // The one-line error for ibl modes without their data (nullptr-free: returns "" when all is there).
@@ -83,6 +89,10 @@ class Renderer {
   // false forces forward everywhere (the bench's A/B and the test that compares the two).
   void set_deferred(bool on) { deferred_ = on; }
   bool last_draw_deferred() const { return last_deferred_; }
+  // Back faces are culled where that cannot change the image (see draw); false draws both sides
+  // always (the test that compares the two, and the bench's A/B).
+  void set_culling(bool on) { culling_ = on; }
+  bool last_draw_culled() const { return last_culled_; }
 
  private:
   Program& program(Mode mode);
@@ -107,6 +117,7 @@ class Renderer {
   int visibility_width_ = 0, visibility_height_ = 0;
   GLuint triangle_buffer_ = 0, triangle_texture_ = 0;
   bool deferred_ = true, deferred_possible_ = true, last_deferred_ = false;
+  bool culling_ = true, last_culled_ = false;
   GLuint empty_vao_ = 0, dome_vao_ = 0, dome_vbo_ = 0;
   GLuint level0_sampler_ = 0;  // bilinear, no mip levels: the background when it is magnified
   GLsizei dome_vertices_ = 0;

@@ -322,6 +322,65 @@ TEST(Render, DeferredIblFollowsANewTargetOfTheSameSize) {
   }
 }
 
+TEST(Culling, ClosedWindingOfClosedOpenAndInconsistentMeshes) {
+  const Mesh sphere = sphere_mesh(0.05f, 12);  // UV seam and poles: split vertices, degenerate triangles
+  EXPECT_EQ(closed_winding(sphere), 1);
+  Mesh flipped = sphere;
+  for (auto& t : flipped.triangles) std::swap(t.y, t.z);
+  EXPECT_EQ(closed_winding(flipped), -1);
+  Mesh holed = sphere;
+  holed.triangles.erase(holed.triangles.begin() + long(holed.triangles.size() / 2));
+  EXPECT_EQ(closed_winding(holed), 0);
+  Mesh one_flipped = sphere;
+  std::swap(one_flipped.triangles[100].y, one_flipped.triangles[100].z);
+  EXPECT_EQ(closed_winding(one_flipped), 0);
+  Mesh doubled = sphere;
+  doubled.triangles.push_back(sphere.triangles[100]);
+  EXPECT_EQ(closed_winding(doubled), 0);
+  EXPECT_EQ(closed_winding(square_mesh(0, 0, 0, 1)), 0);
+}
+
+// Culling must not change a pixel of a closed mesh seen from outside, in either winding, on the
+// forward and the deferred path; from inside it must not cull (the inside shows, not the background).
+TEST(Culling, ChangesNoPixelOfAClosedMeshAndStopsInsideIt) {
+  for (bool flip : {false, true}) {
+    SCOPED_TRACE(flip ? "clockwise" : "counter-clockwise");
+    fs::path dir = fresh_dir(flip ? "cull_cw" : "cull_ccw");
+    Mesh mesh = sphere_mesh(0.05f, 24);
+    if (flip) {
+      for (auto& t : mesh.triangles) std::swap(t.y, t.z);
+    }
+    SceneSpec spec;
+    spec.lights = R"([{"type": "scope", "intensity": [0.01, 0.01, 0.01]}, {"type": "point", "position": [0.1, 0.1, 0.1], "intensity": [0.01, 0.01, 0.01]}])";
+    SceneData data = load_scene_data(load_scene(write_scene(dir, spec, mesh, 0.8f)));
+    ASSERT_EQ(data.closed_winding, flip ? -1 : 1);
+    HeadlessContext context;
+    Renderer renderer(data);
+    for (Mode mode : {Mode::kSeed, Mode::kIbl}) {
+      SCOPED_TRACE(to_string(mode));
+      Camera cam = data.scene.camera;
+      Image images[2];
+      for (int culled = 0; culled < 2; ++culled) {
+        Framebuffer fb(cam.width, cam.height, 0);
+        renderer.set_culling(culled == 1);
+        renderer.draw(mode, cam, data.scene.background);
+        EXPECT_EQ(renderer.last_draw_culled(), culled == 1);
+        images[culled] = fb.read_rgba();
+      }
+      EXPECT_GT(coverage(images[1]).mesh, 128 * 128 / 8);
+      for (size_t k = 0; k < images[0].pixels.size(); ++k) ASSERT_EQ(images[0].pixels[k], images[1].pixels[k]) << "value " << k;
+      // Inside the sphere every pixel sees its inner side.
+      cam.position = glm::vec3(0.0f, 0.0f, 0.02f);
+      cam.target = glm::vec3(0.0f);
+      Framebuffer fb(cam.width, cam.height, 0);
+      renderer.set_culling(true);
+      renderer.draw(mode, cam, data.scene.background);
+      EXPECT_FALSE(renderer.last_draw_culled());
+      EXPECT_EQ(coverage(fb.read_rgba()).background, 0);
+    }
+  }
+}
+
 // The camera: a world point on the ray through pixel (x+.5, y+.5) projects back to that pixel,
 // through the matrices the renderer draws with.
 TEST(Projection, MatchesCoreCameraRays) {

@@ -35,13 +35,15 @@ inline fs::path fresh_dir(const std::string& name) {
 
 inline void write_text(const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; }
 
-// Sphere of radius r at the origin, `n` latitude bands; radial normals, OBJ-style uvs.
+// Sphere of radius r at the origin, `n` latitude bands; radial normals, OBJ-style uvs. The seam's
+// and the poles' split vertices sit at exactly the same positions, so the mesh is closed.
 inline Mesh sphere_mesh(float r, int n) {
   Mesh m;
   for (int lat = 0; lat <= n; ++lat)
     for (int lon = 0; lon <= 2 * n; ++lon) {
-      float theta = kPi * float(lat) / float(n), phi = kPi * float(lon) / float(n);
+      float theta = kPi * float(lat) / float(n), phi = kPi * float(lon % (2 * n)) / float(n);
       glm::vec3 d(std::sin(theta) * std::sin(phi), std::cos(theta), std::sin(theta) * std::cos(phi));
+      if (lat == 0 || lat == n) d = glm::vec3(0.0f, lat == 0 ? 1.0f : -1.0f, 0.0f);
       m.positions.push_back(r * d);
       m.normals.push_back(d);
       m.uvs.push_back({float(lon) / float(2 * n), 1.0f - float(lat) / float(n)});
