@@ -69,8 +69,9 @@ TEST(GlslBrdf, AgreesWithCoreBrdf) {
   cone.type = LightType::kSpot;
   cone.inner_deg = 25.0f;
   cone.outer_deg = 40.0f;
+  int viewer_checked = 0;
   for (float eta : {1.0f, 1.38f, 1.7f}) {
-    Image terms = evaluate_glsl(in, 0, eta), full = evaluate_glsl(in, 1, eta);
+    Image terms = evaluate_glsl(in, 0, eta), full = evaluate_glsl(in, 1, eta), from_viewer = evaluate_glsl(in, 3, eta);
     // The image comes back with row 0 at the top, which is GL row 15: flip to index the inputs.
     for (int y = 0; y < 16; ++y)
       for (int x = 0; x < 16; ++x) {
@@ -89,8 +90,18 @@ TEST(GlslBrdf, AgreesWithCoreBrdf) {
         float spec = coat_specular(cl, cv, h.z, glm::dot(v, h), alpha, eta);
         float base = base_diffuse_weight(cl, cv, eta);
         for (int k = 0; k < 3; ++k) expect_close(full.at(x, y, k), spec + base * albedo[k], "f " + at);
+        // The same BRDF with the light at the viewer (l = v), in its shortened form. Near the
+        // mirror peak of a sharp lobe, d = c^2 (a^2 - 1) + 1 is a difference of numbers near 1: its
+        // float rounding (about 1.2e-7, in both implementations) moves f = ... / d^2 by more than
+        // the tolerance once d < 2.4e-3 (at c = 1, a = 1e-3 by 3%), a comparison of roundings.
+        const double d = double(cv) * cv * (double(alpha) * alpha - 1.0) + 1.0;
+        if (d < 2.4e-3) continue;
+        ++viewer_checked;
+        const float spec_v = coat_specular(cv, cv, cv, 1.0f, alpha, eta), base_v = base_diffuse_weight(cv, cv, eta);
+        for (int k = 0; k < 3; ++k) expect_close(from_viewer.at(x, y, k), spec_v + base_v * albedo[k], "f(v, v) " + at);
       }
   }
+  EXPECT_GT(viewer_checked, 3 * 256 * 9 / 10) << "the l = v form was checked at too few inputs";
 }
 
 TEST(GlslBrdf, Sh9MatchesTheContractPolynomial) {

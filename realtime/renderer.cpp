@@ -289,11 +289,20 @@ Renderer::~Renderer() {
   glDeleteVertexArrays(2, vaos);
 }
 
+// The scene's lights as compile-time constants: their count (so the light loops unroll) and which
+// of them sit at the camera (the scope light, bit i for light i), whose BRDF takes the l = v form.
+static std::string light_defines(const Scene& scene) {
+  unsigned camera_lights = 0;
+  for (size_t i = 0; i < scene.lights.size(); ++i)
+    if (scene.lights[i].type == LightType::kScope) camera_lights |= 1u << i;
+  return "#define LIGHT_COUNT " + std::to_string(scene.lights.size()) + "\n#define CAMERA_LIGHTS " + std::to_string(camera_lights);
+}
+
 Program& Renderer::program(Mode mode) {
   int k = mode == Mode::kLocal ? 0 : mode == Mode::kSeed ? 1 : 2;
   static const char* frags[3] = {"local.frag", "seed.frag", "ibl.frag"};
   if (!mesh_programs_[k])
-    mesh_programs_[k] = std::make_unique<Program>("mesh.vert", frags[k], "#define LIGHT_COUNT " + std::to_string(data_.scene.lights.size()));
+    mesh_programs_[k] = std::make_unique<Program>("mesh.vert", frags[k], light_defines(data_.scene));
   return *mesh_programs_[k];
 }
 
@@ -309,7 +318,7 @@ void Renderer::prepare(Mode mode) {
   program(mode);
   background_program(data_.scene.background);
   if (mode == Mode::kIbl || mode == Mode::kIblNoAo) {
-    const std::string lights = "#define LIGHT_COUNT " + std::to_string(data_.scene.lights.size());
+    const std::string lights = light_defines(data_.scene);
     if (!visibility_program_) visibility_program_ = std::make_unique<Program>("mesh.vert", "visibility.frag", lights);
     if (!deferred_program_) deferred_program_ = std::make_unique<Program>("fullscreen.vert", "ibl_deferred.frag", lights);
   }

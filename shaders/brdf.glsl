@@ -69,6 +69,17 @@ vec3 tissue_brdf_v(vec3 n, vec3 l, vec3 v, ViewTerms view, vec3 albedo, float al
   return vec3(spec) + transmission * albedo * (1.0 / PI);
 }
 
+// tissue_brdf_v for light arriving from the viewer (the scope light, at the camera): l = v, so
+// h = v, F(v.h) = F(1) = f0 = ((eta - 1) / (eta + 1))^2, 1 - F(n.l) is the view's own transmission and
+// S(n.l) = S(n.v): no half vector, no Fresnel, no square root of its own.
+vec3 tissue_brdf_from_viewer(ViewTerms view, vec3 albedo, float alpha, float f0) {
+  if (view.n_dot_v <= 0.0) return vec3(0.0);
+  float a2 = alpha * alpha;
+  float d = view.n_dot_v * view.n_dot_v * (a2 - 1.0) + 1.0;
+  float spec = a2 * f0 / (4.0 * PI * d * d * view.n_dot_v * view.smith_v);
+  return vec3(spec) + (view.transmission * view.transmission) * albedo * (1.0 / PI);
+}
+
 vec3 tissue_brdf(vec3 n, vec3 l, vec3 v, vec3 albedo, float alpha, float eta) {
   float n_dot_v = dot(n, v);
   return tissue_brdf_v(n, l, v, view_terms(n_dot_v, alpha, 1.0 - fresnel_dielectric(n_dot_v, eta)), albedo, alpha, eta);

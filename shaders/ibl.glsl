@@ -7,7 +7,8 @@
 //  - environment specular: split sum, prefiltered mip at lod sqrt(alpha) (L - 1) times the DFG
 //    table: Schlick with F0 from the IOR and F90 = clamp(50 F0) (Filament's convention), so that an
 //    IOR of 1 (no coat) reflects nothing, as the exact Fresnel of brdf.h does;
-//  - point, spot and scope lights: the full brdf.h BRDF with exact Fresnel, evaluated analytically;
+//  - point, spot and scope lights: the full brdf.h BRDF with exact Fresnel, evaluated analytically
+//    (for the scope light, at the camera, in its l = v form);
 //  - per-vertex ambient occlusion multiplies the environment terms only (u_use_ao false: ibl-noao).
 // Needs brdf.glsl first.
 
@@ -41,8 +42,10 @@ vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
   for (int i = 0; i < LIGHT_COUNT; ++i) {
     vec3 l;
     vec3 e = light_arriving(i, p, l);
-    // Zero for n.l <= 0 (tissue_brdf_v is zero there too).
-    color += tissue_brdf_v(n, l, v, view, albedo, u_alpha, u_eta) * e * max(dot(n, l), 0.0);
+    // Zero for n.l <= 0 (tissue_brdf_v is zero there too). Bit i of CAMERA_LIGHTS (defined with
+    // LIGHT_COUNT, so the test folds away when the loop unrolls) marks a light at the camera.
+    if (((CAMERA_LIGHTS >> i) & 1) != 0) color += tissue_brdf_from_viewer(view, albedo, u_alpha, u_f0) * e * max(view.n_dot_v, 0.0);
+    else color += tissue_brdf_v(n, l, v, view, albedo, u_alpha, u_eta) * e * max(dot(n, l), 0.0);
   }
   return color;
 }
