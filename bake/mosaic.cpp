@@ -453,10 +453,9 @@ PointPairs match_frames(const Features& fi, const Features& fj, const FeatureOpt
   return p;
 }
 
-// For each keypoint of `from`, the index of its match among `to`'s keypoints within `radius_px`
-// of where `from_to` carries it (Lowe's ratio among those candidates), or -1.
-// The distance cv::norm gives for two descriptor rows, without its per-call setup, which cost 15x
-// the comparison itself for ORB's 32 bytes: guided matching spent most of a pan's registration there.
+// The distance cv::norm gives for two descriptor rows (Hamming exactly; L2 up to the last bit of
+// its summation order), without its per-call setup, which cost 15x the comparison itself for ORB's
+// 32 bytes: guided matching spent most of a pan's registration there.
 static double descriptor_distance(const cv::Mat& da, int a, const cv::Mat& db, int b, int norm) {
   if (norm == cv::NORM_HAMMING) return cv::hal::normHamming(da.ptr<uchar>(a), db.ptr<uchar>(b), da.cols);
   const float* x = da.ptr<float>(a);
@@ -466,10 +465,15 @@ static double descriptor_distance(const cv::Mat& da, int a, const cv::Mat& db, i
   return std::sqrt(s);
 }
 
+// For each keypoint of `from`, the index of its match among `to`'s keypoints within `radius_px`
+// of where `from_to` carries it (Lowe's ratio among those candidates), or -1.
 static std::vector<int> guided_best(const Features& from, const Features& to, const cv::Matx33d& from_to, double radius_px,
                                     const FeatureOptions& options) {
   std::vector<int> best_of(from.keypoints.size(), -1);
   if (from.keypoints.empty() || to.keypoints.empty()) return best_of;
+  // descriptor_distance reads rows as bytes (binary detectors) or floats (SIFT).
+  CV_Assert(from.descriptors.type() == to.descriptors.type() && from.descriptors.cols == to.descriptors.cols &&
+            from.descriptors.type() == (options.type == FeatureType::kSift ? CV_32F : CV_8U));
   // `to`'s keypoints in a grid of radius-sized cells: each `from` keypoint is compared with the
   // few within the radius instead of all of them.
   const double cell = std::max(radius_px, 1.0);

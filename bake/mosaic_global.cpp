@@ -698,7 +698,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     // the costliest step per frame.
     constexpr float kInside = 2.0f;
     const cv::Mat1b& mask = input.frames[i].mask;
-    if (dist_mask.empty() || cv::norm(mask, dist_mask, cv::NORM_INF) != 0) {
+    if (dist_mask.empty() || mask.size() != dist_mask.size() || cv::norm(mask, dist_mask, cv::NORM_INF) != 0) {
       dist_mask = mask;
       cv::Mat1b m = mask.clone();
       m.row(0).setTo(0); m.row(m.rows - 1).setTo(0); m.col(0).setTo(0); m.col(m.cols - 1).setTo(0);

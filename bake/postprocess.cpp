@@ -27,13 +27,13 @@ cv::Rect reduce_margins(const cv::Mat1b& coverage) {
 }
 
 cv::Mat3b inpaint_band(const cv::Mat3b& image, const cv::Mat1b& band, double radius, int band_width) {
-  // A pixel is filled, as the marching reaches it, from pixels within `radius` already filled, whose
-  // distance from the band's edge is at least 1/sqrt(2) smaller. Across a band `band_width` px wide
-  // that chains fewer than 2 * (band_width + 1) fills, so nothing further than that many radii from
-  // a pixel can change it. Each tile
-  // is inpainted with that margin around it (its band pixels masked too, filled in the same order)
-  // and keeps only its own pixels. cv::inpaint on the whole canvas allocates and scans several
-  // image-sized buffers, which cost far more than the marching over a thin band.
+  // Telea fills the band in order of distance from its edge, each pixel from the pixels within
+  // `radius` that are known or already filled. Along a band `band_width` px wide, influence travels
+  // only through those weighted averages, a radius per hop, each hop damped by its weight: across
+  // the margin below it falls far under rounding, so a tile inpainted with that margin around it
+  // (the margin's band pixels masked too, filled as in the whole image) keeps the whole image's
+  // pixels but for rare off-by-one roundings (tested). cv::inpaint on the whole canvas allocates
+  // and scans several image-sized buffers, which cost far more than the marching over a thin band.
   const int range = std::clamp(int(std::lround(radius)), 1, 100);
   const int margin = 2 * (band_width + 1) * (range + 1) + 2;
   constexpr int kTile = 128;

@@ -10,7 +10,7 @@ namespace envmap {
 cv::Rect reduce_margins(const cv::Mat1b& coverage);
 
 // cv::inpaint (INPAINT_TELEA) of a band of masked pixels at most `band_width` px from known ones,
-// the same pixels out, but run tile by tile rather than over the whole image.
+// run tile by tile rather than over the whole image: the same pixels but for rare +-1 roundings.
 cv::Mat3b inpaint_band(const cv::Mat3b& image, const cv::Mat1b& band, double radius, int band_width);
 
 // Fills every pixel where `coverage` is 0 with cv::inpaint (INPAINT_TELEA). Large holes are

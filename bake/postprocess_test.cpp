@@ -40,28 +40,44 @@ TEST(Postprocess, TeleaFillsEveryHoleSmoothly) {
   }
 }
 
-// The tiled band inpainting must give cv::inpaint's pixels exactly: a band 4 px wide around
-// holes that cross tile edges, reach the border, and lie near each other.
-TEST(Postprocess, TiledBandInpaintingEqualsWholeImageTelea) {
-  cv::Mat3b img(300, 420);
-  cv::randu(img, cv::Scalar::all(0), cv::Scalar::all(255));
-  cv::GaussianBlur(img, img, cv::Size(0, 0), 3);
-  cv::Mat1b holes(img.size(), uchar(0));
-  cv::circle(holes, {120, 130}, 60, 255, -1);
-  cv::circle(holes, {200, 130}, 30, 255, -1);
-  cv::rectangle(holes, {0, 250}, {300, 299}, 255, -1);
-  cv::ellipse(holes, {380, 60}, {60, 25}, 30, 0, 360, 255, -1);
-  for (int k = 0; k < 40; ++k) cv::circle(holes, {(37 * k) % 420, (53 * k) % 300}, 1 + k % 5, 255, -1);
-  cv::Mat1b inner;
-  cv::erode(holes, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(9, 9)));
-  const cv::Mat1b band = holes & ~inner;
-  for (double radius : {3.0, 5.0, 7.5}) {
-    cv::Mat3b whole;
-    cv::inpaint(img, band, whole, radius, cv::INPAINT_TELEA);
-    const cv::Mat3b tiled = inpaint_band(img, band, radius, 4);
-    EXPECT_EQ(cv::norm(whole, tiled, cv::NORM_INF), 0) << "radius " << radius;
-    EXPECT_GT(cv::norm(whole, img, cv::NORM_INF), 0) << "nothing was inpainted";
+// The tiled band inpainting against whole-image cv::inpaint: bands 4 px wide around holes that
+// cross tile edges, reach the border, lie near each other, and run for many tiles along a long
+// strip (where influence could travel along the band from tile to tile), on several images.
+// Allowed: off-by-one roundings in at most 0.1% of the band (none were seen). A margin of only
+// radius + 2 fails it: up to 3 levels, in 0.2-0.5% of the band.
+TEST(Postprocess, TiledBandInpaintingMatchesWholeImageTelea) {
+  int compared = 0;
+  for (int seed = 1; seed <= 3; ++seed) {
+    cv::Mat3b img(600, 900);
+    cv::RNG rng(seed);
+    rng.fill(img, cv::RNG::UNIFORM, cv::Scalar::all(0), cv::Scalar::all(255));
+    cv::GaussianBlur(img, img, cv::Size(0, 0), 2 + seed);
+    cv::Mat1b holes(img.size(), uchar(0));
+    cv::circle(holes, {120, 130}, 60, 255, -1);
+    cv::circle(holes, {200, 130}, 30, 255, -1);
+    cv::rectangle(holes, {0, 520}, {300, 599}, 255, -1);
+    cv::rectangle(holes, {20, 300 + 10 * seed}, {880, 330 + 10 * seed}, 255, -1);  // a long strip
+    cv::ellipse(holes, {700, 100}, {90, 35}, 30, 0, 360, 255, -1);
+    for (int k = 0; k < 60; ++k) cv::circle(holes, {(37 * k * seed) % 900, (53 * k) % 600}, 1 + k % 6, 255, -1);
+    cv::Mat1b inner;
+    cv::erode(holes, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(9, 9)));
+    const cv::Mat1b band = holes & ~inner;
+    for (double radius : {3.0, 5.0, 7.5}) {
+      cv::Mat3b whole;
+      cv::inpaint(img, band, whole, radius, cv::INPAINT_TELEA);
+      const cv::Mat3b tiled = inpaint_band(img, band, radius, 4);
+      cv::Mat diff;
+      cv::absdiff(whole, tiled, diff);
+      cv::Mat1b differs;
+      cv::transform(diff, differs, cv::Matx13f(1, 1, 1));
+      const int n_diff = cv::countNonZero(differs), n_band = cv::countNonZero(band);
+      EXPECT_LE(cv::norm(diff, cv::NORM_INF), 1) << "seed " << seed << " radius " << radius;
+      EXPECT_LE(n_diff, n_band / 1000) << "seed " << seed << " radius " << radius << ": " << n_diff << " of " << n_band << " band pixels differ";
+      EXPECT_GT(cv::norm(whole, img, cv::NORM_INF), 0) << "nothing was inpainted";
+      ++compared;
+    }
   }
+  EXPECT_EQ(compared, 9);
 }
 
 }  // namespace
