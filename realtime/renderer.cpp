@@ -153,24 +153,46 @@ int closed_winding(const Mesh& mesh) {
     const glm::vec3& p = mesh.positions[i];
     weld[i] = ids.emplace(std::array<float, 3>{p.x, p.y, p.z}, uint32_t(ids.size())).first->second;
   }
+  // Connected shells (union-find over the welded corners), each with its own signed volume: shells
+  // wound opposite ways must not pass as one orientation.
+  std::vector<uint32_t> parent(ids.size());
+  for (uint32_t i = 0; i < parent.size(); ++i) parent[i] = i;
+  auto root = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
   // Closed and consistently wound: every directed edge once, and its reverse once.
   std::unordered_map<uint64_t, int> edges;
-  double volume = 0.0;
-  const glm::dvec3 origin = mesh.positions.empty() ? glm::dvec3(0.0) : glm::dvec3(mesh.positions[0]);
   for (const glm::uvec3& t : mesh.triangles) {
     const uint32_t a = weld[t.x], b = weld[t.y], c = weld[t.z];
     if (a == b || b == c || c == a) continue;
-    for (const auto& [u, v] : {std::pair{a, b}, std::pair{b, c}, std::pair{c, a}}) ++edges[(uint64_t(u) << 32) | v];
-    const glm::dvec3 pa = glm::dvec3(mesh.positions[t.x]) - origin, pb = glm::dvec3(mesh.positions[t.y]) - origin,
-                     pc = glm::dvec3(mesh.positions[t.z]) - origin;
-    volume += glm::dot(pa, glm::cross(pb, pc)) / 6.0;
+    for (const auto& [u, v] : {std::pair{a, b}, std::pair{b, c}, std::pair{c, a}}) {
+      ++edges[(uint64_t(u) << 32) | v];
+      parent[root(u)] = root(v);
+    }
   }
   if (edges.empty()) return 0;
   for (const auto& [key, count] : edges) {
     const auto reverse = edges.find((key << 32) | (key >> 32));
     if (count != 1 || reverse == edges.end() || reverse->second != 1) return 0;
   }
-  return volume > 0.0 ? 1 : volume < 0.0 ? -1 : 0;
+  std::unordered_map<uint32_t, double> volume;  // per shell, about its first corner's position
+  std::unordered_map<uint32_t, glm::dvec3> origin;
+  for (const glm::uvec3& t : mesh.triangles) {
+    const uint32_t a = weld[t.x];
+    if (a == weld[t.y] || weld[t.y] == weld[t.z] || weld[t.z] == a) continue;
+    const uint32_t shell = root(a);
+    const glm::dvec3 o = origin.emplace(shell, glm::dvec3(mesh.positions[t.x])).first->second;
+    const glm::dvec3 pa = glm::dvec3(mesh.positions[t.x]) - o, pb = glm::dvec3(mesh.positions[t.y]) - o, pc = glm::dvec3(mesh.positions[t.z]) - o;
+    volume[shell] += glm::dot(pa, glm::cross(pb, pc)) / 6.0;
+  }
+  int sign = 0;
+  for (const auto& [shell, v] : volume) {
+    const int s = v > 0.0 ? 1 : v < 0.0 ? -1 : 0;
+    if (s == 0 || (sign != 0 && s != sign)) return 0;
+    sign = s;
+  }
+  return sign;
 }
 
 std::string missing_ibl_data(const SceneData& d, Mode mode) {
@@ -188,7 +210,13 @@ std::string missing_ibl_data(const SceneData& d, Mode mode) {
 void clip_planes(const Camera& camera, const glm::vec3& center, float radius, float& z_near, float& z_far) {
   float d = glm::length(center - camera.position);
   z_far = (d + radius) * 1.01f + 1e-4f;
-  z_near = std::max(d - radius, 0.0f) * 0.99f;
+  // Depth is measured along the view axis: a mesh point at distance d - r seen at the frustum's
+  // corner, an angle a off the axis, lies at depth (d - r) cos a. The near plane stays in front of
+  // every point the view can show, so it cuts nothing open (which the back-face culling relies on).
+  const double tan_y = std::tan(glm::radians(double(camera.fov_y_deg)) / 2.0);
+  const double aspect = double(camera.width) / double(std::max(camera.height, 1));
+  const float cos_corner = float(1.0 / std::sqrt(1.0 + tan_y * tan_y * (1.0 + aspect * aspect)));
+  z_near = std::max(d - radius, 0.0f) * cos_corner * 0.99f;
   z_near = std::max(z_near, z_far * 1e-4f);
 }
 
@@ -454,7 +482,7 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, 
   g.use();
   g.set("u_view_projection", vp);
   mesh_.draw();
-  glDisable(GL_CULL_FACE);  // the full-screen triangle below has either winding
+  glDisable(GL_CULL_FACE);  // the full-screen triangle below is counter-clockwise: a back face under GL_CW
 
   // Pass 2: shading where the mesh is: a full-screen triangle at depth 1, scissored to the mesh's
   // rectangle, passing the depth test only in front of the cleared depth (early depth test: the
@@ -505,13 +533,21 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   // 6.2 -> 4.0 ms at 1280x720), and a back face can no longer win the depth test along a
   // silhouette (one pixel of the 512x512 demo view did). Open meshes show both sides.
   last_culled_ = culling_ && data_.closed_winding != 0 && glm::length(camera.position - data_.bounds_center) > data_.bounds_radius;
-  if (last_culled_) {
-    glEnable(GL_CULL_FACE);
-    glCullFace(GL_BACK);
-    glFrontFace(data_.closed_winding > 0 ? GL_CCW : GL_CW);
-  } else {
-    glDisable(GL_CULL_FACE);
-  }
+  // Culling and the front face go back to GL's defaults however draw leaves (a throw included):
+  // the view's display pass and other callers draw after it.
+  struct CullState {
+    explicit CullState(int winding) {
+      if (!winding) return;
+      glEnable(GL_CULL_FACE);
+      glCullFace(GL_BACK);
+      glFrontFace(winding > 0 ? GL_CCW : GL_CW);
+    }
+    ~CullState() {
+      glDisable(GL_CULL_FACE);
+      glFrontFace(GL_CCW);
+    }
+  } cull_state(last_culled_ ? data_.closed_winding : 0);
+  if (!last_culled_) glDisable(GL_CULL_FACE);
 
   // The mesh first, so that the background shades only the pixels it leaves (early depth test).
   glEnable(GL_DEPTH_TEST);

@@ -47,7 +47,8 @@ struct SceneData {
   int closed_winding = 0;  // closed_winding(mesh)
 };
 // +1 when the mesh is closed and its triangles wind counter-clockwise seen from outside (positive
-// volume), -1 when clockwise, 0 when it is open or wound inconsistently. Positions are welded by
+// volume, for every connected shell), -1 when clockwise, 0 when it is open, wound inconsistently,
+// or its shells disagree. Positions are welded by
 // exact equality (UV seams split vertices), and triangles with two equal corners, which draw
 // nothing, are left out. Assumes the surface does not cross itself.
 int closed_winding(const Mesh& mesh);
@@ -89,8 +90,9 @@ class Renderer {
   // false forces forward everywhere (the bench's A/B and the test that compares the two).
   void set_deferred(bool on) { deferred_ = on; }
   bool last_draw_deferred() const { return last_deferred_; }
-  // Back faces are culled where that cannot change the image (see draw); false draws both sides
-  // always (the test that compares the two, and the bench's A/B).
+  // Back faces of a closed mesh are culled when the camera is outside its bounding sphere (see
+  // draw: only front faces can show there, but for a back face that won a depth tie along a
+  // silhouette); false draws both sides always (the test that compares the two, the bench's A/B).
   void set_culling(bool on) { culling_ = on; }
   bool last_draw_culled() const { return last_culled_; }
 

@@ -338,10 +338,24 @@ TEST(Culling, ClosedWindingOfClosedOpenAndInconsistentMeshes) {
   doubled.triangles.push_back(sphere.triangles[100]);
   EXPECT_EQ(closed_winding(doubled), 0);
   EXPECT_EQ(closed_winding(square_mesh(0, 0, 0, 1)), 0);
+  // Two closed shells: the same winding passes, opposite windings do not.
+  Mesh two = sphere, mixed = sphere;
+  for (Mesh* m : {&two, &mixed}) {
+    const Mesh& second = m == &two ? sphere : flipped;
+    const uint32_t base = uint32_t(m->positions.size());
+    for (const glm::vec3& p : second.positions) m->positions.push_back(p + glm::vec3(0.2f, 0.0f, 0.0f));
+    m->normals.insert(m->normals.end(), second.normals.begin(), second.normals.end());
+    m->uvs.insert(m->uvs.end(), second.uvs.begin(), second.uvs.end());
+    for (const glm::uvec3& t : second.triangles) m->triangles.push_back(t + glm::uvec3(base));
+  }
+  EXPECT_EQ(closed_winding(two), 1);
+  EXPECT_EQ(closed_winding(mixed), 0);
 }
 
 // Culling must not change a pixel of a closed mesh seen from outside, in either winding, on the
-// forward and the deferred path; from inside it must not cull (the inside shows, not the background).
+// deferred, forward and multisampled paths, also from close by and off the mesh's centre (where a
+// near plane at the centre's distance minus the radius would cut the mesh open); from inside it
+// must not cull (the inside shows, not the background).
 TEST(Culling, ChangesNoPixelOfAClosedMeshAndStopsInsideIt) {
   for (bool flip : {false, true}) {
     SCOPED_TRACE(flip ? "clockwise" : "counter-clockwise");
@@ -356,20 +370,38 @@ TEST(Culling, ChangesNoPixelOfAClosedMeshAndStopsInsideIt) {
     ASSERT_EQ(data.closed_winding, flip ? -1 : 1);
     HeadlessContext context;
     Renderer renderer(data);
-    for (Mode mode : {Mode::kSeed, Mode::kIbl}) {
-      SCOPED_TRACE(to_string(mode));
-      Camera cam = data.scene.camera;
+    Camera close = data.scene.camera;  // 0.012 from the surface, the centre 25 degrees off the axis
+    close.position = glm::vec3(0.0f, 0.0f, 0.062f);
+    close.target = close.position + glm::vec3(std::sin(glm::radians(25.0f)), 0.0f, -std::cos(glm::radians(25.0f)));
+    struct Case {
+      Mode mode;
+      int msaa;
+      bool deferred;
+      Camera cam;
+      const char* what;
+    };
+    for (const Case& c : {Case{Mode::kSeed, 0, false, data.scene.camera, "seed"}, Case{Mode::kIbl, 0, true, data.scene.camera, "ibl deferred"},
+                          Case{Mode::kIbl, 0, false, data.scene.camera, "ibl forward"}, Case{Mode::kIbl, 4, false, data.scene.camera, "ibl 4x MSAA"},
+                          Case{Mode::kIbl, 0, true, close, "ibl deferred, close and off-centre"}, Case{Mode::kSeed, 0, false, close, "seed, close and off-centre"}}) {
+      SCOPED_TRACE(c.what);
       Image images[2];
       for (int culled = 0; culled < 2; ++culled) {
-        Framebuffer fb(cam.width, cam.height, 0);
+        Framebuffer fb(c.cam.width, c.cam.height, c.msaa);
         renderer.set_culling(culled == 1);
-        renderer.draw(mode, cam, data.scene.background);
+        renderer.set_deferred(c.deferred);
+        renderer.draw(c.mode, c.cam, data.scene.background);
         EXPECT_EQ(renderer.last_draw_culled(), culled == 1);
+        EXPECT_EQ(renderer.last_draw_deferred(), c.deferred);
         images[culled] = fb.read_rgba();
       }
       EXPECT_GT(coverage(images[1]).mesh, 128 * 128 / 8);
       for (size_t k = 0; k < images[0].pixels.size(); ++k) ASSERT_EQ(images[0].pixels[k], images[1].pixels[k]) << "value " << k;
+    }
+    renderer.set_deferred(true);
+    for (Mode mode : {Mode::kSeed, Mode::kIbl}) {
+      SCOPED_TRACE(to_string(mode));
       // Inside the sphere every pixel sees its inner side.
+      Camera cam = data.scene.camera;
       cam.position = glm::vec3(0.0f, 0.0f, 0.02f);
       cam.target = glm::vec3(0.0f);
       Framebuffer fb(cam.width, cam.height, 0);

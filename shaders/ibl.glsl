@@ -10,7 +10,11 @@
 //  - point, spot and scope lights: the full brdf.h BRDF with exact Fresnel, evaluated analytically
 //    (for the scope light, at the camera, in its l = v form);
 //  - per-vertex ambient occlusion multiplies the environment terms only (u_use_ao false: ibl-noao).
-// Needs brdf.glsl first.
+// Needs brdf.glsl first, and LIGHT_COUNT and CAMERA_LIGHTS defined (the renderer's light_defines).
+
+#ifndef CAMERA_LIGHTS
+#error "ibl.glsl needs CAMERA_LIGHTS (bit i: light i is at the camera), defined with LIGHT_COUNT"
+#endif
 
 uniform samplerCube u_prefiltered;
 uniform sampler2D u_dfg;
