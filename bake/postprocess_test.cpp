@@ -58,6 +58,7 @@ TEST(Postprocess, TiledBandInpaintingMatchesWholeImageTelea) {
     cv::rectangle(holes, {0, 520}, {300, 599}, 255, -1);
     cv::rectangle(holes, {20, 300 + 10 * seed}, {880, 330 + 10 * seed}, 255, -1);  // a long strip
     cv::ellipse(holes, {700, 100}, {90, 35}, 30, 0, 360, 255, -1);
+    cv::circle(holes, {895, 450}, 14, 255, -1);  // into the last, 4 px wide column of tiles
     for (int k = 0; k < 60; ++k) cv::circle(holes, {(37 * k * seed) % 900, (53 * k) % 600}, 1 + k % 6, 255, -1);
     cv::Mat1b inner;
     cv::erode(holes, inner, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(9, 9)));

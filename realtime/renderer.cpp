@@ -207,7 +207,7 @@ std::string missing_ibl_data(const SceneData& d, Mode mode) {
 // ---------------------------------------------------------------------------------------------
 // Camera maths
 
-void clip_planes(const Camera& camera, const glm::vec3& center, float radius, float& z_near, float& z_far) {
+bool clip_planes(const Camera& camera, const glm::vec3& center, float radius, float& z_near, float& z_far) {
   float d = glm::length(center - camera.position);
   z_far = (d + radius) * 1.01f + 1e-4f;
   // Depth is measured along the view axis: a mesh point at distance d - r seen at the frustum's
@@ -217,7 +217,10 @@ void clip_planes(const Camera& camera, const glm::vec3& center, float radius, fl
   const double aspect = double(camera.width) / double(std::max(camera.height, 1));
   const float cos_corner = float(1.0 / std::sqrt(1.0 + tan_y * tan_y * (1.0 + aspect * aspect)));
   z_near = std::max(d - radius, 0.0f) * cos_corner * 0.99f;
+  // A camera at (or inside) the bounding sphere gets the depth buffer's floor instead, which can cut.
+  const bool in_front = z_near >= z_far * 1e-4f;
   z_near = std::max(z_near, z_far * 1e-4f);
+  return in_front;
 }
 
 glm::mat4 view_projection(const Camera& camera, float z_near, float z_far) {
@@ -469,8 +472,10 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, 
   glFramebufferRenderbuffer(GL_DRAW_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth);
   if (visibility_depth_ != depth) {
     GLenum status = glCheckFramebufferStatus(GL_DRAW_FRAMEBUFFER);
-    if (status != GL_FRAMEBUFFER_COMPLETE)
+    if (status != GL_FRAMEBUFFER_COMPLETE) {
+      glBindFramebuffer(GL_DRAW_FRAMEBUFFER, GLuint(target_fbo));  // a caller that retries draws where it meant to
       throw Error("OpenGL", "visibility buffer " + std::to_string(camera.width) + "x" + std::to_string(camera.height) + " is incomplete (status " + std::to_string(status) + ")");
+    }
     visibility_depth_ = depth;  // only once it is known complete: a retry after the throw checks again
   }
 
@@ -527,17 +532,22 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   glClearDepth(1.0);
   glDepthMask(GL_TRUE);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  // A closed mesh seen from outside its bounding sphere (so that the near plane cuts nothing open)
+  // A closed mesh seen from outside its bounding sphere, with a near plane that cuts nothing open,
   // shows only front faces: every ray that meets a back face has passed a front face first. Culling
   // the others halves the triangles llvmpipe sets up and rasterises (the demo's visibility pass:
   // 6.2 -> 4.0 ms at 1280x720), and a back face can no longer win the depth test along a
   // silhouette (one pixel of the 512x512 demo view did). Open meshes show both sides.
-  last_culled_ = culling_ && data_.closed_winding != 0 && glm::length(camera.position - data_.bounds_center) > data_.bounds_radius;
+  float cull_near, cull_far;
+  last_culled_ = culling_ && data_.closed_winding != 0 && glm::length(camera.position - data_.bounds_center) > data_.bounds_radius &&
+                 clip_planes(camera, data_.bounds_center, data_.bounds_radius, cull_near, cull_far);
   // Culling and the front face go back to GL's defaults however draw leaves (a throw included):
   // the view's display pass and other callers draw after it.
   struct CullState {
     explicit CullState(int winding) {
-      if (!winding) return;
+      if (!winding) {
+        glDisable(GL_CULL_FACE);
+        return;
+      }
       glEnable(GL_CULL_FACE);
       glCullFace(GL_BACK);
       glFrontFace(winding > 0 ? GL_CCW : GL_CW);
@@ -547,7 +557,6 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
       glFrontFace(GL_CCW);
     }
   } cull_state(last_culled_ ? data_.closed_winding : 0);
-  if (!last_culled_) glDisable(GL_CULL_FACE);
 
   // The mesh first, so that the background shades only the pixels it leaves (early depth test).
   glEnable(GL_DEPTH_TEST);

@@ -58,7 +58,9 @@ SceneData load_scene_data(const Scene& scene);
 std::string missing_ibl_data(const SceneData& data, Mode mode);
 
 // Near and far planes that enclose the mesh for this camera (the background has its own).
-void clip_planes(const Camera& camera, const glm::vec3& center, float radius, float& z_near, float& z_far);
+// Returns whether the near plane lies in front of every point of the sphere the view can show
+// (false when the camera is so close that the depth buffer's floor for z_near wins).
+bool clip_planes(const Camera& camera, const glm::vec3& center, float radius, float& z_near, float& z_far);
 // The GL view-projection of the camera: pixel (x, y), y down, is where ray_direction(x+.5, y+.5) lands.
 glm::mat4 view_projection(const Camera& camera, float z_near, float z_far);
 // True when no pixel of the background minifies a cube map of face size `face_size` seen by this

@@ -338,10 +338,13 @@ TEST(Culling, ClosedWindingOfClosedOpenAndInconsistentMeshes) {
   doubled.triangles.push_back(sphere.triangles[100]);
   EXPECT_EQ(closed_winding(doubled), 0);
   EXPECT_EQ(closed_winding(square_mesh(0, 0, 0, 1)), 0);
-  // Two closed shells: the same winding passes, opposite windings do not.
+  // Two closed shells: the same winding passes, opposite windings do not (a smaller flipped shell,
+  // so that the volumes' sum alone would still say +1).
   Mesh two = sphere, mixed = sphere;
+  Mesh small_flipped = sphere_mesh(0.02f, 12);
+  for (auto& t : small_flipped.triangles) std::swap(t.y, t.z);
   for (Mesh* m : {&two, &mixed}) {
-    const Mesh& second = m == &two ? sphere : flipped;
+    const Mesh& second = m == &two ? sphere : small_flipped;
     const uint32_t base = uint32_t(m->positions.size());
     for (const glm::vec3& p : second.positions) m->positions.push_back(p + glm::vec3(0.2f, 0.0f, 0.0f));
     m->normals.insert(m->normals.end(), second.normals.begin(), second.normals.end());
@@ -376,25 +379,32 @@ TEST(Culling, ChangesNoPixelOfAClosedMeshAndStopsInsideIt) {
     struct Case {
       Mode mode;
       int msaa;
-      bool deferred;
+      bool ask_deferred, deferred;  // asked for, and the path a target with these samples takes
       Camera cam;
       const char* what;
     };
-    for (const Case& c : {Case{Mode::kSeed, 0, false, data.scene.camera, "seed"}, Case{Mode::kIbl, 0, true, data.scene.camera, "ibl deferred"},
-                          Case{Mode::kIbl, 0, false, data.scene.camera, "ibl forward"}, Case{Mode::kIbl, 4, false, data.scene.camera, "ibl 4x MSAA"},
-                          Case{Mode::kIbl, 0, true, close, "ibl deferred, close and off-centre"}, Case{Mode::kSeed, 0, false, close, "seed, close and off-centre"}}) {
+    for (const Case& c : {Case{Mode::kSeed, 0, false, false, data.scene.camera, "seed"}, Case{Mode::kIbl, 0, true, true, data.scene.camera, "ibl deferred"},
+                          Case{Mode::kIbl, 0, false, false, data.scene.camera, "ibl forward"},
+                          Case{Mode::kIbl, 4, true, false, data.scene.camera, "ibl 4x MSAA (forward)"},
+                          Case{Mode::kIbl, 0, true, true, close, "ibl deferred, close and off-centre"},
+                          Case{Mode::kSeed, 0, false, false, close, "seed, close and off-centre"}}) {
       SCOPED_TRACE(c.what);
       Image images[2];
       for (int culled = 0; culled < 2; ++culled) {
         Framebuffer fb(c.cam.width, c.cam.height, c.msaa);
         renderer.set_culling(culled == 1);
-        renderer.set_deferred(c.deferred);
+        renderer.set_deferred(c.ask_deferred);
         renderer.draw(c.mode, c.cam, data.scene.background);
         EXPECT_EQ(renderer.last_draw_culled(), culled == 1);
         EXPECT_EQ(renderer.last_draw_deferred(), c.deferred);
         images[culled] = fb.read_rgba();
       }
       EXPECT_GT(coverage(images[1]).mesh, 128 * 128 / 8);
+      // From close by the sphere fills the view: a near plane that cut it would show background
+      // through the hole once back faces are culled (and the inside without culling).
+      if (c.cam.position == close.position) {
+        EXPECT_EQ(coverage(images[1]).background, 0);
+      }
       for (size_t k = 0; k < images[0].pixels.size(); ++k) ASSERT_EQ(images[0].pixels[k], images[1].pixels[k]) << "value " << k;
     }
     renderer.set_deferred(true);
