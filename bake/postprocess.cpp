@@ -33,8 +33,9 @@ cv::Mat3b inpaint_band(const cv::Mat3b& image, const cv::Mat1b& band, double rad
   // the margin below it falls far under rounding, so a tile inpainted with that margin around it
   // (the margin's band pixels masked too, filled as in the whole image) keeps the whole image's
   // pixels but for rare off-by-one roundings. The margin and that bound are empirical: none
-  // differed in the test, and a margin of radius + 2 gave up to 3 levels. cv::inpaint on the whole canvas allocates
-  // and scans several image-sized buffers, which cost far more than the marching over a thin band.
+  // differed in the test, and a margin of radius + 2 gave up to 3 levels. cv::inpaint on the whole
+  // canvas allocates and scans several image-sized buffers, which cost far more than the marching
+  // over a thin band.
   const int range = std::clamp(int(std::lround(radius)), 1, 100);
   const int margin = 2 * (band_width + 1) * (range + 1) + 2;
   constexpr int kTile = 128;

@@ -450,7 +450,7 @@ static std::array<GLint, 4> screen_rectangle(const glm::mat4& vp, glm::vec3 lo, 
   return {x0, y0, x1 - x0, y1 - y0};
 }
 
-void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, GLint target_fbo) {
+void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, const glm::mat4& vp, GLuint depth, GLint target_fbo) {
   if (!visibility_fbo_ || visibility_width_ != camera.width || visibility_height_ != camera.height) {
     if (!visibility_fbo_) {
       glGenFramebuffers(1, &visibility_fbo_);
@@ -480,9 +480,6 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, 
   }
 
   // Pass 1: the triangle at each pixel, and its depth into the target's (shared) depth buffer.
-  float z_near, z_far;
-  clip_planes(camera, data_.bounds_center, data_.bounds_radius, z_near, z_far);
-  const glm::mat4 vp = view_projection(camera, z_near, z_far);
   Program& g = *visibility_program_;
   g.use();
   g.set("u_view_projection", vp);
@@ -537,9 +534,11 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   // the others halves the triangles llvmpipe sets up and rasterises (the demo's visibility pass:
   // 6.2 -> 4.0 ms at 1280x720), and a back face can no longer win the depth test along a
   // silhouette (one pixel of the 512x512 demo view did). Open meshes show both sides.
-  float cull_near, cull_far;
-  last_culled_ = culling_ && data_.closed_winding != 0 && glm::length(camera.position - data_.bounds_center) > data_.bounds_radius &&
-                 clip_planes(camera, data_.bounds_center, data_.bounds_radius, cull_near, cull_far);
+  // (clip_planes is false for a camera inside the sphere.)
+  float z_near, z_far;
+  const bool near_cuts_nothing = clip_planes(camera, data_.bounds_center, data_.bounds_radius, z_near, z_far);
+  const glm::mat4 vp = view_projection(camera, z_near, z_far);
+  last_culled_ = culling_ && data_.closed_winding != 0 && near_cuts_nothing;
   // Culling and the front face go back to GL's defaults however draw leaves (a throw included):
   // the view's display pass and other callers draw after it.
   struct CullState {
@@ -567,13 +566,11 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   const GLuint depth = ibl && deferred_ && deferred_possible_ && (parts & kMesh) ? deferrable_depth() : 0;
   last_deferred_ = depth != 0;
   if (depth) {
-    draw_ibl_deferred(mode, camera, depth, target_fbo);
+    draw_ibl_deferred(mode, camera, vp, depth, target_fbo);
   } else {
-    float z_near, z_far;
-    clip_planes(camera, data_.bounds_center, data_.bounds_radius, z_near, z_far);
     Program& p = program(mode);
     p.use();
-    p.set("u_view_projection", view_projection(camera, z_near, z_far));
+    p.set("u_view_projection", vp);
     set_surface(p, camera);
     if (mode == Mode::kLocal) {
       set_lights(p, camera);

@@ -48,9 +48,9 @@ struct SceneData {
 };
 // +1 when the mesh is closed and its triangles wind counter-clockwise seen from outside (positive
 // volume, for every connected shell), -1 when clockwise, 0 when it is open, wound inconsistently,
-// or its shells disagree. Positions are welded by
-// exact equality (UV seams split vertices), and triangles with two equal corners, which draw
-// nothing, are left out. Assumes the surface does not cross itself.
+// or its shells disagree. Positions are welded by exact equality (UV seams split vertices), and
+// triangles with two equal corners, which draw nothing, are left out. Assumes the surface does not
+// cross itself.
 int closed_winding(const Mesh& mesh);
 // Loads everything the scene names. The IBL folder and AO file are read when the scene has them.
 SceneData load_scene_data(const Scene& scene);
@@ -107,7 +107,7 @@ class Renderer {
   // The deferred ibl path needs a single-sampled framebuffer object with a depth renderbuffer:
   // its visibility buffer shares that depth. Returns the renderbuffer, or 0 where only forward works.
   GLuint deferrable_depth() const;
-  void draw_ibl_deferred(Mode mode, const Camera& camera, GLuint depth, GLint target_fbo);
+  void draw_ibl_deferred(Mode mode, const Camera& camera, const glm::mat4& vp, GLuint depth, GLint target_fbo);
 
   const SceneData& data_;
   MeshBuffers mesh_;
