@@ -27,6 +27,7 @@ namespace {
 const char* kUsage =
     "rt-reference bench SCENE.json [--spp N] [--crop N] [--environment CUBE_DIR|EQUIRECT] [--memory-triangles N]\n"
     "                   [--threads T] [--rounds R] [--env-seconds S] [--env-only] [--env-max-depth D]\n"
+    "                   [--sampler independent|sobol]\n"
     "Prints one JSON line, all measured in this run on the scene's mesh. Throughput runs R rounds\n"
     "(default 5) of every measurement back to back (raw Embree, 1 thread, 2 threads, two independent\n"
     "renders, raw Embree again): rates are the best round's, ratios and scalings the median of each\n"
@@ -59,6 +60,8 @@ const char* kUsage =
     "                           the normal of the crop's first hits) above that normal, the rest are lost;\n"
     "                           env_sampler_build_cpu_seconds, env_sampler_mib: the sampler's tables\n"
     "  --env-only               only the environment comparison (env_* keys)\n"
+    "  --sampler K              the environment comparison's estimators take independent (default) or\n"
+    "                           sobol samples (render --sampler); its reference is always independent\n"
     "  --env-max-depth D        scattering events in the environment comparison (default 8; 1: direct\n"
     "                           light only, to see what indirect light costs)\n"
     "  --memory-triangles N     also render a generated N-triangle sphere in a child process and report\n"
@@ -275,6 +278,7 @@ int run_bench(Args& args) {
   const fs::path env_file = args.get("--environment", "");
   const bool env_only = args.flag("--env-only");
   const int env_depth = int(args.get_int("--env-max-depth", RenderSettings{}.max_depth, 1, 1000));
+  const SamplerKind sampler = parse_sampler(args.get("--sampler", "independent"));
   args.finish();
   const Scene scene = load_scene(args.positional()[0]);
   nlohmann::json j;
@@ -392,14 +396,18 @@ int run_bench(Args& args) {
   // scope light above all) would otherwise swamp how well the environment itself is estimated.
   Scene env_scene = scene;
   env_scene.lights.clear();
-  RenderSettings with_is, bsdf_only, cosine_only;
-  with_is.max_depth = bsdf_only.max_depth = cosine_only.max_depth = env_depth;
+  RenderSettings with_is, bsdf_only, cosine_only, reference;
+  with_is.max_depth = bsdf_only.max_depth = cosine_only.max_depth = reference.max_depth = env_depth;
+  // The reference takes independent samples: its per-pixel variance, which rmse_against subtracts,
+  // is then an unbiased estimate of its own error (scrambled Sobol points make it an overestimate).
+  reference.sampler = SamplerKind::kIndependent;
+  with_is.sampler = bsdf_only.sampler = cosine_only.sampler = sampler;
   bsdf_only.env_sampling = false;
   cosine_only.env_sampling = false;
   cosine_only.cosine_only = true;
-  std::unique_ptr<RenderScene> estimators[3];
+  std::unique_ptr<RenderScene> estimators[4];
   int k = 0;
-  for (const RenderSettings& settings : {with_is, bsdf_only, cosine_only}) {
+  for (const RenderSettings& settings : {with_is, bsdf_only, cosine_only, reference}) {
     auto& e = estimators[k++];
     e = make_render_scene(env_scene, rs->mesh, settings);
     if (!env_file.empty()) {
@@ -437,7 +445,7 @@ int run_bench(Args& args) {
   }
   // The reference: importance sampling at 16x the test's samples, so that its own noise (which
   // rmse_against subtracts) is small next to every estimator's.
-  CropResult env_ref = render_crop(*estimators[0], cx, cy, cs, 303, std::max<uint64_t>(256, 16 * timed[0].spp), threads);
+  CropResult env_ref = render_crop(*estimators[3], cx, cy, cs, 303, std::max<uint64_t>(256, 16 * timed[0].spp), threads);
   // How many environment samples can light the crop at all: above the normal of its first hits.
   {
     Film aov(RenderKey{cs, cs, 1, 0, 1}, 0, 1);
@@ -454,8 +462,8 @@ int run_bench(Args& args) {
       for (int i = 0; i < 256; ++i) {
         glm::vec3 wi;
         float pdf;
-        float uc = g.uniform(), ue = g.uniform(), u1 = g.uniform(), u2 = g.uniform();
-        if (!estimators[0]->env->sample(n, uc, ue, u1, u2, wi, pdf)) continue;
+        float u1 = g.uniform(), u2 = g.uniform();
+        if (!estimators[0]->env->sample(n, u1, u2, wi, pdf)) continue;
         ++total;
         above += glm::dot(n, wi) > 0.0f;
       }
@@ -470,6 +478,7 @@ int run_bench(Args& args) {
   j["env_ref_spp"] = env_ref.spp;
   j["env_equal_time_seconds"] = budget;
   j["env_max_depth"] = env_depth;
+  j["env_sampler"] = sampler == SamplerKind::kSobol ? "sobol" : "independent";
   j["env_is_spp"] = timed[0].spp;
   j["env_bsdf_only_spp"] = timed[1].spp;
   j["env_cosine_only_spp"] = timed[2].spp;

@@ -30,8 +30,8 @@ TEST(TissueBsdf, WhiteBaseReflectsAtMostAllEnergy) {
       double sum = 0, sum2 = 0;
       for (int i = 0; i < n; ++i) {
         BsdfSample s;
-        float a = rng.uniform(), b = rng.uniform(), c = rng.uniform();
-        double w = bsdf.sample(v, a, b, c, s) ? s.weight.x : 0.0;
+        float a = rng.uniform(), b = rng.uniform();
+        double w = bsdf.sample(v, a, b, s) ? s.weight.x : 0.0;
         sum += w;
         sum2 += w * w;
       }

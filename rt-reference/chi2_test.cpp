@@ -174,8 +174,8 @@ TEST(Chi2, TissueBsdfMixture) {
     Chi2 r = run_sphere_test(
         [&](Rng& g, glm::vec3& d) {
           BsdfSample s;
-          float a = g.uniform(), b = g.uniform(), c = g.uniform();
-          if (!bsdf.sample(v, a, b, c, s)) return false;
+          float a = g.uniform(), b = g.uniform();
+          if (!bsdf.sample(v, a, b, s)) return false;
           d = s.l;
           return true;
         },
@@ -240,8 +240,8 @@ Chi2 run_environment_test(const EnvironmentLight& env, const EnvironmentDesc& de
   for (int k = 0; k < kSamples; ++k) {
     glm::vec3 d;
     float pdf;
-    float a = g.uniform(), b = g.uniform(), c = g.uniform(), e = g.uniform();
-    if (!env.sample(sample_normal, a, b, c, e, d, pdf)) {
+    float a = g.uniform(), b = g.uniform();
+    if (!env.sample(sample_normal, a, b, d, pdf)) {
       obs.back() += 1;
       continue;
     }
@@ -346,7 +346,7 @@ TEST(EnvironmentPdf, IntegratesToOneOverTheSphereForEachNormal) {
       for (int k = 0; k < 1000; ++k) {
         glm::vec3 d;
         float pdf;
-        ASSERT_TRUE(env.sample(n, g.uniform(), g.uniform(), g.uniform(), g.uniform(), d, pdf));
+        ASSERT_TRUE(env.sample(n, g.uniform(), g.uniform(), d, pdf));
         // The same formula; only the direction's float round trip through the cube differs.
         EXPECT_NEAR(pdf, env.pdf(n, d), 1e-5f * pdf);
         EXPECT_GT(pdf, 0.0f);
@@ -370,7 +370,7 @@ TEST(EnvironmentPdf, FollowsTheHemisphereOfEveryNormal) {
     glm::vec3 w = sphere_dir(2 * g.uniform() - 1, 2 * M_PI * g.uniform());
     glm::vec3 d;
     float pdf;
-    if (env.sample(n, g.uniform(), g.uniform(), g.uniform(), g.uniform(), d, pdf)) {
+    if (env.sample(n, g.uniform(), g.uniform(), d, pdf)) {
       ++drawn;
       above += glm::dot(n, d) > 0.0f;
     }

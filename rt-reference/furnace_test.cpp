@@ -83,6 +83,27 @@ class Furnace : public ::testing::Test {
     testing::write_file(dir_ / name, text);
     return dir_ / name;
   }
+  // A coated sphere in a rotated high-contrast map: a bright spot, 30% black texels.
+  std::filesystem::path high_contrast_scene() {
+    CubeMap cube;
+    cube.size = 16;
+    Rng g(5, 5);
+    const glm::vec3 spot = glm::normalize(glm::vec3(0.5f, 1.0f, -0.2f));
+    for (int f = 0; f < 6; ++f) {
+      cube.faces[f] = Image(16, 16, 3);
+      for (int y = 0; y < 16; ++y)
+        for (int x = 0; x < 16; ++x) {
+          bool bright = glm::dot(cube_texel_direction(f, x, y, 16), spot) > 0.95f;
+          float l = bright ? 20.0f : g.uniform() < 0.3f ? 0.0f : 0.5f * g.uniform();
+          cube.faces[f].set_rgb(x, y, glm::vec3(l, 0.8f * l, 0.6f * l));
+        }
+    }
+    std::filesystem::create_directories(dir_ / "cube");
+    save_cubemap(dir_ / "cube", cube, false);
+    return scene("binned.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16,
+                                           "{\"base_color\": [0.6, 0.4, 0.3], \"roughness\": 0.15, \"ior\": 1.38}", "[]",
+                                           "{\"cube\": \"cube\", \"rotation_deg\": 40}"));
+  }
   std::filesystem::path dir_;
 };
 
@@ -138,24 +159,7 @@ TEST_F(Furnace, CosineOnlySamplingAgreesWithFullSampling) {
 // unbiased: on a coated sphere in a high-contrast map, rotated, it agrees pixel by pixel with BSDF
 // sampling alone within their joint standard error.
 TEST_F(Furnace, NormalBinnedEnvironmentSamplingAgreesWithBsdfSampling) {
-  CubeMap cube;
-  cube.size = 16;
-  Rng g(5, 5);
-  const glm::vec3 spot = glm::normalize(glm::vec3(0.5f, 1.0f, -0.2f));
-  for (int f = 0; f < 6; ++f) {
-    cube.faces[f] = Image(16, 16, 3);
-    for (int y = 0; y < 16; ++y)
-      for (int x = 0; x < 16; ++x) {
-        bool bright = glm::dot(cube_texel_direction(f, x, y, 16), spot) > 0.95f;
-        float l = bright ? 20.0f : g.uniform() < 0.3f ? 0.0f : 0.5f * g.uniform();
-        cube.faces[f].set_rgb(x, y, glm::vec3(l, 0.8f * l, 0.6f * l));
-      }
-  }
-  std::filesystem::create_directories(dir_ / "cube");
-  save_cubemap(dir_ / "cube", cube, false);
-  auto f = scene("binned.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16,
-                                           "{\"base_color\": [0.6, 0.4, 0.3], \"roughness\": 0.15, \"ior\": 1.38}", "[]",
-                                           "{\"cube\": \"cube\", \"rotation_deg\": 40}"));
+  auto f = high_contrast_scene();
   RenderSettings bsdf_only;
   bsdf_only.env_sampling = false;
   Rendered full = render_scene(f, 1024, 8), bsdf = render_scene(f, 1024, 8, 2, bsdf_only);
@@ -166,6 +170,26 @@ TEST_F(Furnace, NormalBinnedEnvironmentSamplingAgreesWithBsdfSampling) {
   EXPECT_LT(r.z_mean, 5.0);  // the image means differ by less than 5 standard errors of their difference
   EXPECT_EQ(full.film.rejected, 0u);
   EXPECT_EQ(bsdf.film.rejected, 0u);
+}
+
+// The scrambled Sobol sampler is unbiased: in the closed-sphere furnace it reads 1 - 2^-8 at depth
+// 8, and on the coated sphere in the high-contrast map it agrees with independent sampling within
+// their joint standard error (its own variance estimate overstates its error, which only makes
+// that bound looser on its side).
+TEST_F(Furnace, SobolSamplerIsUnbiased) {
+  RenderSettings sobol;
+  sobol.sampler = SamplerKind::kSobol;
+  auto room = scene("room16.json", scene_json("room.obj", "[0, 0, 0]", "[0.3, -0.2, -1]", 16, kGreyLambert,
+                                              "[{\"type\": \"point\", \"position\": [0, 0, 0], \"intensity\": [3.14159265, 3.14159265, 3.14159265]}]", kBlack));
+  check_furnace(render_scene(room, 1024, 8, 2, sobol), 1.0 - std::ldexp(1.0, -8), "point light, depth 8, sobol");
+  auto f = high_contrast_scene();
+  Rendered independent = render_scene(f, 1024, 8), qmc = render_scene(f, 1024, 8, 2, sobol);
+  Agreement r = agreement(independent.image, qmc.image);
+  std::printf("sobol vs independent sampling: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n", r.mean_a, r.mean_b,
+              r.z_mean, r.worst);
+  EXPECT_LT(r.worst, 6.0);
+  EXPECT_LT(r.z_mean, 5.0);
+  EXPECT_EQ(qmc.film.rejected, 0u);
 }
 
 // The same furnace lit by an equirect file (resampled to a cube by core), rotated: still 1.

@@ -101,6 +101,7 @@ TEST_F(BadInput, SamplesAndShards) {
   EXPECT_CONTAINS(fails(s, "--spp 2 --shard 0/4"), "no samples");
   EXPECT_CONTAINS(fails(s, "--spp 2 --resume"), "no checkpoint");
   EXPECT_CONTAINS(fails(s, "--spp 2 --max-depth 0"), "--max-depth");
+  EXPECT_CONTAINS(fails(s, "--spp 2 --sampler halton"), "--sampler");
 }
 
 TEST(Degenerate, TrianglesAndZeroNormalsNeverReachTheFilm) {

@@ -94,6 +94,12 @@ void trace_shadow_rays(const RenderScene& rs, const glm::vec3& o, ShadowRay* ray
 
 }  // namespace
 
+SamplerKind parse_sampler(const std::string& name) {
+  if (name == "sobol") return SamplerKind::kSobol;
+  if (name == "independent") return SamplerKind::kIndependent;
+  throw Error("--sampler", "expected sobol or independent, got '" + name + "'");
+}
+
 std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, const RenderSettings& settings) {
   auto rs = std::make_unique<RenderScene>();
   rs->scene = scene;
@@ -158,7 +164,7 @@ void intersect_packet(const RenderScene& rs, const glm::vec3& o, const glm::vec3
   }
 }
 
-glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& direction, Rng& rng, PathCounters& counters,
+glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& direction, PathSampler& sampler, PathCounters& counters,
                      const FirstHit* first) {
   const EnvironmentLight& env = *rs.env;
   const bool env_nee = rs.settings.env_sampling;
@@ -226,10 +232,11 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     }
 
     // The environment, sampled for the shading normal: light sampling weighted against BSDF sampling.
-    float uc = rng.uniform(), ue = rng.uniform(), u1 = rng.uniform(), u2 = rng.uniform();
+    float u1, u2;
+    sampler.next2d(u1, u2);
     glm::vec3 wi;
     float pe;
-    if (env_nee && env.sample(s.ns, uc, ue, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {
+    if (env_nee && env.sample(s.ns, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {
       glm::vec3 wl = frame.to_local(wi);
       glm::vec3 f = bsdf.eval(wo, wl);
       if (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) {
@@ -245,9 +252,10 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     }
     flush();
 
-    float ul = rng.uniform(), b1 = rng.uniform(), b2 = rng.uniform();
+    float b1, b2;
+    sampler.next2d(b1, b2);
     BsdfSample bs;
-    if (!(rs.settings.cosine_only ? bsdf.sample_cosine(wo, b1, b2, bs) : bsdf.sample(wo, ul, b1, b2, bs))) break;
+    if (!(rs.settings.cosine_only ? bsdf.sample_cosine(wo, b1, b2, bs) : bsdf.sample(wo, b1, b2, bs))) break;
     glm::vec3 next = glm::normalize(frame.to_world(bs.l));
     if (glm::dot(s.ng, next) <= 0.0f) break;  // the shading normal let it through the surface
     beta *= bs.weight;
@@ -257,7 +265,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     d = next;
     if (depth >= 3) {
       float q = std::min(0.95f, std::max(beta.x, std::max(beta.y, beta.z)));
-      if (!(rng.uniform() < q)) break;
+      if (!(sampler.next1d() < q)) break;
       beta /= q;
     }
   }

@@ -4,6 +4,7 @@
 // Russian roulette after three bounces.
 #include <cstdint>
 #include <memory>
+#include <string>
 
 #include <glm/vec3.hpp>
 
@@ -21,7 +22,11 @@ struct RenderSettings {
   bool env_sampling = true;   // false: the environment is reached by BSDF sampling only
   bool cosine_only = false;   // true: paths go on by the cosine lobe alone, never by the coat's
                               // GGX lobe (the bench's "cosine-only" baseline)
+  SamplerKind sampler = SamplerKind::kIndependent;  // see PathSampler
 };
+
+// "sobol" or "independent"; anything else throws naming the option.
+SamplerKind parse_sampler(const std::string& name);
 
 // Everything the integrator reads, built once from a scene.
 struct RenderScene {
@@ -55,7 +60,7 @@ struct FirstHit {
 
 // Radiance along a camera ray (unguarded: the film rejects non-finite values). With `first`, the
 // ray's nearest hit is that one (already traced and counted) instead of being traced here.
-glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& dir, Rng& rng, PathCounters& counters,
+glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::vec3& dir, PathSampler& sampler, PathCounters& counters,
                      const FirstHit* first = nullptr);
 
 // Nearest hits of n <= 16 rays from one origin (a block of camera rays) as one rtcIntersect16

@@ -18,6 +18,7 @@ namespace {
 const char* kUsage =
     "rt-reference render SCENE.json --out IMAGE.exr [--spp N] [--seed S] [--threads T] [--json F]\n"
     "                    [--shard i/n] [--checkpoint SECONDS] [--resume] [--max-depth D]\n"
+    "                    [--sampler independent|sobol]\n"
     "  --spp N          samples per pixel of the whole render (default 64)\n"
     "  --seed S         random seed; the image is bit-identical for any --threads (default 1)\n"
     "  --shard i/n      render only shard i (0-based) of n: a disjoint range of sample indices;\n"
@@ -25,6 +26,9 @@ const char* kUsage =
     "  --checkpoint S   every S seconds write IMAGE.exr and IMAGE.exr.accum (the exact sample sums)\n"
     "  --resume         continue from IMAGE.exr.accum; the result equals an uninterrupted render\n"
     "  --max-depth D    scattering events per path (default 8)\n"
+    "  --sampler K      independent (default): PCG32 numbers, so variance.RGB estimates the error of\n"
+    "                   the pixel mean; sobol: Owen-scrambled Sobol points, less noise for the same\n"
+    "                   spp where the integrand is smooth, but variance.RGB then overstates the error\n"
     "  --json F         timing and variance summary\n"
     "Channels: R G B, albedo.RGB, normal.XYZ, depth.Z (0 = escaped), variance.RGB (of the pixel mean).";
 
@@ -48,6 +52,7 @@ int run_render(Args& args) {
   job.threads = thread_count(args);
   RenderSettings settings;
   settings.max_depth = int(args.get_int("--max-depth", 8, 1, 1000));
+  settings.sampler = parse_sampler(args.get("--sampler", "independent"));
   const std::string json_out = args.get("--json", "");
   uint64_t shard_i = 0, shard_n = 1;
   const bool sharded = args.has("--shard");
@@ -109,6 +114,7 @@ int run_render(Args& args) {
                         {"seed", job.seed},
                         {"threads", job.threads},
                         {"max_depth", settings.max_depth},
+                        {"sampler", settings.sampler == SamplerKind::kSobol ? "sobol" : "independent"},
                         {"samples_first", film.first},
                         {"samples_end", film.end},
                         {"shard", std::to_string(shard_i) + "/" + std::to_string(shard_n)}};

@@ -166,7 +166,8 @@ uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
   h = hash_file(scene.material.base_texture, h);
   if (scene.environment.kind != EnvironmentKind::kCube) h = hash_file(scene.environment.path, h);
   h = hash_bytes(std::to_string(settings.max_depth) + (settings.env_sampling ? "+env" : "-env") +
-                     (settings.cosine_only ? "+cos" : ""), h);
+                     (settings.cosine_only ? "+cos" : "") +
+                     (settings.sampler == SamplerKind::kSobol ? "+sobol" : ""), h);
   return h;
 }
 
@@ -225,7 +226,7 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
       uint64_t rejected = 0;
       // Camera rays go to Embree 4 x 4 pixels at a time for one sample index (coherent: one packet);
       // each path then goes on alone. The sums are integers, so the visiting order does not matter.
-      Rng rng[16];
+      PathSampler sampler[16];
       glm::vec3 dir[16];
       PixelSums* sums[16];
       FirstHit first[16];
@@ -236,14 +237,15 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
             for (int y = by; y < std::min(by + 4, y1); ++y)
               for (int x = bx; x < std::min(bx + 4, x1); ++x, ++n) {
                 const uint64_t pixel = uint64_t(y + job.y0) * cam.width + uint64_t(x + job.x0);
-                rng[n] = sample_rng(job.seed, pixel, s);
-                float jx = rng[n].uniform(), jy = rng[n].uniform();  // box filter over the pixel
+                sampler[n] = PathSampler(rs.settings.sampler, job.seed, pixel, s);
+                float jx, jy;
+                sampler[n].next2d(jx, jy);  // box filter over the pixel
                 dir[n] = ray_dir(x + job.x0 + jx, y + job.y0 + jy);
                 sums[n] = &film.at(x, y);
               }
             intersect_packet(rs, cam.position, dir, n, first, counters);
             for (int i = 0; i < n; ++i)
-              film.add(*sums[i], trace_path(rs, cam.position, dir[i], rng[i], counters, &first[i]), rejected);
+              film.add(*sums[i], trace_path(rs, cam.position, dir[i], sampler[i], counters, &first[i]), rejected);
           }
       tally[worker].rays += counters.rays;
       tally[worker].camera += counters.camera;

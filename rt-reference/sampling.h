@@ -2,6 +2,7 @@
 // Random numbers and the direction samplers of the path tracer. Every sample of every pixel owns
 // its own generator, seeded from (seed, pixel, sample index), so an image does not depend on the
 // thread count, the shard split or the order in which samples are taken.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -48,6 +49,77 @@ inline Rng sample_rng(uint64_t seed, uint64_t pixel, uint64_t sample_index) {
   return Rng(mix64(a ^ mix64(sample_index)), mix64(a + sample_index * 0x9E3779B97F4A7C15ull));
 }
 
+// Owen-scrambled Sobol points, hash-based (Burley 2020, "Practical Hash-based Owen Scrambling").
+// A Laine-Karras style permutation on the reversed bits flips each bit of a value depending only
+// on the bits above it: a nested uniform (Owen) scramble, so scrambled nets stay nets.
+inline uint32_t reverse_bits(uint32_t x) {
+  x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
+  x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
+  x = ((x >> 4) & 0x0F0F0F0Fu) | ((x & 0x0F0F0F0Fu) << 4);
+  x = ((x >> 8) & 0x00FF00FFu) | ((x & 0x00FF00FFu) << 8);
+  return (x >> 16) | (x << 16);
+}
+inline uint32_t owen_scramble(uint32_t x, uint32_t seed) {
+  x = reverse_bits(x);
+  x += seed;  // carries and products by even constants only move information to higher bits
+  x ^= x * 0x6c50b47cu;
+  x ^= x * 0xb82f1e52u;
+  x ^= x * 0xc7afe638u;
+  x ^= x * 0x8d22f6e6u;
+  return reverse_bits(x);
+}
+// The second Sobol dimension (primitive polynomial x + 1); the first is reverse_bits(i). Together
+// they are a (0, 2)-sequence: every 2^m consecutive aligned points form a (0, m, 2)-net.
+inline uint32_t sobol_second(uint32_t i) {
+  uint32_t x = 0;
+  for (uint32_t v = 0x80000000u; i; i >>= 1, v ^= v >> 1)
+    if (i & 1u) x ^= v;
+  return x;
+}
+constexpr float kOneMinusEpsilon = 0x1.fffffep-1f;  // the largest float below 1
+inline float unit_float(uint32_t x) { return float(x >> 8) * 0x1p-24f; }  // [0, 1), exact in float
+
+// The random numbers of one path (one sample of one pixel), dimension after dimension. kSobol:
+// every dimension, or pair of dimensions, is a scrambled (0, 2)-sequence over the pixel's sample
+// indices, with its own scramble and its own shuffle of the index (Burley's padding), so that a
+// pixel's first 2^m samples stratify each pair; image noise then falls faster than 1 / sqrt(spp)
+// where the integrand is smooth, as pbrt-v4's and Mitsuba's default samplers do. kIndependent:
+// PCG32 numbers, independent samples (their per-pixel variance estimates the error exactly).
+// Both depend only on (seed, pixel, sample index): no thread count or shard split changes a value.
+enum class SamplerKind { kSobol, kIndependent };
+
+class PathSampler {
+ public:
+  PathSampler() = default;
+  PathSampler(SamplerKind kind, uint64_t seed, uint64_t pixel, uint64_t sample_index)
+      : kind_(kind), index_(uint32_t(sample_index)), key_(mix64(seed ^ mix64(pixel * 0x100000001B3ull + 0x632BE59BD9B4E019ull))) {
+    if (kind == SamplerKind::kIndependent) rng_ = sample_rng(seed, pixel, sample_index);
+  }
+  float next1d() {
+    if (kind_ == SamplerKind::kIndependent) return rng_.uniform();
+    const uint64_t h = mix64(key_ + dim_++);
+    return unit_float(owen_scramble(reverse_bits(owen_scramble(index_, uint32_t(h))), uint32_t(h >> 32)));
+  }
+  void next2d(float& a, float& b) {
+    if (kind_ == SamplerKind::kIndependent) {
+      a = rng_.uniform();
+      b = rng_.uniform();
+      return;
+    }
+    const uint64_t h = mix64(key_ + dim_++), h2 = mix64(h);
+    const uint32_t i = owen_scramble(index_, uint32_t(h));
+    a = unit_float(owen_scramble(reverse_bits(i), uint32_t(h >> 32)));
+    b = unit_float(owen_scramble(sobol_second(i), uint32_t(h2)));
+  }
+
+ private:
+  SamplerKind kind_ = SamplerKind::kSobol;
+  uint32_t index_ = 0;
+  uint64_t key_ = 0;
+  uint64_t dim_ = 0;
+  Rng rng_;
+};
+
 // Orthonormal basis around a unit normal (Duff et al. 2017); local z is the normal.
 struct Frame {
   glm::vec3 t, b, n;
@@ -85,6 +157,13 @@ class Distribution {
   size_t size() const { return cdf_.empty() ? 0 : cdf_.size() - 1; }
   // Index for u in [0, 1); never an entry of zero weight.
   size_t sample(float u) const;
+  // The same, and where u fell within the entry's interval, stretched to [0, 1): a second uniform
+  // number, so that one number can choose and then place (a 2D point stays one 2D point).
+  size_t sample(float u, double& remainder) const {
+    const size_t i = sample(u);
+    remainder = std::min(std::max((double(u) - cdf_[i]) / (cdf_[i + 1] - cdf_[i]), 0.0), 0x1.fffffffffffffp-1);
+    return i;
+  }
   double probability(size_t i) const { return (cdf_[i + 1] - cdf_[i]); }
   double total() const { return total_; }
   size_t memory_bytes() const { return cdf_.capacity() * sizeof(double) + guide_.capacity() * sizeof(uint32_t); }
