@@ -462,7 +462,7 @@ int run_bench(Args& args) {
       for (int i = 0; i < 256; ++i) {
         glm::vec3 wi;
         float pdf;
-        float u1 = g.uniform(), u2 = g.uniform();
+        const uint32_t u1 = g.next_u32(), u2 = g.next_u32();
         if (!estimators[0]->env->sample(n, u1, u2, wi, pdf)) continue;
         ++total;
         above += glm::dot(n, wi) > 0.0f;

@@ -18,7 +18,7 @@ namespace envmap {
 namespace {
 
 constexpr int kSamples = 1000000;
-constexpr int kCorrectSamplerTests = 22;  // the tests below that must pass
+constexpr int kCorrectSamplerTests = 23;  // the tests below that must pass
 const double kAlpha = 1.0 - std::pow(1.0 - 0.01, 1.0 / kCorrectSamplerTests);
 
 // Regularised upper incomplete gamma Q(a, x) (series below a + 1, Lentz continued fraction above).
@@ -232,15 +232,16 @@ const glm::vec3 kNormals[] = {{0, 1, 0}, glm::normalize(glm::vec3(1, 1, 1)), glm
 // Samples of `sample_normal`'s distribution binned per block of the sampling grid (world directions
 // taken back to the map's frame), against `pdf_normal`'s pdf integrated over each block. The pdf
 // over the Jacobian (1 + u^2 + v^2)^(3/2) is constant in a block, so 3x3 Gauss-Legendre is exact.
+// sub > 1 bins each block into sub x sub parts: the point's placement within its block is tested.
 Chi2 run_environment_test(const EnvironmentLight& env, const EnvironmentDesc& desc, const glm::vec3& sample_normal,
-                          const glm::vec3& pdf_normal, uint64_t seed, int* edge_round_off) {
-  const int side = env.grid_size();
+                          const glm::vec3& pdf_normal, uint64_t seed, int* edge_round_off, int sub = 1) {
+  const int side = env.grid_size() * sub;
   std::vector<double> obs(6 * side * side + 1, 0.0), exp(obs.size(), 0.0);
   Rng g(seed, 1);
   for (int k = 0; k < kSamples; ++k) {
     glm::vec3 d;
     float pdf;
-    float a = g.uniform(), b = g.uniform();
+    const uint32_t a = g.next_u32(), b = g.next_u32();
     if (!env.sample(sample_normal, a, b, d, pdf)) {
       obs.back() += 1;
       continue;
@@ -315,6 +316,18 @@ TEST(Chi2, EnvironmentSamplerForAShadingNormal) {
     }
 }
 
+// Within a block the point is uniform: the cell's and the block's numbers leave remainders that
+// place it (a point taken from the raw numbers would crowd into a corner of the block).
+TEST(Chi2, EnvironmentSamplerPlacesPointsUniformlyWithinBlocks) {
+  EnvironmentDesc desc;
+  EnvironmentLight env(random_cube(32, 11), desc);
+  int edge = 0;
+  Chi2 r = run_environment_test(env, desc, kNormals[3], kNormals[3], 77, &edge, 2);
+  std::printf("environment, half-block bins: chi2 %.1f dof %d p %.4f (%d on block edges)\n", r.statistic, r.dof, r.p_value, edge);
+  EXPECT_GT(r.p_value, kAlpha);
+  EXPECT_LE(edge, 10);
+}
+
 // The test must see a pdf taken from the wrong normal bin: samples for one normal judged against
 // the pdf of a normal 20 degrees away, in the next bin (the face-centre bin reaches 14 degrees).
 TEST(Chi2, EnvironmentRejectsThePdfOfAnotherBin) {
@@ -346,7 +359,7 @@ TEST(EnvironmentPdf, IntegratesToOneOverTheSphereForEachNormal) {
       for (int k = 0; k < 1000; ++k) {
         glm::vec3 d;
         float pdf;
-        ASSERT_TRUE(env.sample(n, g.uniform(), g.uniform(), d, pdf));
+        ASSERT_TRUE(env.sample(n, g.next_u32(), g.next_u32(), d, pdf));
         // The same formula; only the direction's float round trip through the cube differs.
         EXPECT_NEAR(pdf, env.pdf(n, d), 1e-5f * pdf);
         EXPECT_GT(pdf, 0.0f);
@@ -370,7 +383,7 @@ TEST(EnvironmentPdf, FollowsTheHemisphereOfEveryNormal) {
     glm::vec3 w = sphere_dir(2 * g.uniform() - 1, 2 * M_PI * g.uniform());
     glm::vec3 d;
     float pdf;
-    if (env.sample(n, g.uniform(), g.uniform(), d, pdf)) {
+    if (env.sample(n, g.next_u32(), g.next_u32(), d, pdf)) {
       ++drawn;
       above += glm::dot(n, d) > 0.0f;
     }

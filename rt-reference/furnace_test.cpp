@@ -172,10 +172,11 @@ TEST_F(Furnace, NormalBinnedEnvironmentSamplingAgreesWithBsdfSampling) {
   EXPECT_EQ(bsdf.film.rejected, 0u);
 }
 
-// The scrambled Sobol sampler is unbiased: in the closed-sphere furnace it reads 1 - 2^-8 at depth
-// 8, and on the coated sphere in the high-contrast map it agrees with independent sampling within
-// their joint standard error (its own variance estimate overstates its error, which only makes
-// that bound looser on its side).
+// The scrambled Sobol sampler is unbiased. The closed-sphere furnace checks its Russian roulette
+// and depth (every path there has the same value otherwise: 1 - 2^-8 at depth 8); the coated
+// sphere in the high-contrast map, where directions matter, must agree with independent sampling
+// within their joint standard error (Sobol's own variance estimate usually overstates its error,
+// which loosens that bound on its side only).
 TEST_F(Furnace, SobolSamplerIsUnbiased) {
   RenderSettings sobol;
   sobol.sampler = SamplerKind::kSobol;

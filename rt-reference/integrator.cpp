@@ -232,8 +232,8 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     }
 
     // The environment, sampled for the shading normal: light sampling weighted against BSDF sampling.
-    float u1, u2;
-    sampler.next2d(u1, u2);
+    uint32_t u1, u2;
+    sampler.next2d_bits(u1, u2);
     glm::vec3 wi;
     float pe;
     if (env_nee && env.sample(s.ns, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {

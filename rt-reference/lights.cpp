@@ -84,7 +84,7 @@ float EnvironmentLight::texel_pdf(double p, float u, float v) const {
   return float(p / texel_area * r2 * std::sqrt(r2));
 }
 
-bool EnvironmentLight::sample(const glm::vec3& normal, float u_cell, float u_block, glm::vec3& world_dir,
+bool EnvironmentLight::sample(const glm::vec3& normal, uint32_t u_cell, uint32_t u_block, glm::vec3& world_dir,
                               float& pdf_out) const {
   const Distribution& bin = bins_[bin_of(normal)];
   if (bin.empty()) return false;
@@ -96,8 +96,8 @@ bool EnvironmentLight::sample(const glm::vec3& normal, float u_cell, float u_blo
   const size_t t = cell.blocks.sample(u_block, u2);
   const int n = grid_, width = cell.x1 - cell.x0;
   const int x = cell.x0 + int(t % width), y = cell.y0 + int(t / width);
-  // Uniform in the block's (u, v) square, in double: x + u1 in float keeps only 24 bits in all, and
-  // rounded up to the next texel's edge once in 2^16 draws on a 512 px face.
+  // Uniform in the block's (u, v) square, in double: x + u1 in float would keep only 24 bits in all,
+  // and rounded up to the next texel's edge once in 2^16 draws on a 512 px face.
   float u = float(2.0 * (x + u1) / n - 1.0), v = float(2.0 * (y + u2) / n - 1.0);
   world_dir = environment_lookup_direction(to_world_, glm::normalize(cube_direction(cell.face, u, v)));
   // The density of this very sample, from its texel and (u, v): pdf()'s formula without projecting

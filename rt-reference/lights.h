@@ -33,8 +33,9 @@ class EnvironmentLight {
   // A world direction for the (unit, world) shading normal, with its solid-angle pdf given that
   // normal. False when no lit cell lies above the horizon of the normal's bin centre (cells the
   // bin leaves out are BSDF sampling's alone under MIS).
-  // u_cell picks the cell and u_block the block; what is left of each places the point in the block.
-  bool sample(const glm::vec3& normal, float u_cell, float u_block, glm::vec3& world_dir, float& pdf) const;
+  // u_cell picks the cell and u_block the block (32-bit fixed point, value = bits / 2^32); what is
+  // left of each places the point in the block.
+  bool sample(const glm::vec3& normal, uint32_t u_cell, uint32_t u_block, glm::vec3& world_dir, float& pdf) const;
   float pdf(const glm::vec3& normal, const glm::vec3& world_dir) const;
   const CubeMap& cube() const { return cube_; }
   int grid_size() const { return grid_; }  // blocks of the sampling grid to a face edge

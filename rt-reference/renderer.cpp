@@ -167,7 +167,8 @@ uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
   if (scene.environment.kind != EnvironmentKind::kCube) h = hash_file(scene.environment.path, h);
   h = hash_bytes(std::to_string(settings.max_depth) + (settings.env_sampling ? "+env" : "-env") +
                      (settings.cosine_only ? "+cos" : "") +
-                     (settings.sampler == SamplerKind::kSobol ? "+sobol" : ""), h);
+                     (settings.sampler == SamplerKind::kSobol ? "+sobol" : "") +
+                     "+stream2", h);  // stream2: the numbers a path draws (session 5); older checkpoints are another render
   return h;
 }
 

@@ -1,7 +1,8 @@
 #pragma once
-// Random numbers and the direction samplers of the path tracer. Every sample of every pixel owns
-// its own generator, seeded from (seed, pixel, sample index), so an image does not depend on the
-// thread count, the shard split or the order in which samples are taken.
+// Random numbers and the direction samplers of the path tracer. Every sample of every pixel draws
+// its numbers from (seed, pixel, sample index) alone (a PCG32 generator seeded from them, or
+// scrambled Sobol points indexed by them), so an image does not depend on the thread count, the
+// shard split or the order in which samples are taken.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -38,7 +39,7 @@ class Rng {
     return (xorshifted >> rot) | (xorshifted << ((32u - rot) & 31u));
   }
   // Uniform in [0, 1): 24 random bits, so the value is exact in float and never 1.
-  float uniform() { return float(next_u32() >> 8) * 0x1p-24f; }
+  float uniform() { return float(next_u32() >> 8) * 0x1p-24f; }  // = unit_float(next_u32())
 
  private:
   uint64_t state_ = 0, inc_;
@@ -49,9 +50,11 @@ inline Rng sample_rng(uint64_t seed, uint64_t pixel, uint64_t sample_index) {
   return Rng(mix64(a ^ mix64(sample_index)), mix64(a + sample_index * 0x9E3779B97F4A7C15ull));
 }
 
-// Owen-scrambled Sobol points, hash-based (Burley 2020, "Practical Hash-based Owen Scrambling").
-// A Laine-Karras style permutation on the reversed bits flips each bit of a value depending only
-// on the bits above it: a nested uniform (Owen) scramble, so scrambled nets stay nets.
+// Owen-style scrambled Sobol points, hash-based (Burley 2020, "Practical Hash-based Owen
+// Scrambling"). A Laine-Karras style permutation on the reversed bits flips each bit of a value
+// depending only on the bits above it: a nested scramble, so scrambled nets stay nets, and with a
+// uniform seed each point is uniform (unbiased). It is not a fully random Owen scramble (a hash
+// reaches only some of the flip patterns), so Owen's variance bounds are not claimed.
 inline uint32_t reverse_bits(uint32_t x) {
   x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
   x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
@@ -84,7 +87,8 @@ inline float unit_float(uint32_t x) { return float(x >> 8) * 0x1p-24f; }  // [0,
 // indices, with its own scramble and its own shuffle of the index (Burley's padding), so that a
 // pixel's first 2^m samples stratify each pair; image noise then falls faster than 1 / sqrt(spp)
 // where the integrand is smooth, as pbrt-v4's and Mitsuba's default samplers do. kIndependent:
-// PCG32 numbers, independent samples (their per-pixel variance estimates the error exactly).
+// PCG32 numbers, independent samples (their per-pixel variance is an unbiased estimate of the
+// error of the pixel mean).
 // Both depend only on (seed, pixel, sample index): no thread count or shard split changes a value.
 enum class SamplerKind { kSobol, kIndependent };
 
@@ -95,21 +99,29 @@ class PathSampler {
       : kind_(kind), index_(uint32_t(sample_index)), key_(mix64(seed ^ mix64(pixel * 0x100000001B3ull + 0x632BE59BD9B4E019ull))) {
     if (kind == SamplerKind::kIndependent) rng_ = sample_rng(seed, pixel, sample_index);
   }
-  float next1d() {
-    if (kind_ == SamplerKind::kIndependent) return rng_.uniform();
+  // 32-bit fixed-point numbers in [0, 1) (value = bits / 2^32), one dimension or a pair.
+  uint32_t next1d_bits() {
+    if (kind_ == SamplerKind::kIndependent) return rng_.next_u32();
     const uint64_t h = mix64(key_ + dim_++);
-    return unit_float(owen_scramble(reverse_bits(owen_scramble(index_, uint32_t(h))), uint32_t(h >> 32)));
+    return owen_scramble(reverse_bits(owen_scramble(index_, uint32_t(h))), uint32_t(h >> 32));
   }
-  void next2d(float& a, float& b) {
+  void next2d_bits(uint32_t& a, uint32_t& b) {
     if (kind_ == SamplerKind::kIndependent) {
-      a = rng_.uniform();
-      b = rng_.uniform();
+      a = rng_.next_u32();
+      b = rng_.next_u32();
       return;
     }
     const uint64_t h = mix64(key_ + dim_++), h2 = mix64(h);
-    const uint32_t i = owen_scramble(index_, uint32_t(h));
-    a = unit_float(owen_scramble(reverse_bits(i), uint32_t(h >> 32)));
-    b = unit_float(owen_scramble(sobol_second(i), uint32_t(h2)));
+    const uint32_t i = owen_scramble(index_, uint32_t(h));  // this dimension's own shuffle of the index
+    a = owen_scramble(reverse_bits(i), uint32_t(h >> 32));
+    b = owen_scramble(sobol_second(i), uint32_t(h2));
+  }
+  float next1d() { return unit_float(next1d_bits()); }
+  void next2d(float& a, float& b) {
+    uint32_t x, y;
+    next2d_bits(x, y);
+    a = unit_float(x);
+    b = unit_float(y);
   }
 
  private:
@@ -157,13 +169,11 @@ class Distribution {
   size_t size() const { return cdf_.empty() ? 0 : cdf_.size() - 1; }
   // Index for u in [0, 1); never an entry of zero weight.
   size_t sample(float u) const;
-  // The same, and where u fell within the entry's interval, stretched to [0, 1): a second uniform
-  // number, so that one number can choose and then place (a 2D point stays one 2D point).
-  size_t sample(float u, double& remainder) const {
-    const size_t i = sample(u);
-    remainder = std::min(std::max((double(u) - cdf_[i]) / (cdf_[i + 1] - cdf_[i]), 0.0), 0x1.fffffffffffffp-1);
-    return i;
-  }
+  // The index for u = bits / 2^32, and where u fell within the entry's interval, stretched to
+  // [0, 1): a second uniform number, so that one number can choose and then place (a 2D point
+  // stays one 2D point). 32 bits leave the remainder 2^-32 / P(entry) apart: 4096 steps for an
+  // entry of probability 1e-6.
+  size_t sample(uint32_t bits, double& remainder) const;
   double probability(size_t i) const { return (cdf_[i + 1] - cdf_[i]); }
   double total() const { return total_; }
   size_t memory_bytes() const { return cdf_.capacity() * sizeof(double) + guide_.capacity() * sizeof(uint32_t); }

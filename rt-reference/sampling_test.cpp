@@ -71,6 +71,57 @@ TEST(SobolSampler, PixelsDimensionsAndSeedsAreDecorrelated) {
   EXPECT_LT(same_as_other_seed, 5);
 }
 
+// Within one pixel, consecutive dimensions are decorrelated by their own index shuffles: without
+// them both would take their top bits from the same bits of the index, and the pairs would fill
+// only half of the quadrants.
+TEST(SobolSampler, ConsecutiveDimensionsOfOnePixelAreNotAligned) {
+  const int n = 256;
+  for (int first = 0; first < 4; ++first) {
+    int quadrant[4] = {0, 0, 0, 0}, box[16] = {0};
+    for (int s = 0; s < n; ++s) {
+      PathSampler p(SamplerKind::kSobol, 6, 4242, s);
+      for (int d = 0; d < first; ++d) p.next1d();
+      const float a = p.next1d(), b = p.next1d();
+      ++quadrant[int(a * 2) * 2 + int(b * 2)];
+      ++box[int(a * 4) * 4 + int(b * 4)];
+    }
+    // Independent pairs: 64 +- 7 per quadrant, 16 +- 4 per box.
+    for (int q : quadrant) EXPECT_NEAR(q, 64, 30) << "dimensions " << first << ", " << first + 1;
+    for (int b : box) EXPECT_GT(b, 0) << "dimensions " << first << ", " << first + 1;
+  }
+}
+
+// Distribution::sample's remainder places u within the chosen entry exactly, zero-weight entries
+// are never chosen, and tiny entries keep a fine remainder.
+TEST(DistributionRemainder, ReconstructsTheNumberWithinItsEntry) {
+  const std::vector<double> w = {0.0, 3.0, 1e-6, 0.0, 2.0, 1e-9, 5.0, 0.0};
+  Distribution d(w);
+  std::vector<double> cdf(w.size() + 1, 0.0);
+  for (size_t i = 0; i < w.size(); ++i) cdf[i + 1] = cdf[i] + d.probability(i);
+  Rng g(5, 9);
+  std::vector<uint32_t> bits = {0u, 1u, 0xFFFFFFFFu, 0x80000000u};
+  for (int k = 0; k < 200000; ++k) bits.push_back(g.next_u32());
+  for (size_t i = 0; i < cdf.size() - 1; ++i)  // the numbers nearest every CDF edge, both sides
+    for (int off = -1; off <= 1; ++off) bits.push_back(uint32_t(std::clamp<double>(std::floor(cdf[i] * 0x1p32) + off, 0, 0xFFFFFFFFu)));
+  for (uint32_t x : bits) {
+    double r;
+    const size_t i = d.sample(x, r);
+    ASSERT_GT(w[i], 0.0) << "bits " << x;
+    ASSERT_GE(r, 0.0);
+    ASSERT_LT(r, 1.0);
+    const double u = double(x) * 0x1p-32;
+    ASSERT_NEAR(cdf[i] + r * d.probability(i), u, 1e-12) << "bits " << x << " entry " << i;
+  }
+  // The 1e-6 entry (probability 1e-7) spans about 430 values of a 32-bit number, each its own remainder.
+  std::set<double> tiny;
+  const uint32_t lo = uint32_t(std::ceil(cdf[2] * 0x1p32)), hi = uint32_t(std::floor(cdf[3] * 0x1p32));
+  for (uint32_t x = lo; x < hi; ++x) {
+    double r;
+    if (d.sample(x, r) == 2) tiny.insert(r);
+  }
+  EXPECT_GT(tiny.size(), 400u);
+}
+
 // Values are in [0, 1) and a sample's numbers depend only on (seed, pixel, index, dimension).
 TEST(SobolSampler, ValuesAreInTheUnitIntervalAndReproducible) {
   for (uint64_t s = 0; s < 5000; ++s) {
