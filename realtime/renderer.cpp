@@ -528,7 +528,10 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   glClearColor(0, 0, 0, 0);
   glClearDepth(1.0);
   glDepthMask(GL_TRUE);
-  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  // The background covers every pixel the mesh leaves (a closed cube or dome around the camera), so
+  // with it drawn the colour clear would only be overwritten: clearing depth alone saves llvmpipe a
+  // pass over the colour target.
+  glClear((parts & kBackground) ? GL_DEPTH_BUFFER_BIT : (GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT));
   // A closed mesh seen from outside its bounding sphere, with a near plane that cuts nothing open,
   // shows only front faces: every ray that meets a back face has passed a front face first. Culling
   // the others halves the triangles llvmpipe sets up and rasterises (the demo's visibility pass:

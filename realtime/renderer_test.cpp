@@ -515,6 +515,57 @@ TEST(Render, BackgroundMatchesCoreCubeLookup) {
   }
 }
 
+// draw clears only depth when it draws the background: the skybox or the dome must then cover every
+// pixel the mesh leaves. A target filled with a sentinel beforehand keeps none of it, on the forward,
+// deferred and 4x MSAA paths, for both backgrounds and a wide, tilted view.
+TEST(Render, BackgroundCoversEveryPixelTheMeshLeaves) {
+  fs::path dir = fresh_dir("no_colour_clear");
+  write_gradient_cube(dir / "cube", 16);
+  for (const char* bg : {"skybox", "skydome"})
+    for (float fov : {40.0f, 120.0f}) {
+      SceneSpec spec;
+      spec.background = bg;
+      spec.camera = {0.05f, 0.12f, 0.04f};
+      spec.fov = fov;
+      spec.environment = R"({"cube": "cube", "rotation_deg": 20})";
+      spec.mesh_extra = "";
+      SceneData data = load_scene_data(load_scene(write_scene(dir, spec, sphere_mesh(0.03f, 12))));
+      HeadlessContext context;
+      Renderer renderer(data);
+      for (Mode mode : {Mode::kLocal, Mode::kSeed})
+        for (int msaa : {0, 4}) {
+          Framebuffer fb(data.scene.camera.width, data.scene.camera.height, msaa);
+          glClearColor(-7.0f, -7.0f, -7.0f, -7.0f);
+          glClear(GL_COLOR_BUFFER_BIT);
+          renderer.draw(mode, data.scene.camera, data.scene.background);
+          Image img = fb.read_rgba();
+          int sentinel = 0, mesh = 0;
+          for (size_t k = 0; k < img.pixels.size(); k += 4) {
+            sentinel += img.pixels[k] < -1.0f || img.pixels[k + 3] < -1.0f;
+            mesh += img.pixels[k + 3] > 0.5f;
+          }
+          EXPECT_EQ(sentinel, 0) << bg << " fov " << fov << " mode " << to_string(mode) << " msaa " << msaa;
+          EXPECT_GT(mesh, 0);
+        }
+    }
+}
+
+TEST(Render, BackgroundCoversEveryPixelTheDeferredMeshLeaves) {
+  SceneData data = load_scene_data(load_scene(fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small" / "scene.json"));
+  HeadlessContext context;
+  Renderer renderer(data);
+  renderer.set_deferred(true);
+  Framebuffer fb(data.scene.camera.width, data.scene.camera.height, 0);
+  glClearColor(-7.0f, -7.0f, -7.0f, -7.0f);
+  glClear(GL_COLOR_BUFFER_BIT);
+  renderer.draw(Mode::kIbl, data.scene.camera, data.scene.background);
+  ASSERT_TRUE(renderer.last_draw_deferred());
+  Image img = fb.read_rgba();
+  int sentinel = 0;
+  for (size_t k = 0; k < img.pixels.size(); k += 4) sentinel += img.pixels[k] < -1.0f || img.pixels[k + 3] < -1.0f;
+  EXPECT_EQ(sentinel, 0);
+}
+
 // The background reads level 0 alone only where no pixel can minify: the bench's view of a 512 px
 // cube (0.88 texels per pixel at most) but not a 90-degree view of it, nor a small window.
 TEST(Render, BackgroundLevelZeroOnlyWhenMagnified) {
