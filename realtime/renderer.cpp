@@ -603,7 +603,10 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   Program& bg = background_program(background);
   bg.use();
   glm::mat4 rot_view = glm::mat4(glm::mat3(camera.view_matrix()));
-  bg.set("u_view_rotation_projection", camera.projection_matrix(0.05f, 10.0f) * rot_view);
+  // A near plane far inside the unit cube and dome: every pixel's ray meets them in front of it up
+  // to tan(fov_y / 2) sqrt(1 + aspect^2) = 990 (a 0.05 plane left the corners of views past 20
+  // uncovered). Depth precision does not matter here: the depth range puts it all at 1.
+  bg.set("u_view_rotation_projection", camera.projection_matrix(1e-3f, 10.0f) * rot_view);
   bg.set("u_env_rotation", env_rotation);
   // The skybox draws each face from its own image (unit 6), the skydome looks the cube up (unit 0).
   const bool skybox = background == Background::kSkybox;

@@ -516,54 +516,68 @@ TEST(Render, BackgroundMatchesCoreCubeLookup) {
 }
 
 // draw clears only depth when it draws the background: the skybox or the dome must then cover every
-// pixel the mesh leaves. A target filled with a sentinel beforehand keeps none of it, on the forward,
-// deferred and 4x MSAA paths, for both backgrounds and a wide, tilted view.
+// pixel the mesh leaves. A target filled with a sentinel beforehand keeps none of it (no sample of
+// it, under 4x MSAA), for both backgrounds, on the forward paths of every mode and on the deferred
+// one, for ordinary, 175-degree and 64:1 views (a 0.05 near plane for the background failed those
+// two).
+int sentinel_pixels(const Image& img) {
+  int n = 0;
+  for (size_t k = 0; k < img.pixels.size(); k += 4) n += img.pixels[k] < 0.0f || img.pixels[k + 3] < 0.0f;
+  return n;
+}
+
+Image draw_over_sentinel(Renderer& renderer, Mode mode, const Camera& cam, Background bg, int msaa) {
+  Framebuffer fb(cam.width, cam.height, msaa);  // bound by its constructor
+  glClearColor(-7.0f, -7.0f, -7.0f, -7.0f);
+  glClear(GL_COLOR_BUFFER_BIT);
+  renderer.draw(mode, cam, bg);
+  return fb.read_rgba();
+}
+
 TEST(Render, BackgroundCoversEveryPixelTheMeshLeaves) {
   fs::path dir = fresh_dir("no_colour_clear");
   write_gradient_cube(dir / "cube", 16);
-  for (const char* bg : {"skybox", "skydome"})
-    for (float fov : {40.0f, 120.0f}) {
-      SceneSpec spec;
-      spec.background = bg;
-      spec.camera = {0.05f, 0.12f, 0.04f};
-      spec.fov = fov;
-      spec.environment = R"({"cube": "cube", "rotation_deg": 20})";
-      spec.mesh_extra = "";
-      SceneData data = load_scene_data(load_scene(write_scene(dir, spec, sphere_mesh(0.03f, 12))));
-      HeadlessContext context;
-      Renderer renderer(data);
+  struct View {
+    float fov;
+    int width, height;
+  };
+  for (const View& view : {View{40.0f, 128, 128}, View{120.0f, 128, 128}, View{175.0f, 64, 64}, View{45.0f, 1024, 16}}) {
+    SceneSpec spec;
+    spec.camera = {0.05f, 0.12f, 0.04f};
+    spec.fov = view.fov;
+    spec.width = view.width;
+    spec.height = view.height;
+    spec.environment = R"({"cube": "cube", "rotation_deg": 20})";
+    spec.mesh_extra = "";
+    SceneData data = load_scene_data(load_scene(write_scene(dir, spec, sphere_mesh(0.03f, 12))));
+    HeadlessContext context;
+    Renderer renderer(data);
+    for (Background bg : {Background::kSkybox, Background::kSkydome})
       for (Mode mode : {Mode::kLocal, Mode::kSeed})
         for (int msaa : {0, 4}) {
-          Framebuffer fb(data.scene.camera.width, data.scene.camera.height, msaa);
-          glClearColor(-7.0f, -7.0f, -7.0f, -7.0f);
-          glClear(GL_COLOR_BUFFER_BIT);
-          renderer.draw(mode, data.scene.camera, data.scene.background);
-          Image img = fb.read_rgba();
-          int sentinel = 0, mesh = 0;
-          for (size_t k = 0; k < img.pixels.size(); k += 4) {
-            sentinel += img.pixels[k] < -1.0f || img.pixels[k + 3] < -1.0f;
-            mesh += img.pixels[k + 3] > 0.5f;
+          Image img = draw_over_sentinel(renderer, mode, data.scene.camera, bg, msaa);
+          EXPECT_EQ(sentinel_pixels(img), 0) << (bg == Background::kSkybox ? "skybox" : "skydome") << " fov " << view.fov
+                                             << " " << view.width << "x" << view.height << " mode " << to_string(mode)
+                                             << " msaa " << msaa;
+          if (view.fov < 150.0f) {  // at 175 degrees the ball is under a pixel
+            EXPECT_GT(coverage(img).mesh, 0);
           }
-          EXPECT_EQ(sentinel, 0) << bg << " fov " << fov << " mode " << to_string(mode) << " msaa " << msaa;
-          EXPECT_GT(mesh, 0);
         }
-    }
+  }
 }
 
-TEST(Render, BackgroundCoversEveryPixelTheDeferredMeshLeaves) {
+TEST(Render, BackgroundCoversEveryPixelTheIblMeshLeaves) {
   SceneData data = load_scene_data(load_scene(fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small" / "scene.json"));
   HeadlessContext context;
   Renderer renderer(data);
-  renderer.set_deferred(true);
-  Framebuffer fb(data.scene.camera.width, data.scene.camera.height, 0);
-  glClearColor(-7.0f, -7.0f, -7.0f, -7.0f);
-  glClear(GL_COLOR_BUFFER_BIT);
-  renderer.draw(Mode::kIbl, data.scene.camera, data.scene.background);
-  ASSERT_TRUE(renderer.last_draw_deferred());
-  Image img = fb.read_rgba();
-  int sentinel = 0;
-  for (size_t k = 0; k < img.pixels.size(); k += 4) sentinel += img.pixels[k] < -1.0f || img.pixels[k + 3] < -1.0f;
-  EXPECT_EQ(sentinel, 0);
+  for (bool deferred : {true, false})
+    for (Background bg : {Background::kSkybox, Background::kSkydome}) {
+      renderer.set_deferred(deferred);
+      Image img = draw_over_sentinel(renderer, Mode::kIbl, data.scene.camera, bg, 0);
+      EXPECT_EQ(renderer.last_draw_deferred(), deferred);
+      EXPECT_EQ(sentinel_pixels(img), 0) << (deferred ? "deferred" : "forward");
+      EXPECT_GT(coverage(img).mesh, 0);
+    }
 }
 
 // The background reads level 0 alone only where no pixel can minify: the bench's view of a 512 px

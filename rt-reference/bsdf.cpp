@@ -45,16 +45,16 @@ float TissueBsdf::pdf(const glm::vec3& v, const glm::vec3& l) const {
   return pdf;
 }
 
-bool TissueBsdf::sample(const glm::vec3& v, float u1, float u2, BsdfSample& s) const {
+bool TissueBsdf::sample(const glm::vec3& v, double u1, float u2, BsdfSample& s) const {
   if (v.z <= 0.0f) return false;
   const float p = coat_probability(v);
   // The lobe from u1, which is then stretched back over [0, 1) for the lobe's own sampling: one 2D
   // point per sample keeps the stratification of a scrambled Sobol pair within each lobe.
   if (u1 < p) {
-    glm::vec3 h = sample_ggx_vndf(v, alpha_, std::min(u1 / p, kOneMinusEpsilon), u2);
+    glm::vec3 h = sample_ggx_vndf(v, alpha_, std::min(float(u1 / p), kOneMinusEpsilon), u2);
     s.l = 2.0f * glm::dot(v, h) * h - v;
   } else {
-    s.l = sample_cosine_hemisphere(std::min((u1 - p) / (1.0f - p), kOneMinusEpsilon), u2);
+    s.l = sample_cosine_hemisphere(std::min(float((u1 - p) / (1.0 - p)), kOneMinusEpsilon), u2);
   }
   if (s.l.z <= 0.0f) return false;
   s.pdf = pdf(v, s.l);

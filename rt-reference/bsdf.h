@@ -19,8 +19,9 @@ class TissueBsdf {
   glm::vec3 eval(const glm::vec3& v, const glm::vec3& l) const;  // f(v, l), without the cosine
   float pdf(const glm::vec3& v, const glm::vec3& l) const;
   // False when the sample is lost (below the surface); its contribution is then zero.
-  // u1 picks the lobe and is reused, stretched, for the lobe's direction.
-  bool sample(const glm::vec3& v, float u1, float u2, BsdfSample& s) const;
+  // u1 picks the lobe and is reused, stretched, for the lobe's direction (a double, so that a
+  // 32-bit number keeps its precision through the stretch).
+  bool sample(const glm::vec3& v, double u1, float u2, BsdfSample& s) const;
   // The cosine lobe alone (pdf cos / pi) for the whole BSDF, coat included: unbiased, but blind to
   // the coat's highlight. A baseline, not what renders use.
   bool sample_cosine(const glm::vec3& v, float u1, float u2, BsdfSample& s) const;

@@ -252,10 +252,13 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     }
     flush();
 
-    float b1, b2;
-    sampler.next2d(b1, b2);
+    uint32_t b1, b2;
+    sampler.next2d_bits(b1, b2);
+    const double lobe = double(b1) * 0x1p-32;
     BsdfSample bs;
-    if (!(rs.settings.cosine_only ? bsdf.sample_cosine(wo, b1, b2, bs) : bsdf.sample(wo, b1, b2, bs))) break;
+    if (!(rs.settings.cosine_only ? bsdf.sample_cosine(wo, unit_float(b1), unit_float(b2), bs)
+                                  : bsdf.sample(wo, lobe, unit_float(b2), bs)))
+      break;
     glm::vec3 next = glm::normalize(frame.to_world(bs.l));
     if (glm::dot(s.ng, next) <= 0.0f) break;  // the shading normal let it through the surface
     beta *= bs.weight;

@@ -52,7 +52,7 @@ size_t Distribution::sample(uint32_t bits, double& remainder) const {
   // constructor's rounded k / m is <= u too (the nearest double to k / m is not above a double >= it).
   const size_t m = guide_.size() - 1;
   const double u = double(bits) * 0x1p-32;
-  const size_t k = std::min(size_t((uint64_t(bits) * m) >> 32), m - 1);
+  const size_t k = size_t((uint64_t(bits) * m) >> 32);  // < m, as bits < 2^32
   const size_t i = search(u, guide_[k], guide_[k + 1]);
   remainder = std::min(std::max((u - cdf_[i]) / (cdf_[i + 1] - cdf_[i]), 0.0), 0x1.fffffffffffffp-1);
   return i;

@@ -171,10 +171,11 @@ class Distribution {
   size_t sample(float u) const;
   // The index for u = bits / 2^32, and where u fell within the entry's interval, stretched to
   // [0, 1): a second uniform number, so that one number can choose and then place (a 2D point
-  // stays one 2D point). 32 bits leave the remainder 2^-32 / P(entry) apart: 4096 steps for an
-  // entry of probability 1e-6.
+  // stays one 2D point). 32 bits leave the remainder 2^-32 / P(entry) apart: about 4300 steps for
+  // an entry of probability 1e-6.
   size_t sample(uint32_t bits, double& remainder) const;
   double probability(size_t i) const { return (cdf_[i + 1] - cdf_[i]); }
+  double cdf(size_t i) const { return cdf_[i]; }  // normalised, i in [0, size()]
   double total() const { return total_; }
   size_t memory_bytes() const { return cdf_.capacity() * sizeof(double) + guide_.capacity() * sizeof(uint32_t); }
 

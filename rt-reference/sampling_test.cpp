@@ -122,6 +122,39 @@ TEST(DistributionRemainder, ReconstructsTheNumberWithinItsEntry) {
   EXPECT_GT(tiny.size(), 400u);
 }
 
+// The guide table's bucket of a 32-bit number is exact: on a large distribution whose size is not a
+// power of two (so k / m rounds), the numbers on both sides of every bucket edge, and random ones,
+// get the index of a full search of the CDF.
+TEST(DistributionRemainder, IndexIsTheFullSearchsAtEveryBucketEdge) {
+  const size_t size = 3 * (size_t(1) << 20) + 1;
+  std::vector<double> w(size);
+  Rng g(7, 7);
+  for (double& x : w) x = g.uniform() < 0.2f ? 0.0 : double(g.uniform());
+  Distribution d(w);
+  auto full_search = [&](uint32_t bits) {
+    const double u = double(bits) * 0x1p-32;
+    size_t lo = 0, hi = size;  // the first entry whose upper CDF edge is above u
+    while (lo < hi) {
+      size_t mid = (lo + hi) / 2;
+      if (d.cdf(mid + 1) > u) hi = mid;
+      else lo = mid + 1;
+    }
+    return lo;
+  };
+  std::vector<uint32_t> bits;
+  const uint64_t m = size;  // the guide table has one bucket per entry here (size < 2^24)
+  for (uint64_t k = 1; k < m; k += 97) {
+    const uint64_t edge = (k * (uint64_t(1) << 32) + m - 1) / m;  // ceil(k 2^32 / m)
+    bits.push_back(uint32_t(edge - 1));
+    if (edge < (uint64_t(1) << 32)) bits.push_back(uint32_t(edge));
+  }
+  for (int i = 0; i < 100000; ++i) bits.push_back(g.next_u32());
+  for (uint32_t x : bits) {
+    double r;
+    ASSERT_EQ(d.sample(x, r), full_search(x)) << "bits " << x;
+  }
+}
+
 // Values are in [0, 1) and a sample's numbers depend only on (seed, pixel, index, dimension).
 TEST(SobolSampler, ValuesAreInTheUnitIntervalAndReproducible) {
   for (uint64_t s = 0; s < 5000; ++s) {
