@@ -554,7 +554,8 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
       glCullFace(GL_BACK);
       glFrontFace(winding > 0 ? GL_CCW : GL_CW);
     }
-    ~CullState() {
+    ~CullState() { restore(); }
+    static void restore() {
       glDisable(GL_CULL_FACE);
       glFrontFace(GL_CCW);
     }
@@ -593,8 +594,7 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
     if (parts & kMesh) mesh_.draw();
   }
 
-  glDisable(GL_CULL_FACE);  // the background is seen from inside
-  glFrontFace(GL_CCW);
+  cull_state.restore();  // the background is seen from inside
   // Background: its geometry is clipped as usual but lands at depth 1 (the depth range), so it only
   // shades the pixels where the mesh left the clear depth.
   glDepthFunc(GL_LEQUAL);

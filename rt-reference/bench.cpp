@@ -478,7 +478,7 @@ int run_bench(Args& args) {
   j["env_ref_spp"] = env_ref.spp;
   j["env_equal_time_seconds"] = budget;
   j["env_max_depth"] = env_depth;
-  j["env_sampler"] = sampler == SamplerKind::kSobol ? "sobol" : "independent";
+  j["env_sampler"] = to_string(sampler);
   j["env_is_spp"] = timed[0].spp;
   j["env_bsdf_only_spp"] = timed[1].spp;
   j["env_cosine_only_spp"] = timed[2].spp;

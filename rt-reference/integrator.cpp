@@ -100,6 +100,8 @@ SamplerKind parse_sampler(const std::string& name) {
   throw Error("--sampler", "expected sobol or independent, got '" + name + "'");
 }
 
+const char* to_string(SamplerKind kind) { return kind == SamplerKind::kSobol ? "sobol" : "independent"; }
+
 std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, const RenderSettings& settings) {
   auto rs = std::make_unique<RenderScene>();
   rs->scene = scene;

@@ -25,8 +25,9 @@ struct RenderSettings {
   SamplerKind sampler = SamplerKind::kIndependent;  // see PathSampler
 };
 
-// "sobol" or "independent"; anything else throws naming the option.
+// "sobol" or "independent"; anything else throws naming the option. to_string gives the name back.
 SamplerKind parse_sampler(const std::string& name);
+const char* to_string(SamplerKind kind);
 
 // Everything the integrator reads, built once from a scene.
 struct RenderScene {

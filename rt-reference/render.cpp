@@ -114,7 +114,7 @@ int run_render(Args& args) {
                         {"seed", job.seed},
                         {"threads", job.threads},
                         {"max_depth", settings.max_depth},
-                        {"sampler", settings.sampler == SamplerKind::kSobol ? "sobol" : "independent"},
+                        {"sampler", to_string(settings.sampler)},
                         {"samples_first", film.first},
                         {"samples_end", film.end},
                         {"shard", std::to_string(shard_i) + "/" + std::to_string(shard_n)}};

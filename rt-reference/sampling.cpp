@@ -39,14 +39,6 @@ size_t Distribution::search(double u, size_t lo, size_t hi) const {
   return std::min(i, size() - 1);
 }
 
-size_t Distribution::sample(float u) const {
-  // A float has 24 significant bits and m <= 2^24, so u * m is exact and k / m <= u < (k + 1) / m; the
-  // rounded k / m of the constructor is then <= u too (rounding is monotone, and exact when equal).
-  const size_t m = guide_.size() - 1;
-  const size_t k = std::min(size_t(double(u) * double(m)), m - 1);
-  return search(double(u), guide_[k], guide_[k + 1]);
-}
-
 size_t Distribution::sample(uint32_t bits, double& remainder) const {
   // u = bits / 2^32 is exact in double and k = floor(u m) is exact in integers, so k / m <= u; the
   // constructor's rounded k / m is <= u too (the nearest double to k / m is not above a double >= it).

@@ -45,8 +45,11 @@ class Rng {
   uint64_t state_ = 0, inc_;
 };
 
+// A pixel's key under a seed: both samplers derive everything else from it.
+inline uint64_t pixel_key(uint64_t seed, uint64_t pixel) { return mix64(seed ^ mix64(pixel * 0x100000001B3ull + 0x632BE59BD9B4E019ull)); }
+
 inline Rng sample_rng(uint64_t seed, uint64_t pixel, uint64_t sample_index) {
-  uint64_t a = mix64(seed ^ mix64(pixel * 0x100000001B3ull + 0x632BE59BD9B4E019ull));
+  const uint64_t a = pixel_key(seed, pixel);
   return Rng(mix64(a ^ mix64(sample_index)), mix64(a + sample_index * 0x9E3779B97F4A7C15ull));
 }
 
@@ -96,7 +99,7 @@ class PathSampler {
  public:
   PathSampler() = default;
   PathSampler(SamplerKind kind, uint64_t seed, uint64_t pixel, uint64_t sample_index)
-      : kind_(kind), index_(uint32_t(sample_index)), key_(mix64(seed ^ mix64(pixel * 0x100000001B3ull + 0x632BE59BD9B4E019ull))) {
+      : kind_(kind), index_(uint32_t(sample_index)), key_(pixel_key(seed, pixel)) {
     if (kind == SamplerKind::kIndependent) rng_ = sample_rng(seed, pixel, sample_index);
   }
   // 32-bit fixed-point numbers in [0, 1) (value = bits / 2^32), one dimension or a pair.
@@ -167,9 +170,8 @@ class Distribution {
   explicit Distribution(const std::vector<double>& weights);
   bool empty() const { return total_ <= 0.0; }
   size_t size() const { return cdf_.empty() ? 0 : cdf_.size() - 1; }
-  // Index for u in [0, 1); never an entry of zero weight.
-  size_t sample(float u) const;
-  // The index for u = bits / 2^32, and where u fell within the entry's interval, stretched to
+  // The index for u = bits / 2^32 (never an entry of zero weight), and where u fell within the
+  // entry's interval, stretched to
   // [0, 1): a second uniform number, so that one number can choose and then place (a 2D point
   // stays one 2D point). 32 bits leave the remainder 2^-32 / P(entry) apart: about 4300 steps for
   // an entry of probability 1e-6.
