@@ -11,43 +11,54 @@
 
 namespace envmap {
 
-TissueBsdf::TissueBsdf(const glm::vec3& albedo, float alpha, float eta)
-    : albedo_(albedo), alpha_(alpha), eta_(eta) {
+TissueBsdf::TissueBsdf(const glm::vec3& albedo, float alpha, float eta, const glm::vec3& v)
+    : albedo_(albedo), v_(v), alpha_(alpha), eta_(eta) {
   // One IOR per scene: the 256-step quadrature is cached instead of repeated at every hit.
   static thread_local float cached_eta = -1.0f, cached_t = 0.0f;
   if (eta != cached_eta) {
     cached_eta = eta;
     cached_t = coat_diffuse_transmission(eta);
   }
-  transmission_ = cached_t;
+  if (v.z <= 0.0f) return;  // every eval, pdf and sample is then zero or lost
+  lambda_v_ = ggx_lambda(v.z, alpha);
+  g1_v_ = 1.0f / (1.0f + lambda_v_);
+  const float f = fresnel_dielectric(v.z, eta);
+  base_v_ = 1.0f - f;
+  // The lobes in proportion to their expected reflectance: the coat's Fresnel, the base's albedo
+  // through the coat.
+  const float base = (1.0f - f) * cached_t * std::max(luminance(albedo), 0.0f);
+  p_coat_ = f <= 0.0f ? 0.0f : base <= 0.0f ? 1.0f : f / (f + base);
 }
 
-float TissueBsdf::coat_probability(const glm::vec3& v) const {
-  float f = fresnel_dielectric(v.z, eta_);
-  float coat = f, base = (1.0f - f) * transmission_ * std::max(luminance(albedo_), 0.0f);
-  if (coat <= 0.0f) return 0.0f;
-  if (base <= 0.0f) return 1.0f;
-  return coat / (coat + base);
-}
-
-glm::vec3 TissueBsdf::eval(const glm::vec3& v, const glm::vec3& l) const {
+// core/brdf.h's coat_specular and base_diffuse_weight, with v's factors from the constructor (the
+// same operations in the same order, so the values are bit for bit those of brdf.h).
+glm::vec3 TissueBsdf::eval(const glm::vec3& l) const {
+  const glm::vec3& v = v_;
   if (v.z <= 0.0f || l.z <= 0.0f) return glm::vec3(0.0f);
   glm::vec3 h = glm::normalize(v + l);
-  float spec = coat_specular(l.z, v.z, h.z, glm::dot(v, h), alpha_, eta_);
-  return glm::vec3(spec) + base_diffuse_weight(l.z, v.z, eta_) * albedo_;
+  float g2 = 1.0f / (1.0f + ggx_lambda(l.z, alpha_) + lambda_v_);
+  float spec = ggx_d(h.z, alpha_) * g2 * fresnel_dielectric(glm::dot(v, h), eta_) / (4.0f * l.z * v.z);
+  float diffuse = (1.0f - fresnel_dielectric(l.z, eta_)) * base_v_ / kPi;
+  return glm::vec3(spec) + diffuse * albedo_;
 }
 
-float TissueBsdf::pdf(const glm::vec3& v, const glm::vec3& l) const {
+float TissueBsdf::pdf(const glm::vec3& l) const {
+  const glm::vec3& v = v_;
   if (v.z <= 0.0f || l.z <= 0.0f) return 0.0f;
-  float p = coat_probability(v);
+  const float p = p_coat_;
   float pdf = (1.0f - p) * cosine_hemisphere_pdf(l.z);
-  if (p > 0.0f) pdf += p * ggx_reflection_pdf(v, l, alpha_);
+  if (p > 0.0f) {  // ggx_reflection_pdf with G1(v) from the constructor
+    glm::vec3 h = v + l;
+    float len = glm::length(h);
+    if (len > 0.0f) pdf += p * (g1_v_ * ggx_d(h.z / len, alpha_) / (4.0f * v.z));
+  }
   return pdf;
 }
 
-bool TissueBsdf::sample(const glm::vec3& v, double u1, float u2, BsdfSample& s) const {
+bool TissueBsdf::sample(double u1, float u2, BsdfSample& s) const {
+  const glm::vec3& v = v_;
   if (v.z <= 0.0f) return false;
-  const float p = coat_probability(v);
+  const float p = p_coat_;
   // The lobe from u1, which is then stretched back over [0, 1) for the lobe's own sampling: one 2D
   // point per sample keeps the stratification of a scrambled Sobol pair within each lobe.
   if (u1 < p) {
@@ -57,18 +68,18 @@ bool TissueBsdf::sample(const glm::vec3& v, double u1, float u2, BsdfSample& s) 
     s.l = sample_cosine_hemisphere(std::min(float((u1 - p) / (1.0 - p)), kOneMinusEpsilon), u2);
   }
   if (s.l.z <= 0.0f) return false;
-  s.pdf = pdf(v, s.l);
+  s.pdf = pdf(s.l);
   if (!(s.pdf > 0.0f)) return false;
-  s.weight = eval(v, s.l) * (s.l.z / s.pdf);
+  s.weight = eval(s.l) * (s.l.z / s.pdf);
   return true;
 }
 
-bool TissueBsdf::sample_cosine(const glm::vec3& v, float u1, float u2, BsdfSample& s) const {
-  if (v.z <= 0.0f) return false;
+bool TissueBsdf::sample_cosine(float u1, float u2, BsdfSample& s) const {
+  if (v_.z <= 0.0f) return false;
   s.l = sample_cosine_hemisphere(u1, u2);
   s.pdf = cosine_hemisphere_pdf(s.l.z);
   if (!(s.pdf > 0.0f)) return false;
-  s.weight = eval(v, s.l) * (s.l.z / s.pdf);
+  s.weight = eval(s.l) * (s.l.z / s.pdf);
   return true;
 }
 

@@ -12,26 +12,32 @@ struct BsdfSample {
   float pdf = 0.0f;        // solid angle, of the whole mixture
 };
 
+// Bound to one view v (local frame), as at a path vertex: the terms that depend on v alone (its
+// Fresnel factor, Smith Lambda and lobe probability) are worked out once, not at every eval and pdf.
 class TissueBsdf {
  public:
-  TissueBsdf(const glm::vec3& albedo, float alpha, float eta);
+  TissueBsdf(const glm::vec3& albedo, float alpha, float eta, const glm::vec3& v);
 
-  glm::vec3 eval(const glm::vec3& v, const glm::vec3& l) const;  // f(v, l), without the cosine
-  float pdf(const glm::vec3& v, const glm::vec3& l) const;
+  glm::vec3 eval(const glm::vec3& l) const;  // f(v, l), without the cosine
+  float pdf(const glm::vec3& l) const;
   // False when the sample is lost (below the surface); its contribution is then zero.
   // u1 picks the lobe and is reused, stretched, for the lobe's direction (a double, so that a
   // 32-bit number keeps its precision through the stretch).
-  bool sample(const glm::vec3& v, double u1, float u2, BsdfSample& s) const;
+  bool sample(double u1, float u2, BsdfSample& s) const;
   // The cosine lobe alone (pdf cos / pi) for the whole BSDF, coat included: unbiased, but blind to
   // the coat's highlight. A baseline, not what renders use.
-  bool sample_cosine(const glm::vec3& v, float u1, float u2, BsdfSample& s) const;
+  bool sample_cosine(float u1, float u2, BsdfSample& s) const;
 
-  // Probability of sampling the coat lobe for view v (the rest goes to the cosine lobe).
-  float coat_probability(const glm::vec3& v) const;
+  // Probability of sampling the coat lobe (the rest goes to the cosine lobe).
+  float coat_probability() const { return p_coat_; }
 
  private:
-  glm::vec3 albedo_;
-  float alpha_, eta_, transmission_;
+  glm::vec3 albedo_, v_;
+  float alpha_, eta_;
+  float lambda_v_ = 0.0f;       // Smith Lambda of v
+  float g1_v_ = 0.0f;           // G1(v) = 1 / (1 + Lambda(v))
+  float base_v_ = 0.0f;         // 1 - F(n.v): the base's share of the coat's transmission towards v
+  float p_coat_ = 0.0f;
 };
 
 }  // namespace envmap

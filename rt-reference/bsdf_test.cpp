@@ -7,6 +7,7 @@
 
 #include "brdf.h"
 #include "bsdf.h"
+#include "color.h"
 #include "sampling.h"
 
 namespace envmap {
@@ -23,15 +24,15 @@ glm::vec3 dir_at(float theta_deg, float phi_deg = 0.0f) {
 TEST(TissueBsdf, WhiteBaseReflectsAtMostAllEnergy) {
   for (float alpha : {0.001f, 0.05f, 0.15f, 0.5f, 1.0f})
     for (float theta : {0.0f, 30.0f, 60.0f, 85.0f, 89.0f}) {
-      TissueBsdf bsdf(glm::vec3(1.0f), alpha, 1.38f);
       glm::vec3 v = dir_at(theta);
+      TissueBsdf bsdf(glm::vec3(1.0f), alpha, 1.38f, v);
       Rng rng(uint64_t(alpha * 1000 + theta), 1);
       const int n = 100000;
       double sum = 0, sum2 = 0;
       for (int i = 0; i < n; ++i) {
         BsdfSample s;
         float a = rng.uniform(), b = rng.uniform();
-        double w = bsdf.sample(v, a, b, s) ? s.weight.x : 0.0;
+        double w = bsdf.sample(a, b, s) ? s.weight.x : 0.0;
         sum += w;
         sum2 += w * w;
       }
@@ -45,22 +46,49 @@ TEST(TissueBsdf, WhiteBaseReflectsAtMostAllEnergy) {
 }
 
 TEST(TissueBsdf, IsReciprocal) {
-  TissueBsdf bsdf(glm::vec3(0.7f, 0.4f, 0.3f), 0.2f, 1.38f);
+  const glm::vec3 albedo(0.7f, 0.4f, 0.3f);
   for (float a : {5.0f, 30.0f, 70.0f})
     for (float b : {10.0f, 45.0f, 80.0f}) {
       glm::vec3 v = dir_at(a, 20.0f), l = dir_at(b, 170.0f);
-      glm::vec3 f1 = bsdf.eval(v, l), f2 = bsdf.eval(l, v);
+      glm::vec3 f1 = TissueBsdf(albedo, 0.2f, 1.38f, v).eval(l), f2 = TissueBsdf(albedo, 0.2f, 1.38f, l).eval(v);
       for (int c = 0; c < 3; ++c) EXPECT_NEAR(f1[c], f2[c], 1e-5f * std::max(1.0f, f1[c]));
     }
 }
 
 TEST(TissueBsdf, IndexOneIsLambertian) {
-  TissueBsdf bsdf(glm::vec3(0.5f, 0.25f, 1.0f), 0.15f, 1.0f);
-  glm::vec3 f = bsdf.eval(dir_at(30), dir_at(60, 90));
+  TissueBsdf bsdf(glm::vec3(0.5f, 0.25f, 1.0f), 0.15f, 1.0f, dir_at(30));
+  glm::vec3 f = bsdf.eval(dir_at(60, 90));
   EXPECT_NEAR(f.x, 0.5f / kPi, 1e-6f);
   EXPECT_NEAR(f.z, 1.0f / kPi, 1e-6f);
-  EXPECT_EQ(bsdf.coat_probability(dir_at(30)), 0.0f);
-  EXPECT_EQ(bsdf.eval(dir_at(30), dir_at(100)), glm::vec3(0.0f));  // below the surface
+  EXPECT_EQ(bsdf.coat_probability(), 0.0f);
+  EXPECT_EQ(bsdf.eval(dir_at(100)), glm::vec3(0.0f));  // below the surface
+}
+
+// The view-bound BSDF keeps v's factors from its constructor: its eval and pdf must equal, bit for
+// bit, core/brdf.h's formulas (which the realtime shaders follow) and ggx_reflection_pdf worked out
+// whole at every call, for views and lights all over the hemisphere, roughnesses and albedos.
+TEST(TissueBsdf, ViewBoundTermsEqualTheWholeFormulas) {
+  Rng rng(17, 3);
+  int lit = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const glm::vec3 v = dir_at(89.9f * rng.uniform(), 360.0f * rng.uniform());
+    const glm::vec3 l = dir_at(95.0f * rng.uniform(), 360.0f * rng.uniform());  // a few below
+    const glm::vec3 albedo(rng.uniform(), rng.uniform(), rng.uniform());
+    const float alpha = roughness_to_alpha(rng.uniform()), eta = 1.0f + rng.uniform();
+    const TissueBsdf bsdf(albedo, alpha, eta, v);
+    const glm::vec3 h = glm::normalize(v + l);
+    const glm::vec3 f = glm::vec3(coat_specular(l.z, v.z, h.z, glm::dot(v, h), alpha, eta)) +
+                        base_diffuse_weight(l.z, v.z, eta) * albedo;
+    ASSERT_EQ(bsdf.eval(l), f) << i;
+    const float fv = fresnel_dielectric(v.z, eta);
+    const float base = (1.0f - fv) * coat_diffuse_transmission(eta) * luminance(albedo);
+    const float p = fv <= 0.0f ? 0.0f : base <= 0.0f ? 1.0f : fv / (fv + base);
+    ASSERT_EQ(bsdf.coat_probability(), p) << i;
+    const float pdf = l.z <= 0.0f ? 0.0f : (1.0f - p) * cosine_hemisphere_pdf(l.z) + p * ggx_reflection_pdf(v, l, alpha);
+    ASSERT_EQ(bsdf.pdf(l), pdf) << i;
+    lit += l.z > 0.0f;
+  }
+  EXPECT_GT(lit, 18000);
 }
 
 TEST(Brdf, FresnelAndPhongTranslation) {

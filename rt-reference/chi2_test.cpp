@@ -169,17 +169,17 @@ TEST(Chi2, GgxCoatVisibleNormals) {
 TEST(Chi2, TissueBsdfMixture) {
   int k = 0;
   for (float theta : {20.0f, 70.0f}) {
-    TissueBsdf bsdf(glm::vec3(0.3f, 0.2f, 0.1f), 0.15f, 1.38f);
     glm::vec3 v = view_at(theta);
+    TissueBsdf bsdf(glm::vec3(0.3f, 0.2f, 0.1f), 0.15f, 1.38f, v);
     Chi2 r = run_sphere_test(
         [&](Rng& g, glm::vec3& d) {
           BsdfSample s;
           float a = g.uniform(), b = g.uniform();
-          if (!bsdf.sample(v, a, b, s)) return false;
+          if (!bsdf.sample(a, b, s)) return false;
           d = s.l;
           return true;
         },
-        [&](const glm::vec3& d) { return double(bsdf.pdf(v, d)); }, 40 + k++);
+        [&](const glm::vec3& d) { return double(bsdf.pdf(d)); }, 40 + k++);
     std::printf("tissue bsdf view %2.0f deg: chi2 %.1f dof %d p %.4f\n", theta, r.statistic, r.dof, r.p_value);
     EXPECT_GT(r.p_value, kAlpha) << "theta " << theta;
   }
@@ -405,15 +405,15 @@ TEST(EnvironmentPdf, FollowsTheHemisphereOfEveryNormal) {
 // the environment's pdf for that normal is zero (below the bin's reach) and BSDF sampling is alone.
 TEST(Mis, PowerHeuristicWeightsSumToOne) {
   EnvironmentLight env(random_cube(8, 31), EnvironmentDesc{});
-  TissueBsdf bsdf(glm::vec3(0.6f, 0.3f, 0.2f), 0.15f, 1.38f);
   glm::vec3 v = view_at(35);
+  TissueBsdf bsdf(glm::vec3(0.6f, 0.3f, 0.2f), 0.15f, 1.38f, v);
   Rng g(4, 4);
   int env_zero = 0;
   for (const glm::vec3& n : kNormals) {
     const Frame frame(n);
     for (int k = 0; k < 10000; ++k) {
       glm::vec3 local = glm::normalize(glm::vec3(g.uniform() - 0.5f, g.uniform() - 0.5f, g.uniform()));
-      float pe = env.pdf(n, frame.to_world(local)), pb = bsdf.pdf(v, local);
+      float pe = env.pdf(n, frame.to_world(local)), pb = bsdf.pdf(local);
       if (pe == 0 && pb == 0) continue;
       env_zero += pe == 0;
       EXPECT_NEAR(power_heuristic(pe, pb) + power_heuristic(pb, pe), 1.0f, 1e-6f);

@@ -195,7 +195,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
 
     Frame frame(s.ns);
     glm::vec3 wo = frame.to_local(-d);
-    TissueBsdf bsdf(s.albedo, rs.alpha, rs.eta);
+    TissueBsdf bsdf(s.albedo, rs.alpha, rs.eta, wo);
     glm::vec3 po = s.p + s.ng * rs.epsilon;
 
     // The shadow rays of this vertex (every delta light, the environment sample) start at one point:
@@ -211,7 +211,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
         if (!r.environment) {
           L += r.value;
         } else {
-          float w = power_heuristic(r.pdf, bsdf.pdf(wo, r.local));
+          float w = power_heuristic(r.pdf, bsdf.pdf(r.local));
           L += r.value * env.radiance(r.dir) * (r.local.z * w / r.pdf);
         }
       }
@@ -223,7 +223,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
       LightArrival a;
       if (!arrive_from_light(light, s.p, a) || glm::dot(s.ng, a.dir) <= 0.0f) continue;
       glm::vec3 wl = frame.to_local(a.dir);
-      glm::vec3 f = bsdf.eval(wo, wl);
+      glm::vec3 f = bsdf.eval(wl);
       if (f.x <= 0.0f && f.y <= 0.0f && f.z <= 0.0f) continue;
       ShadowRay& r = shadow[pending++];
       r.dir = a.dir;
@@ -240,7 +240,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     float pe;
     if (env_nee && env.sample(s.ns, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {
       glm::vec3 wl = frame.to_local(wi);
-      glm::vec3 f = bsdf.eval(wo, wl);
+      glm::vec3 f = bsdf.eval(wl);
       if (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) {
         if (pending == 4) flush();
         ShadowRay& r = shadow[pending++];
@@ -258,8 +258,8 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     sampler.next2d_bits(b1, b2);
     const double lobe = double(b1) * 0x1p-32;
     BsdfSample bs;
-    if (!(rs.settings.cosine_only ? bsdf.sample_cosine(wo, unit_float(b1), unit_float(b2), bs)
-                                  : bsdf.sample(wo, lobe, unit_float(b2), bs)))
+    if (!(rs.settings.cosine_only ? bsdf.sample_cosine(unit_float(b1), unit_float(b2), bs)
+                                  : bsdf.sample(lobe, unit_float(b2), bs)))
       break;
     glm::vec3 next = glm::normalize(frame.to_world(bs.l));
     if (glm::dot(s.ng, next) <= 0.0f) break;  // the shading normal let it through the surface
