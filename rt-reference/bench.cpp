@@ -27,7 +27,7 @@ namespace {
 const char* kUsage =
     "rt-reference bench SCENE.json [--spp N] [--crop N] [--environment CUBE_DIR|EQUIRECT] [--memory-triangles N]\n"
     "                   [--threads T] [--rounds R] [--env-seconds S] [--env-only] [--env-max-depth D]\n"
-    "                   [--sampler independent|sobol]\n"
+    "                   [--sampler independent|sobol] [--mis balance|power]\n"
     "Prints one JSON line, all measured in this run on the scene's mesh. Throughput runs R rounds\n"
     "(default 5) of every measurement back to back (raw Embree, 1 thread, 2 threads, two independent\n"
     "renders, raw Embree again): rates are the best round's, ratios and scalings the median of each\n"
@@ -62,6 +62,8 @@ const char* kUsage =
     "  --env-only               only the environment comparison (env_* keys)\n"
     "  --sampler K              the environment comparison's estimators take independent (default) or\n"
     "                           sobol samples (render --sampler); its reference is always independent\n"
+    "  --mis H                  the MIS heuristic of the importance-sampling estimator and the\n"
+    "                           reference: balance (default) or power (render --mis)\n"
     "  --env-max-depth D        scattering events in the environment comparison (default 8; 1: direct\n"
     "                           light only, to see what indirect light costs)\n"
     "  --memory-triangles N     also render a generated N-triangle sphere in a child process and report\n"
@@ -279,6 +281,7 @@ int run_bench(Args& args) {
   const bool env_only = args.flag("--env-only");
   const int env_depth = int(args.get_int("--env-max-depth", RenderSettings{}.max_depth, 1, 1000));
   const SamplerKind sampler = parse_sampler(args.get("--sampler", "independent"));
+  const MisHeuristic mis = parse_mis(args.get("--mis", "balance"));
   args.finish();
   const Scene scene = load_scene(args.positional()[0]);
   nlohmann::json j;
@@ -402,6 +405,7 @@ int run_bench(Args& args) {
   // is then an unbiased estimate of its own error (scrambled Sobol points make it an overestimate).
   reference.sampler = SamplerKind::kIndependent;
   with_is.sampler = bsdf_only.sampler = cosine_only.sampler = sampler;
+  with_is.mis = reference.mis = mis;
   bsdf_only.env_sampling = false;
   cosine_only.env_sampling = false;
   cosine_only.cosine_only = true;
@@ -479,6 +483,7 @@ int run_bench(Args& args) {
   j["env_equal_time_seconds"] = budget;
   j["env_max_depth"] = env_depth;
   j["env_sampler"] = to_string(sampler);
+  j["env_mis"] = to_string(mis);
   j["env_is_spp"] = timed[0].spp;
   j["env_bsdf_only_spp"] = timed[1].spp;
   j["env_cosine_only_spp"] = timed[2].spp;

@@ -401,27 +401,33 @@ TEST(EnvironmentPdf, FollowsTheHemisphereOfEveryNormal) {
   EXPECT_GT(double(above) / drawn, 0.9);
 }
 
-// Over every direction, for a normal and a view: the two strategies' weights sum to 1, also where
-// the environment's pdf for that normal is zero (below the bin's reach) and BSDF sampling is alone.
-TEST(Mis, PowerHeuristicWeightsSumToOne) {
+// Over every direction, for a normal and a view: the two strategies' weights sum to 1 with either
+// heuristic, also where the environment's pdf for that normal is zero (below the bin's reach) and
+// BSDF sampling is alone.
+TEST(Mis, HeuristicWeightsSumToOne) {
   EnvironmentLight env(random_cube(8, 31), EnvironmentDesc{});
   glm::vec3 v = view_at(35);
   TissueBsdf bsdf(glm::vec3(0.6f, 0.3f, 0.2f), 0.15f, 1.38f, v);
-  Rng g(4, 4);
-  int env_zero = 0;
-  for (const glm::vec3& n : kNormals) {
-    const Frame frame(n);
-    for (int k = 0; k < 10000; ++k) {
-      glm::vec3 local = glm::normalize(glm::vec3(g.uniform() - 0.5f, g.uniform() - 0.5f, g.uniform()));
-      float pe = env.pdf(n, frame.to_world(local)), pb = bsdf.pdf(local);
-      if (pe == 0 && pb == 0) continue;
-      env_zero += pe == 0;
-      EXPECT_NEAR(power_heuristic(pe, pb) + power_heuristic(pb, pe), 1.0f, 1e-6f);
+  for (MisHeuristic h : {MisHeuristic::kBalance, MisHeuristic::kPower}) {
+    Rng g(4, 4);
+    int env_zero = 0;
+    for (const glm::vec3& n : kNormals) {
+      const Frame frame(n);
+      for (int k = 0; k < 10000; ++k) {
+        glm::vec3 local = glm::normalize(glm::vec3(g.uniform() - 0.5f, g.uniform() - 0.5f, g.uniform()));
+        float pe = env.pdf(n, frame.to_world(local)), pb = bsdf.pdf(local);
+        if (pe == 0 && pb == 0) continue;
+        env_zero += pe == 0;
+        ASSERT_NEAR(mis_weight(h, pe, pb) + mis_weight(h, pb, pe), 1.0f, 1e-6f) << int(h);
+      }
     }
+    EXPECT_GT(env_zero, 0);  // the case where BSDF sampling alone covers a direction did occur
+    EXPECT_EQ(mis_weight(h, 0.0f, 2.0f), 0.0f);
+    EXPECT_EQ(mis_weight(h, 2.0f, 0.0f), 1.0f);
   }
-  EXPECT_GT(env_zero, 0);  // the case where BSDF sampling alone covers a direction did occur
-  EXPECT_EQ(power_heuristic(0.0f, 2.0f), 0.0f);
-  EXPECT_EQ(power_heuristic(2.0f, 0.0f), 1.0f);
+  // The two differ where it matters: equal pdfs share evenly, a 3:1 ratio does not.
+  EXPECT_FLOAT_EQ(balance_heuristic(3.0f, 1.0f), 0.75f);
+  EXPECT_FLOAT_EQ(power_heuristic(3.0f, 1.0f), 0.9f);
 }
 
 }  // namespace

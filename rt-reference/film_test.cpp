@@ -113,6 +113,10 @@ TEST_F(RenderFixture, FourMergedShardsEqualTheOneShotRender) {
   render("other.exr", "--spp 10 --seed 4 --shard 0/4");
   EXPECT_NE(run_rt("merge " + (dir_ / "other.exr").string() + " " + (dir_ / "s1.exr").string() + " --out " + (dir_ / "bad.exr").string(), &err), 0);
   EXPECT_NE(err.find("different render"), std::string::npos) << err;
+  // Another MIS heuristic is another estimator: its shard does not merge with these.
+  render("power.exr", "--spp 10 --seed 3 --mis power --shard 0/4");
+  EXPECT_NE(run_rt("merge " + (dir_ / "power.exr").string() + " " + (dir_ / "s1.exr").string() + " --out " + (dir_ / "bad.exr").string(), &err), 0);
+  EXPECT_NE(err.find("different render"), std::string::npos) << err;
 }
 
 // The scrambled Sobol sampler keeps every guarantee: its numbers depend only on the seed, the pixel

@@ -156,20 +156,25 @@ TEST_F(Furnace, CosineOnlySamplingAgreesWithFullSampling) {
 
 // The environment sampled for the shading normal (its pdf zero below the reach of the normal's
 // bin and on black texels, where bilinear filtering still gives light) + BSDF sampling by MIS is
-// unbiased: on a coated sphere in a high-contrast map, rotated, it agrees pixel by pixel with BSDF
-// sampling alone within their joint standard error.
+// unbiased with either heuristic: on a coated sphere in a high-contrast map, rotated, it agrees
+// pixel by pixel with BSDF sampling alone within their joint standard error.
 TEST_F(Furnace, NormalBinnedEnvironmentSamplingAgreesWithBsdfSampling) {
   auto f = high_contrast_scene();
   RenderSettings bsdf_only;
   bsdf_only.env_sampling = false;
-  Rendered full = render_scene(f, 1024, 8), bsdf = render_scene(f, 1024, 8, 2, bsdf_only);
-  Agreement r = agreement(full.image, bsdf.image);
-  std::printf("binned environment sampling vs BSDF sampling: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n",
-              r.mean_a, r.mean_b, r.z_mean, r.worst);
-  EXPECT_LT(r.worst, 6.0);
-  EXPECT_LT(r.z_mean, 5.0);  // the image means differ by less than 5 standard errors of their difference
-  EXPECT_EQ(full.film.rejected, 0u);
+  Rendered bsdf = render_scene(f, 1024, 8, 2, bsdf_only);
   EXPECT_EQ(bsdf.film.rejected, 0u);
+  for (MisHeuristic h : {MisHeuristic::kBalance, MisHeuristic::kPower}) {
+    RenderSettings with_env;
+    with_env.mis = h;
+    Rendered full = render_scene(f, 1024, 8, 2, with_env);
+    Agreement r = agreement(full.image, bsdf.image);
+    std::printf("binned environment sampling (%s) vs BSDF sampling: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n",
+                to_string(h), r.mean_a, r.mean_b, r.z_mean, r.worst);
+    EXPECT_LT(r.worst, 6.0) << to_string(h);
+    EXPECT_LT(r.z_mean, 5.0) << to_string(h);  // the image means differ by less than 5 standard errors of their difference
+    EXPECT_EQ(full.film.rejected, 0u);
+  }
 }
 
 // The scrambled Sobol sampler is unbiased. The closed-sphere furnace checks its Russian roulette

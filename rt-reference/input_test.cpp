@@ -102,6 +102,7 @@ TEST_F(BadInput, SamplesAndShards) {
   EXPECT_CONTAINS(fails(s, "--spp 2 --resume"), "no checkpoint");
   EXPECT_CONTAINS(fails(s, "--spp 2 --max-depth 0"), "--max-depth");
   EXPECT_CONTAINS(fails(s, "--spp 2 --sampler halton"), "--sampler");
+  EXPECT_CONTAINS(fails(s, "--spp 2 --mis cutoff"), "--mis");
 }
 
 TEST(Degenerate, TrianglesAndZeroNormalsNeverReachTheFilm) {

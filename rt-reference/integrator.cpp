@@ -102,6 +102,14 @@ SamplerKind parse_sampler(const std::string& name) {
 
 const char* to_string(SamplerKind kind) { return kind == SamplerKind::kSobol ? "sobol" : "independent"; }
 
+MisHeuristic parse_mis(const std::string& name) {
+  if (name == "balance") return MisHeuristic::kBalance;
+  if (name == "power") return MisHeuristic::kPower;
+  throw Error("--mis", "expected balance or power, got '" + name + "'");
+}
+
+const char* to_string(MisHeuristic h) { return h == MisHeuristic::kPower ? "power" : "balance"; }
+
 std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, const RenderSettings& settings) {
   auto rs = std::make_unique<RenderScene>();
   rs->scene = scene;
@@ -185,7 +193,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
       found = rs.tracer->intersect(o, d, 0.0f, kInf, hit);
     }
     if (!found) {
-      float w = (depth == 0 || !env_nee) ? 1.0f : power_heuristic(prev_pdf, env.pdf(prev_normal, d));
+      float w = (depth == 0 || !env_nee) ? 1.0f : mis_weight(rs.settings.mis, prev_pdf, env.pdf(prev_normal, d));
       L += beta * env.radiance(d) * w;
       break;
     }
@@ -211,7 +219,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
         if (!r.environment) {
           L += r.value;
         } else {
-          float w = power_heuristic(r.pdf, bsdf.pdf(r.local));
+          float w = mis_weight(rs.settings.mis, r.pdf, bsdf.pdf(r.local));
           L += r.value * env.radiance(r.dir) * (r.local.z * w / r.pdf);
         }
       }

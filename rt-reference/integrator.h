@@ -1,6 +1,6 @@
 #pragma once
 // Unidirectional path tracing with next-event estimation: every delta light and one environment
-// sample per vertex, the environment sample combined with BSDF sampling by the power heuristic,
+// sample per vertex, the environment sample combined with BSDF sampling by MIS (balance or power),
 // Russian roulette after three bounces.
 #include <cstdint>
 #include <memory>
@@ -23,11 +23,17 @@ struct RenderSettings {
   bool cosine_only = false;   // true: paths go on by the cosine lobe alone, never by the coat's
                               // GGX lobe (the bench's "cosine-only" baseline)
   SamplerKind sampler = SamplerKind::kIndependent;  // see PathSampler
+  // How the environment sample and the BSDF sample share a direction. Balance: 1.4-1.5x lower
+  // RMSE at equal time than power on the real laparoscopic cube (README).
+  MisHeuristic mis = MisHeuristic::kBalance;
 };
 
 // "sobol" or "independent"; anything else throws naming the option. to_string gives the name back.
 SamplerKind parse_sampler(const std::string& name);
 const char* to_string(SamplerKind kind);
+// "balance" or "power", the same way (--mis).
+MisHeuristic parse_mis(const std::string& name);
+const char* to_string(MisHeuristic h);
 
 // Everything the integrator reads, built once from a scene.
 struct RenderScene {

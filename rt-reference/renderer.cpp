@@ -168,6 +168,7 @@ uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
   h = hash_bytes(std::to_string(settings.max_depth) + (settings.env_sampling ? "+env" : "-env") +
                      (settings.cosine_only ? "+cos" : "") +
                      (settings.sampler == SamplerKind::kSobol ? "+sobol" : "") +
+                     (settings.mis == MisHeuristic::kBalance ? "+balance" : "") +  // power: as before
                      "+stream2", h);  // stream2: the numbers a path draws (session 5); older checkpoints are another render
   return h;
 }

@@ -189,12 +189,24 @@ class Distribution {
   double total_ = 0.0;
 };
 
-// Power heuristic with beta = 2 (Veach 1997) for the strategy with pdf a against one with pdf b.
+// MIS weights (Veach 1997) for the strategy with pdf a against one with pdf b, one sample each.
+// Balance: a / (a + b). Power, beta = 2: a^2 / (a^2 + b^2), sharper, which pays where one strategy
+// is far better than the other (a small bright light) and costs where both follow the integrand
+// about as well (a low-contrast environment on a diffuse base): see the rt-reference README.
+inline float balance_heuristic(float a, float b) {
+  if (!(a > 0.0f)) return 0.0f;
+  if (std::isinf(a)) return 1.0f;
+  return 1.0f / (1.0f + b / a);
+}
 inline float power_heuristic(float a, float b) {
   if (!(a > 0.0f)) return 0.0f;
   if (std::isinf(a)) return 1.0f;
   float ratio = b / a;
   return 1.0f / (1.0f + ratio * ratio);
+}
+enum class MisHeuristic { kBalance, kPower };
+inline float mis_weight(MisHeuristic h, float a, float b) {
+  return h == MisHeuristic::kPower ? power_heuristic(a, b) : balance_heuristic(a, b);
 }
 
 }  // namespace envmap
