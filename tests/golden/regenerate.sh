@@ -2,7 +2,7 @@
 # Regenerates the image-diff test inputs (scenes/small/: mesh, cube map, IBL data, AO) and the
 # goldens (tests/golden/) with the project's own programs. The one documented command:
 #   tests/golden/regenerate.sh [--realtime-only] [BUILD_DIR]   (default: build, with bin/ holding every program)
-# --realtime-only keeps the scene inputs and the path-traced golden (2.5 minutes) and redoes the realtime ones.
+# --realtime-only keeps the scene inputs and the path-traced golden (14 s on 2 cores) and redoes the realtime ones.
 # Review the new images (e.g. rt-reference compare OLD NEW --map diff.png) before committing them.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
