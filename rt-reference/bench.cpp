@@ -58,12 +58,14 @@ const char* kUsage =
     "                           the scene's, else (constant) a synthetic dark cavity with a bright opening;\n"
     "                           env_samples_above_horizon: the share of environment samples (drawn for\n"
     "                           the normal of the crop's first hits) above that normal, the rest are lost;\n"
-    "                           env_sampler_build_cpu_seconds, env_sampler_mib: the sampler's tables\n"
+    "                           env_sampler_build_cpu_seconds, env_sampler_mib: the sampler's tables;\n"
+    "                           env_sampler, env_mis: what --sampler and --mis chose\n"
     "  --env-only               only the environment comparison (env_* keys)\n"
     "  --sampler K              the environment comparison's estimators take independent (default) or\n"
     "                           sobol samples (render --sampler); its reference is always independent\n"
-    "  --mis H                  the MIS heuristic of the importance-sampling estimator and the\n"
-    "                           reference: balance (default) or power (render --mis)\n"
+    "  --mis H                  the environment comparison's importance-sampling estimator weighs by\n"
+    "                           balance (default) or power (render --mis); its reference always by\n"
+    "                           balance; the throughput and 1% parts render with the defaults\n"
     "  --env-max-depth D        scattering events in the environment comparison (default 8; 1: direct\n"
     "                           light only, to see what indirect light costs)\n"
     "  --memory-triangles N     also render a generated N-triangle sphere in a child process and report\n"
@@ -405,7 +407,7 @@ int run_bench(Args& args) {
   // is then an unbiased estimate of its own error (scrambled Sobol points make it an overestimate).
   reference.sampler = SamplerKind::kIndependent;
   with_is.sampler = bsdf_only.sampler = cosine_only.sampler = sampler;
-  with_is.mis = reference.mis = mis;
+  with_is.mis = mis;  // the reference keeps the default (balance) whatever --mis says: one yardstick
   bsdf_only.env_sampling = false;
   cosine_only.env_sampling = false;
   cosine_only.cosine_only = true;

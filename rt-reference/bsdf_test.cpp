@@ -89,6 +89,17 @@ TEST(TissueBsdf, ViewBoundTermsEqualTheWholeFormulas) {
     lit += l.z > 0.0f;
   }
   EXPECT_GT(lit, 18000);
+  // Views at and below the horizon: nothing is reflected or sampled.
+  for (float vz : {0.0f, -1e-20f, -0.3f}) {
+    const glm::vec3 v = glm::normalize(glm::vec3(0.5f, 0.2f, vz));
+    const TissueBsdf bsdf(glm::vec3(0.5f), 0.15f, 1.38f, v);
+    BsdfSample s;
+    EXPECT_EQ(bsdf.eval(dir_at(30)), glm::vec3(0.0f));
+    EXPECT_EQ(bsdf.pdf(dir_at(30)), 0.0f);
+    EXPECT_FALSE(bsdf.sample(0.3, 0.6f, s));
+    EXPECT_FALSE(bsdf.sample_cosine(0.3f, 0.6f, s));
+    EXPECT_EQ(bsdf.coat_probability(), 0.0f);
+  }
 }
 
 TEST(Brdf, FresnelAndPhongTranslation) {

@@ -11,6 +11,7 @@
 #include "bsdf.h"
 #include "color.h"
 #include "environment.h"
+#include "integrator.h"
 #include "lights.h"
 #include "sampling.h"
 
@@ -425,9 +426,13 @@ TEST(Mis, HeuristicWeightsSumToOne) {
     EXPECT_EQ(mis_weight(h, 0.0f, 2.0f), 0.0f);
     EXPECT_EQ(mis_weight(h, 2.0f, 0.0f), 1.0f);
   }
-  // The two differ where it matters: equal pdfs share evenly, a 3:1 ratio does not.
-  EXPECT_FLOAT_EQ(balance_heuristic(3.0f, 1.0f), 0.75f);
-  EXPECT_FLOAT_EQ(power_heuristic(3.0f, 1.0f), 0.9f);
+  // The two differ where it matters: equal pdfs share evenly, a 3:1 ratio does not. And the names
+  // map to them (a swapped dispatch or parse would pass the sums above).
+  EXPECT_FLOAT_EQ(mis_weight(parse_mis("balance"), 3.0f, 1.0f), 0.75f);
+  EXPECT_FLOAT_EQ(mis_weight(parse_mis("power"), 3.0f, 1.0f), 0.9f);
+  EXPECT_FLOAT_EQ(mis_weight(MisHeuristic::kBalance, 1.0f, 1.0f), 0.5f);
+  EXPECT_EQ(parse_mis(to_string(MisHeuristic::kPower)), MisHeuristic::kPower);
+  EXPECT_EQ(parse_mis(to_string(MisHeuristic::kBalance)), MisHeuristic::kBalance);
 }
 
 }  // namespace

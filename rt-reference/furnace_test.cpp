@@ -17,14 +17,17 @@ struct Rendered {
   Film film;
 };
 
+// Two estimators compared by `agreement` take different seeds: with one seed their paths share
+// numbers (BSDF-only paths draw the environment's numbers too), so their difference would vary less
+// than its standard error says, and a bias would hide in it.
 Rendered render_scene(const std::filesystem::path& file, uint64_t spp, int max_depth, int threads = 2,
-                      RenderSettings settings = {}) {
+                      RenderSettings settings = {}, uint64_t seed = 7) {
   Scene scene = load_scene(file);
   settings.max_depth = max_depth;
   auto rs = load_render_scene(scene, settings);
-  Film film(RenderKey{scene.camera.width, scene.camera.height, 7, 0, spp}, 0, spp);
+  Film film(RenderKey{scene.camera.width, scene.camera.height, seed, 0, spp}, 0, spp);
   RenderJob job;
-  job.seed = 7;
+  job.seed = seed;
   job.threads = threads;
   render_film(*rs, film, job);
   return {film_image(film), film};
@@ -146,7 +149,7 @@ TEST_F(Furnace, CosineOnlySamplingAgreesWithFullSampling) {
   RenderSettings cosine;
   cosine.env_sampling = false;
   cosine.cosine_only = true;
-  Rendered full = render_scene(f, 1024, 8), cos = render_scene(f, 1024, 8, 2, cosine);
+  Rendered full = render_scene(f, 1024, 8), cos = render_scene(f, 1024, 8, 2, cosine, 11);
   Agreement r = agreement(full.image, cos.image);
   std::printf("cosine-only vs full sampling: means %.5f %.5f, worst pixel %.2f sigma\n", r.mean_a, r.mean_b, r.worst);
   EXPECT_LT(r.worst, 6.0);
@@ -162,12 +165,18 @@ TEST_F(Furnace, NormalBinnedEnvironmentSamplingAgreesWithBsdfSampling) {
   auto f = high_contrast_scene();
   RenderSettings bsdf_only;
   bsdf_only.env_sampling = false;
-  Rendered bsdf = render_scene(f, 1024, 8, 2, bsdf_only);
+  Rendered bsdf = render_scene(f, 1024, 8, 2, bsdf_only, 11);
   EXPECT_EQ(bsdf.film.rejected, 0u);
+  std::vector<float> previous;
   for (MisHeuristic h : {MisHeuristic::kBalance, MisHeuristic::kPower}) {
     RenderSettings with_env;
     with_env.mis = h;
     Rendered full = render_scene(f, 1024, 8, 2, with_env);
+    // Same seed, same paths: only the weights differ, so an ignored setting gives equal images.
+    if (!previous.empty()) {
+      EXPECT_NE(full.image.pixels, previous) << "--mis changed nothing";
+    }
+    previous = full.image.pixels;
     Agreement r = agreement(full.image, bsdf.image);
     std::printf("binned environment sampling (%s) vs BSDF sampling: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n",
                 to_string(h), r.mean_a, r.mean_b, r.z_mean, r.worst);
@@ -189,7 +198,7 @@ TEST_F(Furnace, SobolSamplerIsUnbiased) {
                                               "[{\"type\": \"point\", \"position\": [0, 0, 0], \"intensity\": [3.14159265, 3.14159265, 3.14159265]}]", kBlack));
   check_furnace(render_scene(room, 1024, 8, 2, sobol), 1.0 - std::ldexp(1.0, -8), "point light, depth 8, sobol");
   auto f = high_contrast_scene();
-  Rendered independent = render_scene(f, 1024, 8), qmc = render_scene(f, 1024, 8, 2, sobol);
+  Rendered independent = render_scene(f, 1024, 8), qmc = render_scene(f, 1024, 8, 2, sobol, 11);
   Agreement r = agreement(independent.image, qmc.image);
   std::printf("sobol vs independent sampling: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n", r.mean_a, r.mean_b,
               r.z_mean, r.worst);

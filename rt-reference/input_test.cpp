@@ -103,6 +103,9 @@ TEST_F(BadInput, SamplesAndShards) {
   EXPECT_CONTAINS(fails(s, "--spp 2 --max-depth 0"), "--max-depth");
   EXPECT_CONTAINS(fails(s, "--spp 2 --sampler halton"), "--sampler");
   EXPECT_CONTAINS(fails(s, "--spp 2 --mis cutoff"), "--mis");
+  std::string err;
+  EXPECT_NE(run_rt("bench " + s.string() + " --env-only --mis cutoff", &err), 0);
+  EXPECT_CONTAINS(err, "--mis");
 }
 
 TEST(Degenerate, TrianglesAndZeroNormalsNeverReachTheFilm) {

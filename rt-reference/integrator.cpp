@@ -111,6 +111,9 @@ MisHeuristic parse_mis(const std::string& name) {
 const char* to_string(MisHeuristic h) { return h == MisHeuristic::kPower ? "power" : "balance"; }
 
 std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, const RenderSettings& settings) {
+  // Cosine-only continuation beside environment sampling would weigh the two by different BSDF
+  // pdfs (the cosine lobe's at the escape, the mixture's at the light sample): biased.
+  if (settings.cosine_only && settings.env_sampling) throw Error("render settings", "cosine_only needs env_sampling off");
   auto rs = std::make_unique<RenderScene>();
   rs->scene = scene;
   rs->settings = settings;

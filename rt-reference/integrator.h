@@ -23,8 +23,8 @@ struct RenderSettings {
   bool cosine_only = false;   // true: paths go on by the cosine lobe alone, never by the coat's
                               // GGX lobe (the bench's "cosine-only" baseline)
   SamplerKind sampler = SamplerKind::kIndependent;  // see PathSampler
-  // How the environment sample and the BSDF sample share a direction. Balance: 1.4-1.5x lower
-  // RMSE at equal time than power on the real laparoscopic cube (README).
+  // How the environment sample and the BSDF sample share a direction. Balance: 1.2-1.5x lower
+  // RMSE at equal time than power on the real maps (demo cube, liver cavity; README).
   MisHeuristic mis = MisHeuristic::kBalance;
 };
 

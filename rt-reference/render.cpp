@@ -30,8 +30,9 @@ const char* kUsage =
     "                   the pixel mean; sobol: Owen-scrambled Sobol points, less noise for the same\n"
     "                   spp where the integrand is smooth, but variance.RGB then overstates the error\n"
     "  --mis H          how the environment sample and the BSDF sample are weighted: balance\n"
-    "                   (default; 1.4x lower RMSE at equal time on the real laparoscopic cube) or\n"
-    "                   power (beta 2; better where a small bright region dominates)\n"
+    "                   (default; at equal time 1.2-1.5x lower RMSE than power on the real maps,\n"
+    "                   and no worse on a synthetic bright opening) or power (beta 2, the earlier\n"
+    "                   estimator: --resume of its checkpoints needs --mis power)\n"
     "  --json F         timing and variance summary\n"
     "Channels: R G B, albedo.RGB, normal.XYZ, depth.Z (0 = escaped), variance.RGB (of the pixel mean).";
 

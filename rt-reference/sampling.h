@@ -190,9 +190,10 @@ class Distribution {
 };
 
 // MIS weights (Veach 1997) for the strategy with pdf a against one with pdf b, one sample each.
-// Balance: a / (a + b). Power, beta = 2: a^2 / (a^2 + b^2), sharper, which pays where one strategy
-// is far better than the other (a small bright light) and costs where both follow the integrand
-// about as well (a low-contrast environment on a diffuse base): see the rt-reference README.
+// Balance: a / (a + b). Power, beta = 2: a^2 / (a^2 + b^2), sharper: in theory it pays where one
+// strategy is far better than the other, and it costs where both follow the integrand about as
+// well, as on the low-contrast real maps (the rt-reference README has the measurements; on none of
+// the measured maps, a synthetic bright opening included, did power win).
 inline float balance_heuristic(float a, float b) {
   if (!(a > 0.0f)) return 0.0f;
   if (std::isinf(a)) return 1.0f;
