@@ -407,7 +407,8 @@ int run_bench(Args& args) {
   // is then an unbiased estimate of its own error (scrambled Sobol points make it an overestimate).
   reference.sampler = SamplerKind::kIndependent;
   with_is.sampler = bsdf_only.sampler = cosine_only.sampler = sampler;
-  with_is.mis = mis;  // the reference keeps the default (balance) whatever --mis says: one yardstick
+  with_is.mis = mis;
+  reference.mis = MisHeuristic::kBalance;  // whatever --mis says: one yardstick for both
   bsdf_only.env_sampling = false;
   cosine_only.env_sampling = false;
   cosine_only.cosine_only = true;

@@ -28,8 +28,8 @@ class TissueBsdf {
   // the coat's highlight. A baseline, not what renders use.
   bool sample_cosine(float u1, float u2, BsdfSample& s) const;
 
-  // Probability of sampling the coat lobe (the rest goes to the cosine lobe); 0 for a view below
-  // the surface, which samples nothing.
+  // Probability of sampling the coat lobe (the rest goes to the cosine lobe); 0 for a view at or
+  // below the horizon, which samples nothing.
   float coat_probability() const { return p_coat_; }
 
  private:

@@ -106,6 +106,7 @@ TEST_F(BadInput, SamplesAndShards) {
   std::string err;
   EXPECT_NE(run_rt("bench " + s.string() + " --env-only --mis cutoff", &err), 0);
   EXPECT_CONTAINS(err, "--mis");
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
 }
 
 TEST(Degenerate, TrianglesAndZeroNormalsNeverReachTheFilm) {
