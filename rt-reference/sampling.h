@@ -22,6 +22,10 @@ inline uint64_t mix64(uint64_t x) {  // splitmix64 finaliser: a bijective avalan
   return x ^ (x >> 31);
 }
 
+constexpr float kOneMinusEpsilon = 0x1.fffffep-1f;  // the largest float below 1
+// Uniform in [0, 1) from 32 random bits: the top 24, so the value is exact in float and never 1.
+inline float unit_float(uint32_t x) { return float(x >> 8) * 0x1p-24f; }
+
 // PCG32 (O'Neill 2014): 64-bit LCG state, xorshift-rotate output.
 class Rng {
  public:
@@ -38,8 +42,7 @@ class Rng {
     uint32_t rot = uint32_t(old >> 59u);
     return (xorshifted >> rot) | (xorshifted << ((32u - rot) & 31u));
   }
-  // Uniform in [0, 1): 24 random bits, so the value is exact in float and never 1.
-  float uniform() { return float(next_u32() >> 8) * 0x1p-24f; }  // = unit_float(next_u32())
+  float uniform() { return unit_float(next_u32()); }
 
  private:
   uint64_t state_ = 0, inc_;
@@ -82,8 +85,6 @@ inline uint32_t sobol_second(uint32_t i) {
     if (i & 1u) x ^= v;
   return x;
 }
-constexpr float kOneMinusEpsilon = 0x1.fffffep-1f;  // the largest float below 1
-inline float unit_float(uint32_t x) { return float(x >> 8) * 0x1p-24f; }  // [0, 1), exact in float
 
 // The random numbers of one path (one sample of one pixel), dimension after dimension. kSobol:
 // every dimension, or pair of dimensions, is a scrambled (0, 2)-sequence over the pixel's sample
