@@ -32,6 +32,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 find_package(Threads REQUIRED)
 find_package(GTest REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)  # bake's sparse least squares (mosaic_local.cpp)
 
 enable_testing()
 include(GoogleTest)

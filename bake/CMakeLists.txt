@@ -1,1 +1,1 @@
-envmap_add_program(bake)
+envmap_add_program(bake LIBS Eigen3::Eigen)

@@ -338,6 +338,7 @@ nlohmann::json MosaicResult::summary(const MosaicInput& input, const MosaicOptio
       nlohmann::json u = {{"file", input.frames[i].name}};
       if (i < to_ref.size()) u["to_reference"] = matx(to_ref[i]);
       if (i < gains.size()) u["gain"] = gains[i];
+      if (i < local.size() && !local[i].empty()) u["local_max_px"] = local[i].max_displacement();
       used.push_back(u);
     }
   }
@@ -353,6 +354,8 @@ nlohmann::json MosaicResult::summary(const MosaicInput& input, const MosaicOptio
   }
   j["pairs"] = pj;
   j["residual_px"] = residual_px;
+  if (residual_global_px >= 0) j["residual_global_px"] = residual_global_px;
+  if (options.method == MosaicMethod::kGlobal) j["local_refine"] = options.local_refine;
   j["notes"] = notes;
   j["times_s"] = times;
   j["camera"] = {{"known", input.camera_known}, {"focal_px", focal_px}, {"focal_estimated", focal_estimated}};
@@ -384,6 +387,7 @@ DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOpt
   out.resize(input.frames.size());
   d.work_gray.resize(input.frames.size());
   d.refine_mask.resize(input.frames.size());
+  d.corners.resize(input.frames.size());
   const cv::Size size = input.frames[0].image.size();
   const double scale = std::min(1.0, std::sqrt(options.work_megapixels * 1e6 / (double(size.width) * size.height)));
   // The work size is a multiple of 32 px on each side, and the way back uses each axis's own
@@ -397,6 +401,7 @@ DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOpt
   const double sx = double(work.width) / size.width, sy = double(work.height) / size.height;
   d.sx = sx;
   d.sy = sy;
+  d.size = size;
   // Descriptors straddling the rim or a highlight would describe the mask's edge, not tissue.
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7));
   // Frames are independent: one per worker (each result depends on its frame only).
@@ -412,7 +417,7 @@ DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOpt
       out[i] = detect_features(gray, mask, options.features);
       if (work != size)
         for (auto& k : out[i].keypoints) k.pt = cv::Point2f(float((k.pt.x + 0.5) / sx - 0.5), float((k.pt.y + 0.5) / sy - 0.5));
-      if (!options.refine_matches || options.method != MosaicMethod::kGlobal) continue;
+      if (options.method != MosaicMethod::kGlobal) continue;
       d.work_gray[i] = gray;
       cv::Mat1b full_mask = input.frames[i].mask, work_mask;
       if (work != size) cv::resize(full_mask, work_mask, work, 0, 0, cv::INTER_NEAREST);
@@ -420,6 +425,8 @@ DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOpt
       const int r = DetectedFeatures::kRefineRadius + 1;
       cv::erode(work_mask, d.refine_mask[i], cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)),
                 cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, 0);
+      if (options.track_corners)
+        cv::goodFeaturesToTrack(gray, d.corners[i], DetectedFeatures::kMaxCorners, 0.005, 7, d.refine_mask[i], 5);
     }
   });
   return d;
@@ -556,7 +563,7 @@ static Image to_image(const cv::Mat3b& m) {
 
 static int run_mosaic(Args& args) {
   const auto t_start = std::chrono::steady_clock::now();
-  const std::string method = args.get("--method", "seed");
+  const std::string method = args.get("--method", "global");
   if (method != "seed" && method != "global") throw Error("--method", "expected seed or global, got '" + method + "'");
   MosaicOptions o;
   o.method = method == "seed" ? MosaicMethod::kSeed : MosaicMethod::kGlobal;
@@ -576,6 +583,10 @@ static int run_mosaic(Args& args) {
   o.max_residual_px = args.get_double("--max-residual", o.max_residual_px, 0.01, 1000);
   o.work_megapixels = args.get_double("--work-mp", o.work_megapixels, 0.01, 100);
   o.refine_matches = parse_refine(args.get("--refine", "none"), "--refine");
+  const std::string local = args.get("--local", "on");
+  if (local != "on" && local != "off") throw Error("--local", "expected on or off, got '" + local + "'");
+  o.local_refine = local == "on";
+  o.max_placement_px = args.get_double("--max-placement", o.max_placement_px, 0.01, 1000);
   const int count = int(args.get_int("--count", 10, 2, 200));
   const fs::path out = args.require("--out");
   const bool has_camera = args.has("--camera");
@@ -612,16 +623,22 @@ static int run_mosaic(Args& args) {
   return 0;
 }
 
-static CommandRegistration reg{{"mosaic", "frames -> mosaic (seed = the thesis's method, global = bundle-adjusted)",
-    "--out DIR [--camera camera.json] [--method seed|global] [options] INPUTS...\n"
+static CommandRegistration reg{{"mosaic", "frames -> mosaic (global = bundle-adjusted + local refinement, seed = the thesis's method)",
+    "--out DIR [--camera camera.json] [--method global|seed] [options] INPUTS...\n"
     "INPUTS: image files, one video, or one `bake frames` folder (its masks are honoured; other\n"
     "inputs get rim/highlight masks computed here).\n"
     "  --camera FILE     camera.json (K, distortion). Without it the focal length is estimated, and\n"
     "                    summary.json says so.\n"
-    "  --method M        seed (default): F by RANSAC, E = K^T F K, SVD, cheirality-chosen (R, t),\n"
-    "                    frames placed by scaled translation, alpha-blended.\n"
-    "                    global: homographies/rotations between overlapping frames, bundle-adjusted\n"
-    "                    over all frames, gain-compensated, feathered seams.\n"
+    "  --method M        global (default): homographies/rotations between overlapping frames,\n"
+    "                    bundle-adjusted over all frames, then a smooth per-frame field for the\n"
+    "                    parallax no global model fits (--local), gain-compensated, feathered seams.\n"
+    "                    seed: the thesis's method: F by RANSAC, E = K^T F K, SVD, cheirality-chosen\n"
+    "                    (R, t), frames placed by scaled translation, alpha-blended.\n"
+    "  --local on|off    global: the per-frame local refinement (on). A frame is placed when its\n"
+    "                    global fit is within --max-placement and, with its field, within\n"
+    "                    --max-residual; a field that moves pixels by more than 5% of the width or\n"
+    "                    would fold the frame is implausible and the frame is dropped, by name.\n"
+    "  --max-placement PX  global fit bound with --local on, px at 640 px width (6)\n"
     "  --features F      sift (default) | akaze | orb. SURF is not available: Debian's OpenCV has no\n"
     "                    non-free module. On bake bench's 1280x720 pans (8 / 25 frames) the global\n"
     "                    method's mean corner error is 0.04 / 0.30 px with sift, 0.69 px (25) with\n"

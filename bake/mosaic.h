@@ -50,10 +50,35 @@ struct MosaicOptions {
   double inpaint_radius = 5.0;  // Telea radius (px)
   double work_megapixels = 0.35;  // features are detected at this resolution at most
   bool refine_matches = false;  // global: Lucas-Kanade refinement of every pair's inliers
+  // global: a smooth per-frame field takes up the parallax no global model fits (mosaic_local.h).
+  // Frames are then placed when their global fit is within max_placement_px and their refined fit
+  // within max_residual_px, both px at 640 px width.
+  bool local_refine = true;
+  // global: every pair's feature matches are joined by pyramidal Lucas-Kanade tracks of corners
+  // from one frame into the other. Real tissue is smooth and glossy: on endo.mp4 SIFT matched
+  // 26-79 points a pair, of which RANSAC kept 10-36, and most frames were dropped for it.
+  bool track_corners = true;
+  double max_placement_px = 6.0;
+  double max_warp_fraction = 0.05;  // the field moves no pixel by more than this part of the width
+  // With the field, a frame's matches beyond 3 max_residual_px are things that move on their own
+  // (instruments, highlights, tissue pushed aside): at most this fraction, and the RMS is over the rest.
+  double max_outlier_fraction = 0.3;
 };
 
 // Parses `--refine`'s "lk" | "none" (true for lk); throws Error naming `option`.
 bool parse_refine(const std::string& name, const std::string& option);
+
+// The global method's local refinement of one frame (bake/mosaic_local.h): a displacement field
+// on a grid of nodes over the frame's pixels, applied before its global map to the reference.
+struct LocalWarp {
+  cv::Size frame;            // the frame's size, px
+  int nx = 0, ny = 0;        // nodes per axis; 0 = no field (the global map alone)
+  std::vector<cv::Vec2d> d;  // displacement (frame px) at each node, row-major
+  bool empty() const { return nx == 0; }
+  // Bilinear between nodes; the nodes span the frame's corners, and points outside are clamped.
+  cv::Vec2d at(double x, double y) const;
+  double max_displacement() const;
+};
 
 struct PairReport {
   int i = 0, j = 0;
@@ -81,6 +106,8 @@ struct MosaicResult {
   cv::Rect crop;                        // of raw, giving cropped/inpainted
   cv::Matx33d canvas_from_ref = cv::Matx33d::eye();  // reference pixels -> raw canvas pixels
   std::vector<double> gains;            // global: per-frame exposure gain
+  std::vector<LocalWarp> local;         // global: per-frame field (empty: the global map alone)
+  double residual_global_px = -1;       // global: RMS under the global maps, before the fields
 
   int used_count() const;
   nlohmann::json summary(const MosaicInput& input, const MosaicOptions& options) const;
@@ -103,7 +130,7 @@ void undistort_input(MosaicInput& input);
 
 // Features of every frame inside its (slightly eroded) mask, detected at the work resolution
 // of `options` but with keypoints in full-resolution pixels. The grey work images and refinement
-// masks are kept only for the global method's refinement of matches (options.refine_matches).
+// masks are kept for the global method (its corner tracks and its refinement of matches).
 struct DetectedFeatures {
   std::vector<Features> frames;
   std::vector<cv::Mat1b> work_gray;
@@ -112,7 +139,11 @@ struct DetectedFeatures {
   // them is pulled towards zero motion. (Tested at the window's centre in each frame; where the
   // pair's scale differs much, the warped window can still reach a little further into frame j.)
   std::vector<cv::Mat1b> refine_mask;
+  // Corners (work pixels) that the global method tracks between frames (options.track_corners).
+  std::vector<std::vector<cv::Point2f>> corners;
+  static constexpr int kMaxCorners = 1000;
   static constexpr int kRefineRadius = 5;
+  cv::Size size;          // the frames' full size
   double sx = 1, sy = 1;  // work / full size per axis: work x = (full x + 0.5) sx - 0.5
 };
 DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOptions& options);

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <optional>
+#include <tuple>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -13,6 +14,7 @@
 #include <opencv2/stitching/detail/blenders.hpp>
 
 #include "color.h"
+#include "mosaic_local.h"
 
 namespace envmap {
 
@@ -316,6 +318,42 @@ static void refine_matches(PairObservations& obs, const cv::Matx33d& j_to_i, con
   obs = kept;
 }
 
+// Corners of frame i tracked into frame j by pyramidal Lucas-Kanade, started where `j_to_i`'s
+// inverse puts them (or where they are, without one), kept when the track returns within 0.5 work
+// px both ways and both ends lie inside the masks. Positions in full-resolution pixels.
+static PointPairs track_corners(int i, int j, const DetectedFeatures& d, const cv::Matx33d* j_to_i) {
+  PointPairs out;
+  const std::vector<cv::Point2f>& from = d.corners[i];
+  if (from.empty()) return out;
+  const cv::Matx33d A(d.sx, 0, 0.5 * d.sx - 0.5, 0, d.sy, 0.5 * d.sy - 0.5, 0, 0, 1), A_inv = A.inv();
+  auto apply = [](const cv::Matx33d& M, const cv::Point2f& x) {
+    const cv::Vec3d v = M * cv::Vec3d(x.x, x.y, 1);
+    return cv::Point2f(float(v[0] / v[2]), float(v[1] / v[2]));
+  };
+  std::vector<cv::Point2f> to = from, back;
+  if (j_to_i) {
+    const cv::Matx33d i_to_j_work = A * j_to_i->inv() * A_inv;
+    for (auto& x : to) x = apply(i_to_j_work, x);
+  }
+  std::vector<uchar> ok, ok_back;
+  std::vector<float> err;
+  const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
+  const cv::Size window(21, 21);
+  cv::calcOpticalFlowPyrLK(d.work_gray[i], d.work_gray[j], from, to, ok, err, window, 4, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
+  back = from;
+  cv::calcOpticalFlowPyrLK(d.work_gray[j], d.work_gray[i], to, back, ok_back, err, window, 4, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
+  auto inside = [](const cv::Mat1b& m, const cv::Point2f& x) {
+    const int u = int(std::lround(x.x)), v = int(std::lround(x.y));
+    return u >= 0 && v >= 0 && u < m.cols && v < m.rows && m(v, u) != 0;
+  };
+  for (size_t k = 0; k < from.size(); ++k) {
+    if (!ok[k] || !ok_back[k] || cv::norm(back[k] - from[k]) > 0.5 || !inside(d.refine_mask[j], to[k])) continue;
+    out.a.push_back(apply(A_inv, from[k]));
+    out.b.push_back(apply(A_inv, to[k]));
+  }
+  return out;
+}
+
 // `predicted` (j -> i), when given, guides the matching within `radius_px` (see
 // match_frames_guided); without it a coarse match of the strongest features makes the prediction,
 // and without that the pair is matched by brute force.
@@ -331,8 +369,20 @@ static PairFit fit_pair(int i, int j, const DetectedFeatures& d, const MosaicOpt
     if (coarse_homography(f[i], f[j], o, px_scale, coarse)) prior = coarse;
     radius_px = 20.0 * px_scale;
   }
-  const PointPairs p = prior ? match_frames_guided(f[i], f[j], *prior, radius_px, o.features)
-                             : match_frames(f[i], f[j], o.features);
+  PointPairs p = prior ? match_frames_guided(f[i], f[j], *prior, radius_px, o.features)
+                       : match_frames(f[i], f[j], o.features);
+  if (o.track_corners) {
+    // Started from the features' own homography when they give one: the tracks then need to
+    // correct only what the homography misses, not the whole motion.
+    std::optional<cv::Matx33d> start = prior;
+    if (!start && p.a.size() >= 8) {
+      const cv::Mat H0 = cv::findHomography(p.b, p.a, cv::RANSAC, 3.0 * px_scale, cv::noArray(), 2000, 0.995);
+      if (!H0.empty() && implausible_transform(cv::Matx33d(H0), d.size, o).empty()) start = cv::Matx33d(H0);
+    }
+    const PointPairs t = track_corners(i, j, d, start ? &*start : nullptr);
+    p.a.insert(p.a.end(), t.a.begin(), t.a.end());
+    p.b.insert(p.b.end(), t.b.begin(), t.b.end());
+  }
   fit.matches = int(p.a.size());
   if (p.a.size() < 8) return fit;
   cv::Mat mask;
@@ -439,6 +489,59 @@ template <typename T> static cv::Mat_<T> zeroed_canvas(cv::Size size) {
   return m;
 }
 
+// The reference-pixel box of a frame under its global map and field, from points along its
+// border (a field can bulge an edge between the corners).
+static cv::Rect2d reference_bounds(const cv::Matx33d& to_ref, const LocalWarp& w, cv::Size size) {
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  const int steps = w.empty() ? 1 : 16;
+  for (int k = 0; k <= steps; ++k) {
+    const double f = double(k) / steps, W = size.width, H = size.height;
+    for (const cv::Point2d& c : {cv::Point2d(f * W, 0), cv::Point2d(f * W, H), cv::Point2d(0, f * H), cv::Point2d(W, f * H)}) {
+      const cv::Point2d p = map_to_reference(to_ref, w, c);
+      x0 = std::min(x0, p.x); x1 = std::max(x1, p.x);
+      y0 = std::min(y0, p.y); y1 = std::max(y1, p.y);
+    }
+  }
+  return {x0, y0, x1 - x0, y1 - y0};
+}
+
+// warped_bounds for a frame with a field: the canvas pixels it can reach, clipped to the canvas.
+static cv::Rect local_bounds(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Size size, cv::Size canvas) {
+  const cv::Rect2d b = reference_bounds(canvas_from_frame, w, size);
+  const cv::Rect roi(int(std::floor(b.x)) - 1, int(std::floor(b.y)) - 1, int(std::ceil(b.width)) + 3, int(std::ceil(b.height)) + 3);
+  return roi & cv::Rect(0, 0, canvas.width, canvas.height);
+}
+
+// After the adjustment, the per-frame fields: the frame whose field is implausible, or whose
+// refined misfit is the worst above `bound`, with why; (-1, "") when every frame fits.
+static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx33d>& est, const std::vector<bool>& active,
+                                                     int reference, const std::vector<PairObservations>& obs, cv::Size size,
+                                                     const MosaicOptions& o, double bound, LocalRefinement& local) {
+  LocalRefineOptions lo;
+  lo.huber_px = bound;
+  lo.outlier_px = 3 * bound;
+  local = refine_locally(est, active, reference, obs, size, lo);
+  int worst = -1;
+  double worst_rms = bound;
+  for (int i = 0; i < int(est.size()); ++i) {
+    if (!active[i] || i == reference) continue;
+    std::string bad = implausible_warp(local.warps[i], o.max_warp_fraction);
+    if (bad.empty() && local.frame_outliers[i] > o.max_outlier_fraction) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "inconsistent: %.0f%% of its matches disagree by more than %.1f px after local refinement (bound %.0f%%)",
+                    100 * local.frame_outliers[i], lo.outlier_px, 100 * o.max_outlier_fraction);
+      bad = buf;
+    }
+    if (!bad.empty()) return {i, bad};
+    if (local.frame_rms[i] > worst_rms) { worst_rms = local.frame_rms[i]; worst = i; }
+  }
+  if (worst < 0) return {-1, ""};
+  char buf[200];
+  std::snprintf(buf, sizeof buf, "residual_too_high: %.2f px RMS after local refinement (bound %.2f px; %.2f px under the global map)",
+                worst_rms, bound, local.frame_rms_before[worst]);
+  return {worst, buf};
+}
+
 MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   MosaicResult r;
   const int n = int(input.frames.size());
@@ -507,9 +610,12 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
 
   // 2. Loop closures: every other pair the chain says overlaps. They hold the chain's drift. The
   // chain predicts where each feature lands, so their matching is guided (and runs in parallel).
+  // Pairs at power-of-two spacings only (2, 4, 8, ...): they hold the drift at every scale with
+  // n log n pairs, where a scope that hovers over one spot makes every pair overlap (190 pairs for
+  // the 20 lapchole stills: 5.5 s of matching).
   std::vector<std::pair<int, int>> loops;
   for (int i = 0; i < n; ++i)
-    for (int j = i + 2; j < n; ++j) {
+    for (int j = i + 2; j < n; j = i + 2 * (j - i)) {
       if (!r.dropped[i].empty() || !r.dropped[j].empty() || tried[i][j]) continue;
       if (predicted_overlap(r.to_ref[i].inv() * r.to_ref[j], size) >= 0.3) loops.emplace_back(i, j);
     }
@@ -565,6 +671,10 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   for (int i = 0; i < n; ++i) active[i] = r.dropped[i].empty();
   const double huber = 2.0 * px_scale;
   std::vector<cv::Matx33d> est;
+  // With local refinement the global maps only place the frames (parallax leaves them a few px
+  // off); the fields must then bring every frame within the tight bound.
+  const double placement = o.local_refine ? std::max(o.max_placement_px * px_scale, bound) : bound;
+  LocalRefinement local;
   for (int round = 0; round < n; ++round) {
     est = r.to_ref;
     r.residual_px = bundle_adjust(est, active, r.reference, obs, model, K, huber, 50);
@@ -586,7 +696,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     // The worst frame by plausibility, then by its own residual.
     int worst = -1;
     std::string worst_why;
-    double worst_rms = bound;
+    double worst_rms = placement;
     for (int i = 0; i < n && worst < 0; ++i) {
       if (!active[i] || i == r.reference) continue;
       const std::string bad = implausible_transform(est[i], size, o);
@@ -606,10 +716,11 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       }
       if (worst >= 0) {
         char buf[160];
-        std::snprintf(buf, sizeof buf, "residual_too_high: %.2f px RMS after adjustment (bound %.2f px)", worst_rms, bound);
+        std::snprintf(buf, sizeof buf, "residual_too_high: %.2f px RMS after adjustment (bound %.2f px)", worst_rms, placement);
         worst_why = buf;
       }
     }
+    if (worst < 0 && o.local_refine) std::tie(worst, worst_why) = worst_after_local(est, active, r.reference, obs, size, o, bound, local);
     if (worst < 0) break;
     r.dropped[worst] = worst_why;
     active[worst] = false;
@@ -637,6 +748,13 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   for (auto& pr : r.pairs)
     for (const auto& ob : obs)
       if (ob.i == pr.i && ob.j == pr.j && active[ob.i] && active[ob.j]) pr.residual_px = pair_rms(ob, est);
+  r.residual_global_px = r.residual_px;
+  if (o.local_refine) {
+    r.local = local.warps;
+    r.residual_px = local.rms;
+    r.notes.push_back("local refinement: RMS " + std::to_string(local.rms_before) + " px under the global maps, " +
+                      std::to_string(local.rms) + " px with the per-frame fields");
+  }
   if (r.residual_px > bound) {
     r.failure = "residual_too_high: " + std::to_string(r.residual_px) + " px RMS (bound " + std::to_string(bound) + " px)";
     return r;
@@ -653,13 +771,12 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   // 6. Canvas and blending.
   t = Clock::now();
   double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  r.local.resize(n);
   for (int i = 0; i < n; ++i) {
     if (!active[i]) continue;
-    for (const cv::Vec3d& c : frame_corners(size)) {
-      const cv::Vec3d p = r.to_ref[i] * c;
-      x0 = std::min(x0, p[0] / p[2]); x1 = std::max(x1, p[0] / p[2]);
-      y0 = std::min(y0, p[1] / p[2]); y1 = std::max(y1, p[1] / p[2]);
-    }
+    const cv::Rect2d b = reference_bounds(r.to_ref[i], r.local[i], size);
+    x0 = std::min(x0, b.x); x1 = std::max(x1, b.x + b.width);
+    y0 = std::min(y0, b.y); y1 = std::max(y1, b.y + b.height);
   }
   if ((x1 - x0) * (y1 - y0) > o.max_canvas_factor * r.used_count() * double(size.area()) || x1 - x0 > 16384 || y1 - y0 > 16384) {
     r.failure = "canvas_blowup: the registered frames span " + std::to_string(int(x1 - x0)) + "x" + std::to_string(int(y1 - y0)) + " px";
@@ -681,7 +798,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   for (int i = 0; i < n; ++i) {
     if (!active[i]) continue;
     const cv::Matx33d H = r.canvas_from_ref * r.to_ref[i];
-    const cv::Rect roi = warped_bounds(H, size, canvas);
+    const cv::Rect roi = r.local[i].empty() ? warped_bounds(H, size, canvas) : local_bounds(H, r.local[i], size, canvas);
     if (roi.empty()) continue;
     const cv::Matx33d Hroi = translation(-roi.x, -roi.y) * H;
     // Gain-corrected frame (in linear light, back to sRGB 8-bit): a table per channel.
@@ -706,8 +823,15 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     }
     cv::Mat3b wimg;
     cv::Mat1f wdist;
-    cv::warpPerspective(corrected, wimg, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
-    cv::warpPerspective(dist, wdist, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    if (r.local[i].empty()) {
+      cv::warpPerspective(corrected, wimg, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+      cv::warpPerspective(dist, wdist, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    } else {
+      cv::Mat1f map_x, map_y;
+      local_warp_maps(H, r.local[i], roi, map_x, map_y);
+      cv::remap(corrected, wimg, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REFLECT);
+      cv::remap(dist, wdist, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    }
     if (mb) {
       cv::Mat1b wm = wdist > kInside;
       cv::Mat3s s16;

@@ -1,0 +1,63 @@
+#pragma once
+// Local refinement of the global method's layout. A laparoscope pivots about the trocar a few
+// centimetres behind its tip, close to the tissue: every frame of real footage has parallax, and no
+// rotation or homography per frame maps it onto the reference exactly (on endo.mp4 the best global
+// fit leaves 1.5-3 px). Dropping those frames is a failure too, so each frame gets a smooth
+// displacement field on a coarse grid of nodes over its own pixels, applied before its global map:
+//     frame -> reference:  x -> H_i(x + D_i(x)),   D_i bilinear between nodes.
+// All fields are solved together by Gauss-Newton over every pair's matches (the same observations
+// the bundle adjustment used), with a bending penalty (depth varies smoothly over tissue, so the
+// misfit parallax leaves is smooth too) and Huber weights (highlights and instruments move on their
+// own). The reference frame's field stays zero: it fixes the gauge.
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "mosaic_global.h"
+
+namespace envmap {
+
+// LocalWarp (a frame's displacement field) is declared in mosaic.h, beside the result that holds it.
+
+
+struct LocalRefineOptions {
+  // On endo.mp4's 8 frames, 9 x 7 nodes left three frames at 2.1-2.2 px (bound 2 at 1280 px
+  // wide); 13 x 10 placed all 8 at 1.6 px.
+  int nodes_x = 13, nodes_y = 10;
+  // Bending weight per node, relative to the frame's mean observations per node. On a smooth 4 px
+  // parallax field (the unit test) 2.0 leaves 0.35 px, 0.5 leaves 0.17, 0.1 leaves 0.065 and 0.01
+  // 0.03: 0.1 follows parallax while a node still needs several matches to bend on its own.
+  double bending = 0.1;
+  double damping = 1e-3;     // pulls nodes no match constrains towards zero
+  double huber_px = 1.0;
+  double outlier_px = 1e9;   // matches misfit by more than this are counted apart, not in the RMS
+  int iterations = 4;        // Gauss-Newton rounds, each re-weighting the Huber loss
+};
+
+struct LocalRefinement {
+  std::vector<LocalWarp> warps;    // per input frame (empty for inactive frames and the reference)
+  // Per frame, the RMS (frame px) of its matches within outlier_px after refinement (-1 if none),
+  // and the fraction of its matches beyond; the RMS under the global maps alone.
+  std::vector<double> frame_rms, frame_outliers;
+  std::vector<double> frame_rms_before;
+  double rms = 0, rms_before = 0;  // over all active observations within outlier_px
+};
+
+LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
+                               const std::vector<PairObservations>& obs, cv::Size size, const LocalRefineOptions& o);
+
+// The frame -> reference map of a frame with its field (the global map alone for an empty field).
+cv::Point2d map_to_reference(const cv::Matx33d& to_ref, const LocalWarp& w, const cv::Point2d& x);
+
+// Remap tables for cv::remap: for every pixel of `roi` in the canvas, the frame pixel that lands
+// there under canvas_from_frame(x + D(x)), or -1 where the field's inverse leaves the frame. The
+// inverse is the fixed point x = H^-1(c) - D(x): a contraction while the field's slope stays below 1,
+// which the plausibility check (implausible_warp) guarantees.
+void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat1f& map_x,
+                     cv::Mat1f& map_y);
+
+// "" if a field is plausible, else why not: displacement above `max_fraction` of the frame width,
+// or a slope that would fold the frame (|dD/dx| >= 0.5 between nodes).
+std::string implausible_warp(const LocalWarp& w, double max_fraction);
+
+}  // namespace envmap
