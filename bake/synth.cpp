@@ -6,13 +6,14 @@
 #include "error.h"
 #include "image.h"
 #include "synth.h"
+#include "synth_cavity.h"
 
 namespace fs = std::filesystem;
 
 namespace envmap {
 namespace {
 
-const char* kUsage = R"([--liver | --chessboard] [--out DIR] [options]
+const char* kUsage = R"([--cavity | --liver | --chessboard] [--out DIR] [options]
 
 Writes synthetic ground truth. Every output is a pure function of the options and --seed
 (whatever --threads is).
@@ -22,14 +23,16 @@ Writes synthetic ground truth. Every output is a pure function of the options an
                  DIR/frame_000.png ..., camera.json (the true camera), poses.json (K, each frame's
                  R, t and homography_to_ref, see bake/poses.h), panorama.exr (the cavity seen from
                  its centre, equirect, linear)
+  --cavity       a laparoscope sequence WITH PARALLAX (the study's main family): a scope pivoting
+                 about a trocar in a ray-traced 3D cavity (lumpy wall, three organs), see below
   --liver        DIR/liver.obj (closed two-lobed mesh, UVs, normals) and DIR/liver_albedo.png
   --chessboard   DIR/board_00.png ... (9x6 inner corners, 10 mm squares, same camera as the
                  sequence), camera.json (the truth) and views.json (each view's rvec, tvec)
   --panorama-only FILE   only the cavity panorama (see below)
 
 Common options:
-  --out DIR        output folder, created if missing (default ./synth, ./synth_chessboard
-                   or ./synth_liver)
+  --out DIR        output folder, created if missing (default ./synth, ./synth_cavity,
+                   ./synth_chessboard or ./synth_liver)
   --seed S         random seed (default 1)
   --threads T      worker threads, 0 = all (default 0); the output does not depend on it
 
@@ -56,6 +59,23 @@ Sequence options (see bake/synth.h for the cavity and why every homography is ex
   --panorama-only FILE   write only the cavity panorama (half-float EXR) to FILE, no frames
   Homographies map undistorted pixels of a frame to undistorted pixels of frame 0.
 
+--cavity options (see bake/synth_cavity.h and bake/README.md):
+  --frames N        1..40 (default 8): rows of a yaw sweep about the trocar, 9 frames a row,
+                    insertion 4.8-7.2 cm and roll changing every frame; ~70% consecutive overlap
+  --instruments N   grey metal shafts entering the view from their ports, 0..4 (default 0)
+  --noise SIGMA     Gaussian sensor noise on the 8-bit [0, 1] scale (default 0.01)
+  --blur PX         motion-blur length in pixels along the image motion (default 0)
+  --smoke X         haze, extinction per cm, 0..1 (default 0; 0.02 light, 0.1 dense)
+  --width W --height H   frame size (default 640x480); K scales with it
+  --cube-size N     truth cube face size (default 256)
+  Writes DIR/frame_000.png ..., depth_000.exr (camera z, m), direction_000.exr (unit direction
+  from the trocar, world), instruments_000.png and highlights_000.png (masks), camera.json,
+  poses.json (R, t; homography_to_ref = K R_0 R_i^T K^-1, exact only at infinity: the misfit of
+  the best rotation-only and general homographies per consecutive pair is in "consecutive"),
+  truth_lit/ and truth_unlit/ (the cavity without instruments seen from the environment point,
+  px.exr ... nz.exr, lit by a light there / its albedo), panorama.exr (truth_lit as equirect),
+  cavity.obj (wall + organs, normals, UVs) and cavity_albedo.png.
+
 --chessboard options:
   --views N         photos, 3..100 (default 14), varied tilts (up to 35 deg) and placements
   --noise SIGMA     Gaussian noise on the 8-bit [0, 1] scale (default 0.01)
@@ -73,9 +93,39 @@ void ensure_dir(const fs::path& dir) {
   if (ec || !fs::is_directory(dir)) throw Error(dir.string(), "cannot create output folder" + (ec ? ": " + ec.message() : ""));
 }
 
+int run_cavity(Args& a, uint32_t seed, int threads) {
+  CavityOptions c;
+  fs::path out = a.get("--out", "synth_cavity");
+  c.frames = int(a.get_int("--frames", c.frames, 1, 40));
+  c.instruments = int(a.get_int("--instruments", c.instruments, 0, 4));
+  c.noise = a.get_double("--noise", c.noise, 0.0, 0.5);
+  c.blur = a.get_double("--blur", c.blur, 0.0, 200.0);
+  c.smoke = a.get_double("--smoke", c.smoke, 0.0, 1.0);
+  c.width = int(a.get_int("--width", c.width, 64, 4096));
+  c.height = int(a.get_int("--height", c.height, 48, 4096));
+  c.cube_size = int(a.get_int("--cube-size", c.cube_size, 8, 4096));
+  c.seed = seed;
+  c.threads = threads;
+  a.finish();
+  CavitySequence s = make_cavity_sequence(c);  // any refusal comes before the output folder is made
+  ensure_dir(out);
+  write_cavity_sequence(out.string(), s);
+  double overlap = 0, misfit = 0;
+  for (const PairStats& p : s.consecutive) {
+    overlap += p.overlap / double(s.consecutive.size());
+    misfit = std::max(misfit, p.rotation_median);
+  }
+  std::cout << "wrote " << s.frames.size() << " cavity frames (" << c.width << "x" << c.height << ") with depth, direction and masks, "
+            << "poses.json, truth_lit/, truth_unlit/ (" << c.cube_size << " px faces) and cavity.obj to " << out.string();
+  if (!s.consecutive.empty())
+    std::cout << "; mean consecutive overlap " << std::lround(100 * overlap) << "%, largest median rotation-only misfit " << misfit << " px";
+  std::cout << "\n";
+  return 0;
+}
+
 int run_synth(Args& a) {
-  const bool liver = a.flag("--liver"), chessboard = a.flag("--chessboard");
-  if (liver && chessboard) throw Error("--liver", "give at most one of --liver and --chessboard");
+  const bool liver = a.flag("--liver"), chessboard = a.flag("--chessboard"), cavity = a.flag("--cavity");
+  if (int(liver) + int(chessboard) + int(cavity) > 1) throw Error("--liver", "give at most one of --cavity, --liver and --chessboard");
   const uint32_t seed = uint32_t(a.get_int("--seed", 1, 0, 4294967295LL));
   const int threads = thread_count(a);
   if (liver) {
@@ -91,6 +141,7 @@ int run_synth(Args& a) {
               << (out / "liver_albedo.png").string() << " (" << 3 * tile << "x" << 2 * tile << ")\n";
     return 0;
   }
+  if (cavity) return run_cavity(a, seed, threads);
   if (chessboard) {
     ChessboardOptions c;
     fs::path out = a.get("--out", "synth_chessboard");
@@ -144,8 +195,8 @@ int run_synth(Args& a) {
   return 0;
 }
 
-CommandRegistration reg{{"synth", "synthetic ground truth: liver mesh, laparoscope sequence, chessboards", kUsage,
-                         {"--liver", "--chessboard"}, run_synth}};
+CommandRegistration reg{{"synth", "synthetic ground truth: liver mesh, laparoscope sequences (rotation/plane, or a 3D cavity with parallax), chessboards", kUsage,
+                         {"--cavity", "--liver", "--chessboard"}, run_synth}};
 
 }  // namespace
 }  // namespace envmap

@@ -4,8 +4,8 @@
 
 #include <glm/geometric.hpp>
 
-#include "cubemap.h"
 #include "synth.h"
+#include "synth_mesh.h"
 #include "synth_noise.h"
 
 namespace envmap {
@@ -58,25 +58,7 @@ struct LiverShape {
     p.y *= 0.82f + 0.18f * std::tanh(p.y / 0.012f);  // visceral (lower) surface flatter
     return p;
   }
-
-  vec3 normal(const vec3& d) const {
-    vec3 a = std::abs(d.y) < 0.9f ? vec3(0, 1, 0) : vec3(1, 0, 0);
-    vec3 t1 = glm::normalize(glm::cross(d, a)), t2 = glm::cross(d, t1);
-    const float e = 2e-3f;
-    vec3 du = surface(glm::normalize(d + e * t1)) - surface(glm::normalize(d - e * t1));
-    vec3 dv = surface(glm::normalize(d + e * t2)) - surface(glm::normalize(d - e * t2));
-    vec3 n = glm::normalize(glm::cross(du, dv));
-    return glm::dot(n, d) < 0.0f ? -n : n;
-  }
 };
-
-// Cube coordinate of grid line i of n, exactly -1 and 1 at the ends, spread towards the face edges
-// (a cheap equal-angle warp that keeps w(+-1) = +-1 and w(-x) = -w(x) bit-exactly, so the
-// duplicated seam vertices of neighbouring faces get identical positions).
-float grid(float g) { return g * (1.0f - 0.215f * (1.0f - g * g)); }
-float grid_line(int i, int n) { return float(2 * i - n) / float(n); }
-
-constexpr int kGutter = 4;  // texels painted beyond each tile's edge, for bilinear filtering
 
 // Solid albedo texture of the liver at an (uncentred) surface point, linear RGB.
 vec3 liver_albedo_at(const vec3& p, uint32_t seed) {
@@ -100,33 +82,7 @@ vec3 liver_albedo_at(const vec3& p, uint32_t seed) {
 
 Mesh make_liver_mesh(uint32_t seed, int n) {
   LiverShape shape(seed);
-  Mesh m;
-  const int per_face = (n + 1) * (n + 1);
-  for (int f = 0; f < 6; ++f) {
-    int col = f % 3, row = f / 3;
-    for (int j = 0; j <= n; ++j)
-      for (int i = 0; i <= n; ++i) {
-        vec3 d = glm::normalize(cube_direction(f, grid(grid_line(i, n)), grid(grid_line(j, n))));
-        m.positions.push_back(shape.surface(d));
-        m.normals.push_back(shape.normal(d));
-        // Atlas tile (col, row) of a 3 x 2 layout; OBJ v grows upwards.
-        const float T = 1.0f, g = float(kGutter) / 320.0f;  // gutter as a fraction of a tile
-        float tu = g + (T - 2 * g) * float(i) / float(n), tv = g + (T - 2 * g) * float(j) / float(n);
-        m.uvs.push_back({(float(col) + tu) / 3.0f, 1.0f - (float(row) + tv) / 2.0f});
-      }
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        uint32_t a = uint32_t(f * per_face + j * (n + 1) + i), b = a + 1, c = a + uint32_t(n + 1), d = c + 1;
-        m.triangles.push_back({a, b, d});
-        m.triangles.push_back({a, d, c});
-      }
-    // Orient the face's triangles outwards (the face normal agrees with the centre-to-vertex ray).
-    size_t first = m.triangles.size() - size_t(2 * n * n), mid = first + size_t(n * n) + size_t(n);
-    const auto& t = m.triangles[mid];
-    vec3 fn = glm::cross(m.positions[t[1]] - m.positions[t[0]], m.positions[t[2]] - m.positions[t[0]]);
-    if (glm::dot(fn, m.positions[t[0]] - shape.centre) < 0.0f)
-      for (size_t k = first; k < m.triangles.size(); ++k) std::swap(m.triangles[k][1], m.triangles[k][2]);
-  }
+  Mesh m = synth::cube_sphere_mesh(n, [&](const vec3& d) { return shape.surface(d); }, shape.centre, synth::AtlasLayout{});
   // Centre the bounding box at the origin.
   vec3 lo(1e9f), hi(-1e9f);
   for (const auto& p : m.positions) { lo = glm::min(lo, p); hi = glm::max(hi, p); }
@@ -138,15 +94,11 @@ Mesh make_liver_mesh(uint32_t seed, int n) {
 Image make_liver_albedo(uint32_t seed, int tile, int threads) {
   LiverShape shape(seed);
   Image img(3 * tile, 2 * tile, 3);
-  const float g = float(kGutter) / 320.0f * float(tile);  // same fraction of a tile as the UVs
+  const synth::AtlasLayout layout;
   parallel_rows(img.height, threads, [&](int y) {
-    int row = y / tile;
     for (int x = 0; x < img.width; ++x) {
-      int col = x / tile, f = row * 3 + col;
-      // Texel centre -> cube coordinate, linear in the UVs exactly as the mesh interpolates them.
-      float gu = 2.0f * ((float(x - col * tile) + 0.5f) - g) / (float(tile) - 2.0f * g) - 1.0f;
-      float gv = 2.0f * ((float(y - row * tile) + 0.5f) - g) / (float(tile) - 2.0f * g) - 1.0f;
-      vec3 d = glm::normalize(cube_direction(f, grid(gu), grid(gv)));
+      vec3 d;
+      synth::atlas_texel_direction(layout, tile, x, y, d);
       img.set_rgb(x, y, liver_albedo_at(shape.surface(d), seed));
     }
   });

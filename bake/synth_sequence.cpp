@@ -12,6 +12,7 @@
 #include "json_reader.h"
 #include "synth.h"
 #include "synth_noise.h"
+#include "synth_tissue.h"
 
 namespace fs = std::filesystem;
 
@@ -69,54 +70,11 @@ Vec3d star_normal(const SequenceOptions& o, const Vec3d& d) {
   return n.dot(d) > 0 ? -n : n;
 }
 
-// Solid texture of the cavity wall: red tissue, yellowish fat, whitish fascia, vessels.
-vec3 cavity_albedo(const SequenceOptions& o, const vec3& p) {
-  const uint32_t s = o.seed * 131U;
-  auto fbm = [&](const vec3& q, uint32_t k, int oct) { return synth::fbm_rotated(q, s + k, oct); };
-  vec3 tissue(0.42f, 0.065f, 0.05f);
-  // Coarse mottling, then blotches and grain down to a few pixels (features for the registration).
-  auto mottle = [&](float scale, uint32_t k, float amp) { return std::exp(amp * fbm(p * scale, k, 2)); };
-  vec3 c = tissue * mottle(60.0f, 1U, 0.6f) * mottle(250.0f, 2U, 1.4f) * mottle(800.0f, 9U, 1.2f);
-  float fat = synth::smoothstep(0.22f, 0.4f, fbm(p * 22.0f, 3U, 3));
-  vec3 fat_c = vec3(0.72f, 0.52f, 0.20f) * mottle(500.0f, 4U, 0.8f);
-  // Fat is lobulated: thin reddish septa between its cells.
-  synth::Cells fc = synth::voronoi(p * 220.0f, s + 11U);
-  fat_c = glm::mix(fat_c, vec3(0.45f, 0.16f, 0.08f), 1.0f - synth::smoothstep(0.0f, 0.08f, fc.f2 - fc.f1));
-  c = glm::mix(c, fat_c, fat);
-  float fascia = synth::smoothstep(0.25f, 0.5f, fbm(vec3(p.x * 18.0f, p.y * 90.0f, p.z * 18.0f), 5U, 3));
-  c = glm::mix(c, vec3(0.70f, 0.60f, 0.55f), 0.7f * fascia);
-  // Vessels at three scales; the finer ones only in patches (capillary beds).
-  float big = synth::ridge_lines(p * 25.0f, s + 6U, 0.04f, true);
-  float mid = synth::ridge_lines(p * 90.0f, s + 7U, 0.05f, true);
-  float fine = synth::ridge_lines(p * 300.0f, s + 10U, 0.07f, true) * synth::smoothstep(-0.2f, 0.2f, fbm(p * 40.0f, 8U, 2));
-  c = glm::mix(c, vec3(0.16f, 0.015f, 0.02f), 0.9f * big);
-  c = glm::mix(c, vec3(0.20f, 0.03f, 0.06f), 0.75f * mid);
-  c = glm::mix(c, vec3(0.22f, 0.03f, 0.04f), 0.6f * fine);
-  // Small dark spots (vessel ends, pigment) with crisp edges: distinctive keypoints.
-  synth::Cells dots = synth::voronoi(p * 400.0f, s + 12U);
-  c = glm::mix(c, c * 0.35f, 1.0f - synth::smoothstep(0.12f, 0.2f, dots.f1));
-  c = tissue + float(o.contrast) * (c - tissue);
-  return glm::clamp(c, vec3(0.0f), vec3(1.0f));
-}
-
-// Wet, gently undulating surface (shading only: the geometry stays exact): the geometric normal
-// tilted by the gradients of a broad and a fine height field.
-vec3 bumped_normal(const SequenceOptions& o, const vec3& p, const vec3& n) {
-  auto height = [&](const vec3& q) {
-    return 3.0e-3f * synth::value_noise(q * 40.0f, o.seed * 17U + 8U) + 4e-4f * synth::fbm_rotated(q * 300.0f, o.seed * 17U + 9U, 2);
-  };
-  const float h = 5e-5f, h0 = height(p);
-  vec3 g(height(p + vec3(h, 0, 0)) - h0, height(p + vec3(0, h, 0)) - h0, height(p + vec3(0, 0, h)) - h0);
-  g /= h;
-  g -= glm::dot(g, n) * n;
-  return glm::normalize(n - g);
-}
-
 // Radiance towards a camera at `eye` from the surface point p with geometric normal n, lit by the
 // scope light at the eye (1/d^2, no cone: the beam is applied by the caller).
 vec3 surface_radiance(const SequenceOptions& o, const Vec3d& eye, const Vec3d& p, const Vec3d& n_geo) {
   vec3 pf = to_f(p);
-  vec3 n = bumped_normal(o, pf, to_f(n_geo));
+  vec3 n = synth::bumped_normal(o.seed, pf, to_f(n_geo));
   Vec3d to_eye = eye - p;
   double d2 = to_eye.dot(to_eye);
   Vec3d vd = to_eye / std::sqrt(d2);
@@ -125,7 +83,7 @@ vec3 surface_radiance(const SequenceOptions& o, const Vec3d& eye, const Vec3d& p
   // Blinn-Phong with the light at the eye: the half vector is the view vector.
   const float exponent = 600.0f, ks = 0.04f;
   float spec = float(o.highlights) * ks * (exponent + 2.0f) / (2.0f * float(kPi)) * std::pow(cos_n, exponent);
-  vec3 albedo = cavity_albedo(o, pf);
+  vec3 albedo = synth::cavity_albedo(o.seed, float(o.contrast), pf);
   return (albedo / float(kPi) + vec3(spec)) * cos_n * float(kLightIntensity / d2);
 }
 
@@ -260,27 +218,6 @@ vec3 frame_sample(const SequenceOptions& o, const Intrinsics& k, const Pose& pos
   return L * beam;
 }
 
-float noise_of(uint32_t seed, int frame, int x, int y, int c) {
-  uint32_t h1 = synth::hash4(x, y, frame * 4 + c, seed ^ 0xA5A5A5A5U), h2 = synth::hash_u32(h1 ^ 0x68E31DA4U);
-  return synth::gaussian(h1, h2);
-}
-
-// Motion blur: a box filter of length `len` px along unit image direction (dx, dy).
-Image blur_along(const Image& in, double len, double dx, double dy) {
-  Image out(in.width, in.height, 3);
-  int taps = std::max(2, int(std::ceil(len)) + 1);
-  for (int y = 0; y < in.height; ++y)
-    for (int x = 0; x < in.width; ++x) {
-      vec3 s(0.0f);
-      for (int i = 0; i < taps; ++i) {
-        double f = (double(i) / (taps - 1) - 0.5) * len;
-        s += in.bilinear_rgb(float(x + 0.5 + f * dx), float(y + 0.5 + f * dy));
-      }
-      out.set_rgb(x, y, s / float(taps));
-    }
-  return out;
-}
-
 void check_options(const SequenceOptions& o) {
   static const char* motions[] = {"pan", "rotate", "slide", "forward", "shake", "static"};
   if (std::find_if(std::begin(motions), std::end(motions), [&](const char* m) { return o.motion == m; }) == std::end(motions))
@@ -374,16 +311,9 @@ Sequence make_sequence(const SequenceOptions& o) {
           if (cv::norm(m) > 0.5) dxy = m / cv::norm(m);
         }
       }
-      img = blur_along(img, o.blur, dxy[0], dxy[1]);
+      img = synth::blur_along(img, o.blur, dxy[0], dxy[1]);
     }
-    // Exposure, then sensor noise on the 8-bit scale, clamped like a camera.
-    for (int y = 0; y < img.height; ++y)
-      for (int x = 0; x < img.width; ++x)
-        for (int c = 0; c < 3; ++c) {
-          float v = linear_to_srgb(img.at(x, y, c) * float(o.exposure));
-          if (o.noise > 0 && std::hypot(x - k.cx, y - k.cy) < rim + 0.5) v += float(o.noise) * noise_of(o.seed, i, x, y, c);
-          img.at(x, y, c) = srgb_to_linear(std::clamp(v, 0.0f, 1.0f));
-        }
+    synth::apply_sensor(img, k, rim, o.exposure, o.noise, o.seed, i);
     s.frames.push_back(std::move(img));
     FramePose fp;
     char name[32];
