@@ -1,4 +1,4 @@
-#include "ibl.h"
+#include "ibl_bake.h"
 
 #include <array>
 #include <cmath>
@@ -355,38 +355,45 @@ TEST(IblPrefilter, DeterministicAcrossThreads) {
 
 // ---------------------------------------------------------------- DFG
 
+// Both tables: the fast product rule (dfg_lut, the default) and the sampled reference.
+std::vector<std::pair<std::string, Image>> dfg_tables(int samples) {
+  return {{"fast", dfg_lut(128, 2)}, {"reference", dfg_lut_reference(128, samples, 2)}};
+}
+
 TEST(IblDfg, SmoothLimitIsSchlick) {
   // alpha -> 0: D is a delta at h = n, so v.h = n.v and G2 = 1: R = 1 - (1-n.v)^5, G = (1-n.v)^5.
-  Image lut = dfg_lut(128, 256, 2);
-  for (int i = 0; i < 128; i += 7) {
-    double nv = (i + 0.5) / 128, fc = std::pow(1.0 - nv, 5.0);
-    EXPECT_NEAR(lut.at(i, 0, 0), 1.0 - fc, 2e-3) << "n.v " << nv;
-    EXPECT_NEAR(lut.at(i, 0, 1), fc, 2e-3) << "n.v " << nv;
-  }
+  for (const auto& [name, lut] : dfg_tables(256))
+    for (int i = 0; i < 128; i += 7) {
+      double nv = (i + 0.5) / 128, fc = std::pow(1.0 - nv, 5.0);
+      EXPECT_NEAR(lut.at(i, 0, 0), 1.0 - fc, 2e-3) << name << " n.v " << nv;
+      EXPECT_NEAR(lut.at(i, 0, 1), fc, 2e-3) << name << " n.v " << nv;
+    }
 }
 
 TEST(IblDfg, EnergyBoundAndDeterminism) {
-  Image lut = dfg_lut(128, 256, 2);
-  // R + G is the directional albedo of the coat with F = 1: never above 1. With visible-normal
-  // sampling each sample's weight G2 / G1(v) is itself <= 1, so only float rounding is allowed.
-  for (int j = 0; j < 128; ++j)
+  for (const auto& [name, lut] : dfg_tables(256)) {
+    // R + G is the directional albedo of the coat with F = 1: never above 1. Each sample's (or
+    // node's) weight G2 / G1(v) is itself <= 1 and the weights sum to 1, so only rounding is allowed.
+    for (int j = 0; j < 128; ++j)
+      for (int i = 0; i < 128; ++i) {
+        ASSERT_GE(lut.at(i, j, 0), 0.0f) << name;
+        ASSERT_GE(lut.at(i, j, 1), 0.0f) << name;
+        ASSERT_LE(lut.at(i, j, 0) + lut.at(i, j, 1), 1.0f + 1e-6f) << name << " " << i << "," << j;
+      }
+    // A mirror keeps everything; the roughest row loses energy to masking and to rays leaving below
+    // the horizon at every view angle.
     for (int i = 0; i < 128; ++i) {
-      ASSERT_GE(lut.at(i, j, 0), 0.0f);
-      ASSERT_GE(lut.at(i, j, 1), 0.0f);
-      ASSERT_LE(lut.at(i, j, 0) + lut.at(i, j, 1), 1.0f + 1e-6f) << i << "," << j;
+      EXPECT_GT(lut.at(i, 0, 0) + lut.at(i, 0, 1), 0.999f) << name << " " << i;
+      EXPECT_LT(lut.at(i, 127, 0) + lut.at(i, 127, 1), lut.at(i, 0, 0) + lut.at(i, 0, 1) - 0.01f) << name << " " << i;
     }
-  // A mirror keeps everything; the roughest row loses energy to masking and to rays leaving below
-  // the horizon at every view angle.
-  for (int i = 0; i < 128; ++i) {
-    EXPECT_GT(lut.at(i, 0, 0) + lut.at(i, 0, 1), 0.999f) << i;
-    EXPECT_LT(lut.at(i, 127, 0) + lut.at(i, 127, 1), lut.at(i, 0, 0) + lut.at(i, 0, 1) - 0.01f) << i;
   }
-  EXPECT_EQ(lut.pixels, dfg_lut(128, 256, 1).pixels);
+  EXPECT_EQ(dfg_lut_reference(128, 256, 2).pixels, dfg_lut_reference(128, 256, 1).pixels);
+  EXPECT_EQ(dfg_lut(128, 2).pixels, dfg_lut(128, 1).pixels);
 }
 
 TEST(IblDfg, MatchesGridIntegration) {
   // An independent integration: a midpoint grid over (theta_l, phi_l) instead of GGX sampling.
-  Image lut = dfg_lut(128, 1024, 2);
+  const auto tables = dfg_tables(1024);
   const int pairs[][2] = {{10, 50}, {64, 64}, {120, 100}, {30, 127}, {90, 40}, {5, 90}};
   for (auto [i, j] : pairs) {
     const double nv = (i + 0.5) / 128, s = (j + 0.5) / 128;
@@ -407,9 +414,39 @@ TEST(IblDfg, MatchesGridIntegration) {
         b += fc * f * dw;
       }
     }
-    EXPECT_NEAR(lut.at(i, j, 0), a, 5e-3) << "n.v " << nv << " alpha " << alpha;
-    EXPECT_NEAR(lut.at(i, j, 1), b, 5e-3) << "n.v " << nv << " alpha " << alpha;
+    for (const auto& [name, lut] : tables) {
+      EXPECT_NEAR(lut.at(i, j, 0), a, 5e-3) << name << " n.v " << nv << " alpha " << alpha;
+      EXPECT_NEAR(lut.at(i, j, 1), b, 5e-3) << name << " n.v " << nv << " alpha " << alpha;
+    }
   }
+}
+
+TEST(IblDfg, FastIsAsAccurateAsTheSampledTable) {
+  // Against a converged reference (2^18 visible-normal Hammersley samples per entry: its own error
+  // is far below the 1024-sample table's, so the two errors below are each measured, not masked),
+  // on entries spread over the 128 x 128 table including its grazing column 0 (n.v = 0.004) and
+  // its mirror and roughest rows. The fast table must be no less accurate than the 1024-sample one
+  // (the table `bake ibl` wrote before), both in its worst entry and on average.
+  const Image fast = dfg_lut(128, 2), old = dfg_lut_reference(128, 1024, 2);
+  double fast_max = 0.0, old_max = 0.0, fast_sum = 0.0, old_sum = 0.0;
+  int n = 0;
+  for (int i : {0, 1, 3, 10, 32, 64, 100, 127})
+    for (int j : {0, 20, 50, 80, 100, 120, 127}) {
+      const float s = (j + 0.5f) / 128;
+      const glm::dvec2 ref = dfg_reference_entry((i + 0.5f) / 128, s * s, 1 << 18);
+      for (int c = 0; c < 2; ++c) {
+        const double ef = std::abs(fast.at(i, j, c) - ref[c]), eo = std::abs(old.at(i, j, c) - ref[c]);
+        fast_max = std::max(fast_max, ef);
+        old_max = std::max(old_max, eo);
+        fast_sum += ef;
+        old_sum += eo;
+        ++n;
+      }
+    }
+  std::cout << "DFG error against 2^18 samples: fast max " << fast_max << " mean " << fast_sum / n << "; 1024 samples max "
+            << old_max << " mean " << old_sum / n << "\n";
+  EXPECT_LE(fast_max, old_max);
+  EXPECT_LE(fast_sum, old_sum);
 }
 
 // ---------------------------------------------------------------- AO

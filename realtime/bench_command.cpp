@@ -39,7 +39,7 @@ int run_bench(Args& args) {
   if (culling != "on" && culling != "off") throw Error("--culling", "expected on or off, got '" + culling + "'");
   if (format != "rgba16f" && format != "rgba32f") throw Error("--format", "expected rgba16f or rgba32f, got '" + format + "'");
 
-  SceneData data = load_scene_data(load_scene(scene_file));
+  SceneData data = load_scene_data(load_scene(scene_file), mode == Mode::kIbl || mode == Mode::kIblNoAo);
   std::string missing = missing_ibl_data(data, mode);
   if (!missing.empty()) throw Error(scene_file, missing);
   HeadlessContext context;

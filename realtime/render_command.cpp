@@ -40,7 +40,7 @@ int run_render(Args& args) {
   require_writable_parent(out);
   if (!png.empty()) require_writable_parent(png);
 
-  SceneData data = load_scene_data(load_scene(scene_file));
+  SceneData data = load_scene_data(load_scene(scene_file), mode == Mode::kIbl || mode == Mode::kIblNoAo);
   refuse_overwriting_inputs(out, data.scene);
   if (!png.empty()) refuse_overwriting_inputs(png, data.scene);
   std::string missing = missing_ibl_data(data, mode);
@@ -62,7 +62,8 @@ CommandRegistration reg{{"render", "headless render of the scene's view (EGL): l
                          "SCENE.json --mode local|seed|ibl|ibl-noao --out IMAGE.exr [--png IMAGE.png] [--msaa N]\n"
                          "  Same view and resolution as rt-reference render, linear radiance, no tone mapping.\n"
                          "  --msaa N   multisample anti-aliasing samples (default 4, 0 = off)\n"
-                         "  ibl needs environment.ibl and mesh.ao from `bake ibl`; ibl-noao only environment.ibl.\n"
+                         "  ibl and ibl-noao read environment.ibl (and ibl mesh.ao) from `bake ibl`; a scene without them\n"
+                         "  gets them computed on load with bake ibl's defaults, cached in SCENE_DIR/.envmap-cache/.\n"
                          "  The shaders are built in; ENVMAP_SHADER_DIR=DIR reads DIR/*.vert|frag|glsl instead.",
                          {}, run_render}};
 

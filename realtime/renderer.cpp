@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <iostream>
 #include <map>
 #include <unordered_map>
 #include <utility>
@@ -12,6 +13,7 @@
 #include "brdf.h"
 #include "environment.h"
 #include "error.h"
+#include "ibl_cache.h"
 #include "json_reader.h"
 
 namespace fs = std::filesystem;
@@ -36,102 +38,30 @@ Mode parse_mode(const std::string& name) {
 // ---------------------------------------------------------------------------------------------
 // CPU-side data
 
-static std::string replace_all(std::string s, const std::string& from, const std::string& to) {
-  for (size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size())) s.replace(p, from.size(), to);
-  return s;
-}
-
-IblData load_ibl(const fs::path& dir) {
-  const fs::path json_file = dir / "ibl.json";
-  const std::string name = json_file.string();
-  std::error_code ec;
-  if (!fs::exists(json_file, ec)) throw Error(name, "no such file (an incomplete `bake ibl` output folder? run bake ibl again)");
-  nlohmann::json j = read_json_file(json_file);
-  if (!j.is_object()) throw Error(name, "expected a JSON object");
-  // Extra keys are the baker's own metadata: read only what the contract defines.
-  JsonObject o(j, name, "");
-  IblData ibl;
-  const auto& sh = o.array("sh9");
-  if (sh.size() != 9) o.fail("sh9", "expected 9 [r, g, b] coefficients, got " + std::to_string(sh.size()));
-  for (int i = 0; i < 9; ++i) {
-    if (!sh[i].is_array() || sh[i].size() != 3) o.fail("sh9", "coefficient " + std::to_string(i) + " is not [r, g, b]");
-    for (int c = 0; c < 3; ++c) {
-      if (!sh[i][c].is_number() || !std::isfinite(sh[i][c].get<double>())) o.fail("sh9", "coefficient " + std::to_string(i) + " is not a finite number");
-      ibl.sh9[i][c] = sh[i][c].get<float>();
-    }
-  }
-  const int levels = o.integer("levels", 1, 16);
-  const int face = o.integer("face_size", 1, 16384);
-  if ((face >> (levels - 1)) < 1) o.fail("levels", std::to_string(levels) + " levels do not fit a face of " + std::to_string(face) + " px");
-  const auto& alpha = o.array("alpha");
-  if (int(alpha.size()) != levels) o.fail("alpha", "expected " + std::to_string(levels) + " values (one per level)");
-  for (int i = 0; i < levels; ++i) {
-    double expect = levels == 1 ? 0.0 : std::pow(double(i) / (levels - 1), 2.0);
-    // The shader picks the level from alpha with this mapping, so another one would be misread.
-    if (!alpha[i].is_number() || std::abs(alpha[i].get<double>() - expect) > 1e-4)
-      o.fail("alpha", "level " + std::to_string(i) + " must have alpha (i / (L-1))^2 = " + std::to_string(expect));
-  }
-  const std::string pattern = o.string("prefiltered");
-  if (pattern.find("{level}") == std::string::npos || pattern.find("{face}") == std::string::npos)
-    o.fail("prefiltered", "expected a pattern with {level} and {face}, got '" + pattern + "'");
-  for (int i = 0; i < levels; ++i) {
-    CubeMap level;
-    level.size = face >> i;
-    for (int f = 0; f < 6; ++f) {
-      fs::path p = dir / replace_all(replace_all(pattern, "{level}", std::to_string(i)), "{face}", kFaceNames[f]);
-      Image img = read_image(p, {true, 3});
-      if (img.width != level.size || img.height != level.size)
-        throw Error(p.string(), "prefiltered face is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", level " +
-                                    std::to_string(i) + " needs " + std::to_string(level.size) + "x" + std::to_string(level.size));
-      for (float v : img.pixels)
-        if (!std::isfinite(v) || v < 0.0f) throw Error(p.string(), "prefiltered face holds a negative or non-finite value");
-      level.faces[f] = std::move(img);
-    }
-    ibl.prefiltered.push_back(std::move(level));
-  }
-  fs::path dfg_file = dir / o.string("dfg");
-  ibl.dfg = read_image(dfg_file, {true, 3});
-  if (ibl.dfg.width < 2 || ibl.dfg.height < 2) throw Error(dfg_file.string(), "DFG table is smaller than 2x2");
-  for (float v : ibl.dfg.pixels)
-    if (!std::isfinite(v) || v < -1e-3f || v > 1.5f) throw Error(dfg_file.string(), "DFG table value outside [0, 1]");
-  return ibl;
-}
-
-std::vector<float> load_vertex_ao(const fs::path& file, const fs::path& obj, size_t vertex_count) {
-  const std::string name = file.string();
-  nlohmann::json j = read_json_file(file);
-  if (!j.is_object()) throw Error(name, "expected a JSON object");
-  JsonObject o(j, name, "");
-  if (o.has("obj") && o.string("obj") != obj.filename().string())
-    o.fail("obj", "was baked for " + o.string("obj") + ", but the scene's mesh is " + obj.filename().string());
-  const int n = o.integer("vertex_count", 0, 1 << 30);
-  const auto& ao = o.array("ao");
-  if (size_t(n) != vertex_count || ao.size() != vertex_count)
-    o.fail("ao", "has " + std::to_string(ao.size()) + " values for " + std::to_string(n) + " vertices, but " + obj.filename().string() +
-                     " has " + std::to_string(vertex_count) + " (bake ibl again for this mesh)");
-  std::vector<float> out(vertex_count);
-  for (size_t i = 0; i < vertex_count; ++i) {
-    if (!ao[i].is_number()) o.fail("ao", "value " + std::to_string(i) + " is not a number");
-    double v = ao[i].get<double>();
-    if (!(v >= 0.0 && v <= 1.0)) o.fail("ao", "value " + std::to_string(i) + " is outside [0, 1]");
-    out[i] = float(v);
-  }
-  return out;
-}
-
-SceneData load_scene_data(const Scene& scene) {
+SceneData load_scene_data(const Scene& scene, bool with_ibl) {
   SceneData d;
   d.scene = scene;
   d.mesh = load_obj(scene.mesh.obj);
+  const bool compute_ao = with_ibl && scene.mesh.ao.empty();
+  Mesh obj_mesh;
+  if (compute_ao) obj_mesh = d.mesh;  // AO is computed on the OBJ as stored, as `bake ibl --mesh` does
   transform_mesh(d.mesh, scene.mesh.transform());
   if (!scene.material.base_texture.empty()) {
     d.base_texture = read_image(scene.material.base_texture, {true, 3});
     if (d.mesh.uvs.empty())
       throw Error(scene.mesh.obj.string(), "has no texture coordinates, but the material has a base_texture");
   }
-  d.environment = load_environment(scene.environment);
+  // Loaded once at intensity 1 (the IBL data's frame), then scaled for the background and seed mode.
+  EnvironmentDesc unit = scene.environment;
+  unit.intensity = 1.0f;
+  d.environment = load_environment(unit);
   if (!scene.environment.ibl.empty()) d.ibl = load_ibl(scene.environment.ibl);
+  else if (with_ibl) d.ibl = scene_ibl(scene, d.environment, std::cerr);
+  if (scene.environment.intensity != 1.0f)
+    for (auto& f : d.environment.faces)
+      for (float& v : f.pixels) v *= scene.environment.intensity;
   if (!scene.mesh.ao.empty()) d.ao = load_vertex_ao(scene.mesh.ao, scene.mesh.obj, d.mesh.vertex_count());
+  else if (compute_ao) d.ao = scene_vertex_ao(scene, obj_mesh, std::cerr);
   glm::vec3 &lo = d.bounds_lo, &hi = d.bounds_hi;
   lo = glm::vec3(1e30f);
   hi = glm::vec3(-1e30f);

@@ -13,6 +13,7 @@
 
 #include "cubemap.h"
 #include "gpu_resources.h"
+#include "ibl_bake.h"
 #include "image.h"
 #include "mesh.h"
 #include "scene.h"
@@ -24,23 +25,13 @@ constexpr std::array<Mode, 4> kModes = {Mode::kLocal, Mode::kSeed, Mode::kIbl, M
 const char* to_string(Mode m);
 Mode parse_mode(const std::string& name);  // throws Error("--mode", ...)
 
-// `bake ibl` output (ibl.json and the files it names), checked against the brief's contract.
-struct IblData {
-  std::array<glm::vec3, 9> sh9{};   // irradiance polynomial, environment frame, intensity 1
-  std::vector<CubeMap> prefiltered;  // level i: face size face_size >> i, GGX alpha (i / (L-1))^2
-  Image dfg;                         // 128 x 128, R = scale, G = bias (only RG is used)
-};
-IblData load_ibl(const std::filesystem::path& dir);
-// Per-vertex AO written by `bake ibl --mesh` (values in [0, 1], core load_obj vertex order).
-std::vector<float> load_vertex_ao(const std::filesystem::path& file, const std::filesystem::path& obj, size_t vertex_count);
-
 struct SceneData {
   Scene scene;
   Mesh mesh;                     // world space: scene.mesh.transform() applied
   Image base_texture;            // linear RGB; empty when the material has a base_color
   CubeMap environment;           // intensity applied (core load_environment)
-  std::optional<IblData> ibl;    // when scene.environment.ibl is set
-  std::vector<float> ao;         // when scene.mesh.ao is set
+  std::optional<IblData> ibl;    // scene.environment.ibl, or computed on load (with_ibl)
+  std::vector<float> ao;         // scene.mesh.ao, or computed on load (with_ibl)
   glm::vec3 bounds_lo{0.0f}, bounds_hi{0.0f};  // the mesh's world box (the deferred pass's scissor)
   glm::vec3 bounds_center{0.0f};
   float bounds_radius = 0.0f;
@@ -52,8 +43,10 @@ struct SceneData {
 // triangles with two equal corners, which draw nothing, are left out. Assumes the surface does not
 // cross itself.
 int closed_winding(const Mesh& mesh);
-// Loads everything the scene names. The IBL folder and AO file are read when the scene has them.
-SceneData load_scene_data(const Scene& scene);
+// Loads everything the scene names. The IBL folder and AO file are read when the scene has them;
+// with_ibl computes (or takes from the cache beside the scene, core/ibl_cache.h) what it lacks, so
+// every mode works on any environment. Without with_ibl the ibl modes need the scene's own.
+SceneData load_scene_data(const Scene& scene, bool with_ibl = false);
 // The one-line error for ibl modes without their data (nullptr-free: returns "" when all is there).
 std::string missing_ibl_data(const SceneData& data, Mode mode);
 

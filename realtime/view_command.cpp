@@ -125,7 +125,7 @@ int run_view(Args& args) {
     require_writable_parent(screenshot);
   }
 
-  SceneData data = load_scene_data(load_scene(scene_file));
+  SceneData data = load_scene_data(load_scene(scene_file), true);  // any mode, switchable at run time
   ViewState s;
   s.data = &data;
   s.background = data.scene.background;
