@@ -170,13 +170,34 @@ std::vector<CubeMap> prefilter_ggx(const CubeMap& cube, const PrefilterOptions& 
   const int max_lod = int(src.size()) - 1;
   const double texel_sr = 4.0 * M_PI / (6.0 * cube.size * cube.size);
 
-  auto sample_lod = [&](const glm::vec3& d, float lod) {
-    lod = std::clamp(lod, 0.0f, float(max_lod));
-    int l0 = int(lod);
-    float t = lod - l0;
-    glm::vec3 c = src[l0].sample(d);
-    if (t > 0.0f && l0 < max_lod) c = c * (1.0f - t) + src[l0 + 1].sample(d) * t;
-    return c;
+  // CubeMap::sample on two adjacent mips at once: the face and (u, v) are found once per direction,
+  // then each mip is read bilinearly in place (the same arithmetic, without the per-call overhead
+  // that dominated the prefilter).
+  auto bilinear = [](const Image& img, float fx, float fy, float* c) {
+    const int w = img.width;
+    fx = std::clamp(fx - 0.5f, 0.0f, float(w - 1));
+    fy = std::clamp(fy - 0.5f, 0.0f, float(w - 1));
+    const int x0 = int(fx), y0 = int(fy), x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, w - 1);
+    const float tx = fx - x0, ty = fy - y0;
+    const float *p00 = &img.pixels[(size_t(y0) * w + x0) * 3], *p10 = &img.pixels[(size_t(y0) * w + x1) * 3];
+    const float *p01 = &img.pixels[(size_t(y1) * w + x0) * 3], *p11 = &img.pixels[(size_t(y1) * w + x1) * 3];
+    for (int k = 0; k < 3; ++k) {
+      const float a = p00[k] * (1 - tx) + p10[k] * tx, b = p01[k] * (1 - tx) + p11[k] * tx;
+      c[k] = a * (1 - ty) + b * ty;
+    }
+  };
+  auto sample_lod = [&](const glm::vec3& d, int l0, float t) {
+    int face;
+    float u, v;
+    cube_face_uv(d, face, u, v);
+    float c[3], e[3];
+    const float su = (u + 1.0f) * 0.5f, sv = (v + 1.0f) * 0.5f;
+    bilinear(src[l0].faces[face], su * src[l0].size, sv * src[l0].size, c);
+    if (t > 0.0f) {
+      bilinear(src[l0 + 1].faces[face], su * src[l0 + 1].size, sv * src[l0 + 1].size, e);
+      for (int k = 0; k < 3; ++k) c[k] = c[k] * (1.0f - t) + e[k] * t;
+    }
+    return glm::vec3(c[0], c[1], c[2]);
   };
 
   std::vector<CubeMap> out{cube};
@@ -184,7 +205,7 @@ std::vector<CubeMap> prefilter_ggx(const CubeMap& cube, const PrefilterOptions& 
     const float alpha = float(prefilter_alpha(level, levels));
     const int n = cube.size >> level;
     // With n = v = r the samples are the same in every texel's frame: precompute them.
-    struct Sample { glm::vec3 l; float weight, lod; };
+    struct Sample { glm::vec3 l; float weight; int l0; float t; };
     std::vector<Sample> samples;
     for (int k = 0; k < options.samples; ++k) {
       float u1, u2;
@@ -195,11 +216,12 @@ std::vector<CubeMap> prefilter_ggx(const CubeMap& cube, const PrefilterOptions& 
       double pdf = ggx_d(h.z, alpha) / 4.0;  // pdf of l = D (n.h) / (4 v.h), and v.h = n.h here
       double sample_sr = 1.0 / (options.samples * pdf);
       // No +1 bias: against brute force it blurs 3x more error in than the noise it removes.
-      float lod = float(std::max(0.0, 0.5 * std::log2(sample_sr / texel_sr)));
-      samples.push_back({l, l.z, lod});
+      float lod = std::clamp(float(std::max(0.0, 0.5 * std::log2(sample_sr / texel_sr))), 0.0f, float(max_lod));
+      const int l0 = std::min(int(lod), max_lod);
+      samples.push_back({l, l.z, l0, l0 < max_lod ? lod - l0 : 0.0f});
     }
     // Too few samples can all fall below the horizon: keep at least the mirror direction.
-    if (samples.empty()) samples.push_back({glm::vec3(0.0f, 0.0f, 1.0f), 1.0f, 0.0f});
+    if (samples.empty()) samples.push_back({glm::vec3(0.0f, 0.0f, 1.0f), 1.0f, 0, 0.0f});
     double total = 0.0;
     for (const auto& s : samples) total += s.weight;
     CubeMap dst;
@@ -212,7 +234,7 @@ std::vector<CubeMap> prefilter_ggx(const CubeMap& cube, const PrefilterOptions& 
         frame(nn, t, b);
         glm::dvec3 sum(0.0);
         for (const auto& s : samples)
-          sum += glm::dvec3(sample_lod(t * s.l.x + b * s.l.y + nn * s.l.z, s.lod)) * double(s.weight);
+          sum += glm::dvec3(sample_lod(t * s.l.x + b * s.l.y + nn * s.l.z, s.l0, s.t)) * double(s.weight);
         dst.faces[f].set_rgb(x, y, glm::vec3(sum / total));
       }
     });
