@@ -16,6 +16,7 @@
 
 #include "brdf.h"
 #include "cli.h"
+#include "ibl_cache.h"
 #include "json_reader.h"
 
 namespace fs = std::filesystem;
@@ -597,4 +598,126 @@ TEST(IblCommand, BadInputIsOneLine) {
   expect_error({"ibl", (dir / "ok").string(), "--out", (dir / "out").string(), "--mesh", (dir / "points.obj").string()}, "points.obj");
   expect_error({"ibl", (dir / "ok").string(), "--out", (dir / "out").string(), "--samples", "0"}, "--samples");
   fs::remove_all(dir);
+}
+
+// ---------------------------------------------------------------- computed on load (core/ibl_cache.h)
+
+namespace {
+
+// A scene whose environment is the cube folder dir/cube (the scene file itself is not read here).
+Scene cube_scene(const fs::path& dir) {
+  Scene s;
+  s.file = dir / "scene.json";
+  s.environment.kind = EnvironmentKind::kCube;
+  s.environment.path = dir / "cube";
+  return s;
+}
+
+bool same_ibl(const IblData& a, const IblData& b) { return hash_ibl_data(a) == hash_ibl_data(b); }
+
+}  // namespace
+
+TEST(IblOnLoad, EqualsTheBakeIblOutput) {
+  // The same maths and defaults as `bake ibl`: SH9 and the DFG table bit for bit (bake ibl writes
+  // the DFG in 32-bit floats and SH9 as the floats' decimal expansion), the prefiltered levels
+  // within half-float rounding (bake ibl writes halves: relative error <= 2^-11).
+  fs::path dir = temp_dir("onload_bake");
+  save_cubemap(dir / "cube", make_cube(32, bright_sky), false);
+  ASSERT_EQ(run_bake({"ibl", (dir / "cube").string(), "--out", (dir / "baked").string(), "--threads", "2"}), 0);
+  const IblData baked = load_ibl(dir / "baked");
+  std::ostringstream log;
+  const IblData onload = scene_ibl(cube_scene(dir), load_cubemap(dir / "cube"), log);
+  EXPECT_NE(log.str().find("computed"), std::string::npos) << log.str();
+  EXPECT_EQ(onload.sh9, baked.sh9);
+  EXPECT_EQ(onload.dfg.pixels, baked.dfg.pixels);
+  ASSERT_EQ(onload.prefiltered.size(), baked.prefiltered.size());
+  double worst = 0.0;
+  for (size_t l = 0; l < baked.prefiltered.size(); ++l)
+    for (int f = 0; f < 6; ++f) {
+      const auto &a = onload.prefiltered[l].faces[f].pixels, &b = baked.prefiltered[l].faces[f].pixels;
+      ASSERT_EQ(a.size(), b.size());
+      for (size_t k = 0; k < a.size(); ++k) worst = std::max(worst, std::abs(double(a[k]) - b[k]) / std::max(1e-6, double(a[k])));
+    }
+  EXPECT_LE(worst, std::ldexp(1.0, -11)) << "prefiltered texels differ by more than half-float rounding";
+}
+
+TEST(IblOnLoad, CacheIsReusedAndFollowsTheEnvironment) {
+  fs::path dir = temp_dir("onload_cache");
+  CubeMap cube = make_cube(32, smooth_sky);
+  const Scene scene = cube_scene(dir);
+  std::ostringstream first, second, third;
+  const IblData a = scene_ibl(scene, cube, first);
+  EXPECT_NE(first.str().find("computed"), std::string::npos) << first.str();
+  const fs::path entry = ibl_cache_dir(scene) / ("ibl-" + ibl_cache_key(cube, on_load_ibl_settings(cube.size)));
+  ASSERT_TRUE(fs::exists(entry / "ibl.json")) << entry;
+  EXPECT_TRUE(fs::exists(ibl_cache_dir(scene) / ".gitignore"));
+  // Served from the cache: nothing computed, nothing said, the same data.
+  const IblData b = scene_ibl(scene, cube, second);
+  EXPECT_EQ(second.str(), "");
+  EXPECT_TRUE(same_ibl(a, b));
+  // One texel changed: another key, computed again, and the data moves with it.
+  cube.faces[kPY].set_rgb(3, 4, glm::vec3(50.0f));
+  const IblData c = scene_ibl(scene, cube, third);
+  EXPECT_NE(third.str().find("computed"), std::string::npos) << third.str();
+  EXPECT_FALSE(same_ibl(a, c));
+  EXPECT_NE(ibl_cache_key(cube, on_load_ibl_settings(cube.size)), entry.filename().string().substr(4));
+  EXPECT_TRUE(same_ibl(c, compute_ibl(cube, on_load_ibl_settings(cube.size))));
+}
+
+TEST(IblOnLoad, BrokenEntryIsRebuiltNeverServed) {
+  fs::path dir = temp_dir("onload_broken");
+  const CubeMap cube = make_cube(32, smooth_sky);
+  const Scene scene = cube_scene(dir);
+  std::ostringstream log0;
+  const IblData good = scene_ibl(scene, cube, log0);
+  const fs::path entry = ibl_cache_dir(scene) / ("ibl-" + ibl_cache_key(cube, on_load_ibl_settings(cube.size)));
+  const std::vector<std::pair<std::string, std::function<void()>>> breakages = {
+      {"truncated face", [&] { fs::resize_file(entry / "prefiltered_1_px.exr", 100); }},
+      {"valid file, other values", [&] { write_image(entry / "prefiltered_2_nz.exr", Image(8, 8, 3, 0.25f)); }},
+      {"ibl.json not JSON", [&] { std::ofstream(entry / "ibl.json") << "{ not json"; }},
+      {"ibl.json of another key", [&] {
+         nlohmann::json j = read_json_file(entry / "ibl.json");
+         j["cache_key"] = "0000000000000000";
+         write_json_file(entry / "ibl.json", j);
+       }},
+      {"dfg missing", [&] { fs::remove(entry / "dfg.exr"); }},
+  };
+  for (const auto& [name, breakage] : breakages) {
+    breakage();
+    std::ostringstream log, after;
+    const IblData got = scene_ibl(scene, cube, log);
+    EXPECT_NE(log.str().find("ignoring a broken entry"), std::string::npos) << name << ": " << log.str();
+    EXPECT_TRUE(same_ibl(got, good)) << name;
+    // Rebuilt in place: the next load is served quietly.
+    EXPECT_TRUE(same_ibl(scene_ibl(scene, cube, after), good)) << name;
+    EXPECT_EQ(after.str(), "") << name;
+  }
+}
+
+TEST(IblOnLoad, UnwritableFolderComputesInMemoryAndSaysSoOnce) {
+  // A file where the cache folder would go: no folder can be made there, even for root.
+  fs::path dir = temp_dir("onload_readonly");
+  const CubeMap cube = make_cube(16, smooth_sky);
+  const Scene scene = cube_scene(dir);
+  std::ofstream(ibl_cache_dir(scene)) << "in the way";
+  std::ostringstream log;
+  const IblData a = scene_ibl(scene, cube, log);
+  const IblData b = scene_ibl(scene, cube, log);
+  EXPECT_TRUE(same_ibl(a, compute_ibl(cube, on_load_ibl_settings(cube.size))));
+  EXPECT_TRUE(same_ibl(a, b));
+  const std::string text = log.str();
+  size_t count = 0;
+  for (size_t p = text.find("not writable"); p != std::string::npos; p = text.find("not writable", p + 1)) ++count;
+  EXPECT_EQ(count, 1u) << text;
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << text;
+}
+
+TEST(IblOnLoad, SmallConstantEnvironmentIsRaisedTo16Px) {
+  const IblSettings s = on_load_ibl_settings(8);
+  EXPECT_EQ(s.face, 16);
+  EXPECT_EQ(on_load_ibl_settings(512).face, 256);
+  const IblData d = compute_ibl(constant_cubemap(glm::vec3(0.5f), 8), s);
+  EXPECT_NEAR(d.sh9[0].r, 0.5f * kPi, 1e-4f);
+  for (const CubeMap& level : d.prefiltered)
+    for (float v : level.faces[kNY].pixels) ASSERT_NEAR(v, 0.5f, 1e-3f);
 }

@@ -37,11 +37,15 @@ TEST(RenderCommand, BadInputIsOneLineAndWritesNothing) {
   fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 8));
   fs::path exr = dir / "out.exr";
   std::string out, err;
-  // ibl without `bake ibl` data.
+  // ibl data that the scene names but that is not there.
+  spec.environment = R"({"constant": [0.3, 0.3, 0.3], "ibl": "no_such_folder"})";
+  write_text(scene, scene_text(spec));
   EXPECT_EQ(run_realtime("render " + scene.string() + " --mode ibl --out " + exr.string(), out, err), 1);
   EXPECT_EQ(one_line(err), 1) << err;
-  EXPECT_NE(err.find(scene.string()), std::string::npos) << err;
-  EXPECT_NE(err.find("bake ibl"), std::string::npos) << err;
+  EXPECT_NE(err.find("no_such_folder"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(exr));
+  spec.environment = R"({"constant": [0.3, 0.3, 0.3]})";
+  write_text(scene, scene_text(spec));
   // Unknown mode, wrong extension.
   EXPECT_EQ(run_realtime("render " + scene.string() + " --mode phong --out " + exr.string(), out, err), 1);
   EXPECT_NE(err.find("--mode"), std::string::npos) << err;
@@ -96,6 +100,38 @@ TEST(BenchCommand, PrintsOneJsonLine) {
   EXPECT_GT(j["mean_ms"].get<double>(), 0.0);
   EXPECT_GE(j["p95_ms"].get<double>(), j["mean_ms"].get<double>() * 0.5);
   EXPECT_FALSE(j["gl_renderer"].get<std::string>().empty());
+}
+
+// The default scene on a fresh clone: no `bake ibl` folder, no AO file. Every mode renders; the ibl
+// data is computed on the first load, cached beside the scene, and served from there afterwards.
+TEST(RenderCommand, DefaultSceneRendersEveryModeWithoutABake) {
+  fs::path dir = fresh_dir("cmd_default");
+  for (const auto& e : fs::directory_iterator(fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "liver"))
+    if (e.is_regular_file()) fs::copy(e.path(), dir / e.path().filename());  // a copy: the clone stays as it is
+  const fs::path scene = dir / "scene.json";
+  ASSERT_FALSE(fs::exists(dir / ".envmap-cache"));
+  std::string out, err;
+  for (const char* mode : {"ibl", "ibl-noao", "seed", "local"}) {
+    const fs::path exr = dir / (std::string(mode) + ".exr");
+    ASSERT_EQ(run_realtime("render " + scene.string() + " --mode " + mode + " --msaa 0 --out " + exr.string(), out, err), 0) << mode << ": " << err;
+    if (std::string(mode) == "ibl") {
+      EXPECT_NE(err.find("environment has no ibl: computed"), std::string::npos) << err;
+      EXPECT_NE(err.find("mesh has no ao: computed"), std::string::npos) << err;
+    } else {
+      EXPECT_EQ(err.find("computed"), std::string::npos) << mode << " recomputed: " << err;
+    }
+    Image img = read_image(exr);
+    EXPECT_EQ(img.width, 512) << mode;
+  }
+  EXPECT_TRUE(fs::exists(dir / ".envmap-cache" / ".gitignore"));
+  // The ibl image differs from ibl-noao only by the (computed) AO: darker on average, not equal.
+  const Image ibl = read_image(dir / "ibl.exr"), noao = read_image(dir / "ibl-noao.exr");
+  double sum_ibl = 0.0, sum_noao = 0.0;
+  for (size_t k = 0; k < ibl.pixels.size(); ++k) {
+    sum_ibl += ibl.pixels[k];
+    sum_noao += noao.pixels[k];
+  }
+  EXPECT_LT(sum_ibl, sum_noao);
 }
 
 // Through a real window: GLFW under a virtual X server.
