@@ -34,6 +34,7 @@ int run_render(Args& args) {
   const fs::path out = args.require("--out");
   const std::string png = args.get("--png", "");
   const int msaa = int(args.get_int("--msaa", 4, 0, 16));
+  const bool multiscatter = args.flag("--multiscatter");
   args.finish();
   if (out.extension() != ".exr") throw Error(out.string(), "--out must be a .exr file (linear radiance)");
   if (!png.empty() && fs::path(png).extension() != ".png") throw Error(png, "--png must be a .png file");
@@ -46,7 +47,7 @@ int run_render(Args& args) {
   std::string missing = missing_ibl_data(data, mode);
   if (!missing.empty()) throw Error(scene_file.string(), missing);
   HeadlessContext context;
-  Image rgba = render_image(data, mode, msaa);
+  Image rgba = render_image(data, mode, msaa, multiscatter);
   check_rendered_image(rgba, out.string());
   Image rgb(rgba.width, rgba.height, 3);
   for (int y = 0; y < rgb.height; ++y)
@@ -59,13 +60,15 @@ int run_render(Args& args) {
 }
 
 CommandRegistration reg{{"render", "headless render of the scene's view (EGL): linear EXR, optional sRGB PNG",
-                         "SCENE.json --mode local|seed|ibl|ibl-noao --out IMAGE.exr [--png IMAGE.png] [--msaa N]\n"
+                         "SCENE.json --mode local|seed|ibl|ibl-noao --out IMAGE.exr [--png IMAGE.png] [--msaa N] [--multiscatter]\n"
                          "  Same view and resolution as rt-reference render, linear radiance, no tone mapping.\n"
                          "  --msaa N   multisample anti-aliasing samples (default 4, 0 = off)\n"
+                         "  --multiscatter  ibl modes: multiscatter energy compensation of the environment specular\n"
+                         "             (off by default: the path-traced reference's BSDF is single-scattering)\n"
                          "  ibl and ibl-noao read environment.ibl (and ibl mesh.ao) from `bake ibl`; a scene without them\n"
                          "  gets them computed on load with bake ibl's defaults, cached in SCENE_DIR/.envmap-cache/.\n"
                          "  The shaders are built in; ENVMAP_SHADER_DIR=DIR reads DIR/*.vert|frag|glsl instead.",
-                         {}, run_render}};
+                         {"--multiscatter"}, run_render}};
 
 }  // namespace
 }  // namespace envmap

@@ -345,6 +345,7 @@ void Renderer::set_ibl(Program& p, Mode mode, const Camera& camera) {
   p.set("u_f90", std::clamp(50.0f * f0, 0.0f, 1.0f));
   p.set("u_coat_transmission", coat_diffuse_transmission(eta));
   p.set("u_use_ao", mode == Mode::kIbl ? 1 : 0);
+  p.set("u_multiscatter", multiscatter_ ? 1 : 0);
 }
 
 GLuint Renderer::deferrable_depth() const {
@@ -578,8 +579,9 @@ void check_rendered_image(const Image& image, const std::string& where) {
   if (!nonzero) throw Error(where, "rendered image is black everywhere (not written): the renderer drew nothing");
 }
 
-Image render_image(const SceneData& data, Mode mode, int msaa) {
+Image render_image(const SceneData& data, Mode mode, int msaa, bool multiscatter) {
   Renderer renderer(data);
+  renderer.set_multiscatter(multiscatter);
   renderer.prepare(mode);
   if (msaa > 0) {
     GLint max_samples = 0;

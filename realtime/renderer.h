@@ -89,6 +89,9 @@ class Renderer {
   // draw: only front faces can show there, but for a back face that won a depth tie along a
   // silhouette); false draws both sides always (the test that compares the two, the bench's A/B).
   void set_culling(bool on) { culling_ = on; }
+  // Multiscatter energy compensation of the ibl modes' environment specular (shaders/ibl.glsl); off by
+  // default, since the path-traced reference's BSDF is single-scattering.
+  void set_multiscatter(bool on) { multiscatter_ = on; }
   bool last_draw_culled() const { return last_culled_; }
 
  private:
@@ -115,6 +118,7 @@ class Renderer {
   GLuint triangle_buffer_ = 0, triangle_texture_ = 0;
   bool deferred_ = true, deferred_possible_ = true, last_deferred_ = false;
   bool culling_ = true, last_culled_ = false;
+  bool multiscatter_ = false;
   GLuint empty_vao_ = 0, dome_vao_ = 0, dome_vbo_ = 0;
   GLuint level0_sampler_ = 0;  // bilinear, no mip levels: the background when it is magnified
   GLsizei dome_vertices_ = 0;
@@ -122,7 +126,7 @@ class Renderer {
 
 // Renders the scene's view (its camera and resolution) headlessly into a float framebuffer with
 // `msaa` samples (0: none) and returns linear RGBA, row 0 at the top; alpha is 1 on the mesh.
-Image render_image(const SceneData& data, Mode mode, int msaa);
+Image render_image(const SceneData& data, Mode mode, int msaa, bool multiscatter = false);
 // Refuses images that would be a silent failure: any NaN/infinity, or every pixel zero.
 void check_rendered_image(const Image& image, const std::string& where);
 

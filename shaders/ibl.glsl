@@ -9,6 +9,7 @@
 //    IOR of 1 (no coat) reflects nothing, as the exact Fresnel of brdf.h does;
 //  - point, spot and scope lights: the full brdf.h BRDF with exact Fresnel, evaluated analytically
 //    (for the scope light, at the camera, in its l = v form);
+//  - optional multiscatter energy compensation of the environment's specular term (u_multiscatter);
 //  - per-vertex ambient occlusion multiplies the environment terms only (u_use_ao false: ibl-noao).
 // Needs brdf.glsl first, and LIGHT_COUNT and CAMERA_LIGHTS defined (the renderer's light_defines).
 
@@ -27,6 +28,7 @@ uniform float u_f0;
 uniform float u_f90;
 uniform float u_coat_transmission;
 uniform bool u_use_ao;
+uniform bool u_multiscatter;
 
 // n: shading normal (unit, facing the viewer), p: world position, v: unit direction to the camera.
 vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
@@ -40,6 +42,10 @@ vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
   vec3 prefiltered = textureLod(u_prefiltered, r, u_prefiltered_lod).rgb * u_env_intensity;
   vec2 dfg = texture(u_dfg, vec2(n_dot_v, u_dfg_v)).rg;
   vec3 specular = prefiltered * (u_f0 * dfg.x + u_f90 * dfg.y);
+  // Multiscatter energy compensation (Fdez-Aguera 2019, Filament's): the single-scattering lobe keeps
+  // E = dfg.x + dfg.y of the energy for F = 1; what it loses comes back, scaled by F0. Off by default:
+  // the reference (core/brdf.h) is single-scattering, so this moves the image away from it.
+  if (u_multiscatter) specular *= 1.0 + u_f0 * (1.0 / max(dfg.x + dfg.y, 1e-4) - 1.0);
 
   vec3 color = (diffuse + specular) * (u_use_ao ? ao : 1.0);
   ViewTerms view = view_terms(dot(n, v), u_alpha, view_transmission);
