@@ -1,4 +1,4 @@
-#include "ibl.h"
+#include "ibl_bake.h"
 
 #include <array>
 #include <cmath>
@@ -16,6 +16,7 @@
 
 #include "brdf.h"
 #include "cli.h"
+#include "ibl_cache.h"
 #include "json_reader.h"
 
 namespace fs = std::filesystem;
@@ -355,38 +356,45 @@ TEST(IblPrefilter, DeterministicAcrossThreads) {
 
 // ---------------------------------------------------------------- DFG
 
+// Both tables: the fast product rule (dfg_lut, the default) and the sampled reference.
+std::vector<std::pair<std::string, Image>> dfg_tables(int samples) {
+  return {{"fast", dfg_lut(128, 2)}, {"reference", dfg_lut_reference(128, samples, 2)}};
+}
+
 TEST(IblDfg, SmoothLimitIsSchlick) {
   // alpha -> 0: D is a delta at h = n, so v.h = n.v and G2 = 1: R = 1 - (1-n.v)^5, G = (1-n.v)^5.
-  Image lut = dfg_lut(128, 256, 2);
-  for (int i = 0; i < 128; i += 7) {
-    double nv = (i + 0.5) / 128, fc = std::pow(1.0 - nv, 5.0);
-    EXPECT_NEAR(lut.at(i, 0, 0), 1.0 - fc, 2e-3) << "n.v " << nv;
-    EXPECT_NEAR(lut.at(i, 0, 1), fc, 2e-3) << "n.v " << nv;
-  }
+  for (const auto& [name, lut] : dfg_tables(256))
+    for (int i = 0; i < 128; i += 7) {
+      double nv = (i + 0.5) / 128, fc = std::pow(1.0 - nv, 5.0);
+      EXPECT_NEAR(lut.at(i, 0, 0), 1.0 - fc, 2e-3) << name << " n.v " << nv;
+      EXPECT_NEAR(lut.at(i, 0, 1), fc, 2e-3) << name << " n.v " << nv;
+    }
 }
 
 TEST(IblDfg, EnergyBoundAndDeterminism) {
-  Image lut = dfg_lut(128, 256, 2);
-  // R + G is the directional albedo of the coat with F = 1: never above 1. With visible-normal
-  // sampling each sample's weight G2 / G1(v) is itself <= 1, so only float rounding is allowed.
-  for (int j = 0; j < 128; ++j)
+  for (const auto& [name, lut] : dfg_tables(256)) {
+    // R + G is the directional albedo of the coat with F = 1: never above 1. Each sample's (or
+    // node's) weight G2 / G1(v) is itself <= 1 and the weights sum to 1, so only rounding is allowed.
+    for (int j = 0; j < 128; ++j)
+      for (int i = 0; i < 128; ++i) {
+        ASSERT_GE(lut.at(i, j, 0), 0.0f) << name;
+        ASSERT_GE(lut.at(i, j, 1), 0.0f) << name;
+        ASSERT_LE(lut.at(i, j, 0) + lut.at(i, j, 1), 1.0f + 1e-6f) << name << " " << i << "," << j;
+      }
+    // A mirror keeps everything; the roughest row loses energy to masking and to rays leaving below
+    // the horizon at every view angle.
     for (int i = 0; i < 128; ++i) {
-      ASSERT_GE(lut.at(i, j, 0), 0.0f);
-      ASSERT_GE(lut.at(i, j, 1), 0.0f);
-      ASSERT_LE(lut.at(i, j, 0) + lut.at(i, j, 1), 1.0f + 1e-6f) << i << "," << j;
+      EXPECT_GT(lut.at(i, 0, 0) + lut.at(i, 0, 1), 0.999f) << name << " " << i;
+      EXPECT_LT(lut.at(i, 127, 0) + lut.at(i, 127, 1), lut.at(i, 0, 0) + lut.at(i, 0, 1) - 0.01f) << name << " " << i;
     }
-  // A mirror keeps everything; the roughest row loses energy to masking and to rays leaving below
-  // the horizon at every view angle.
-  for (int i = 0; i < 128; ++i) {
-    EXPECT_GT(lut.at(i, 0, 0) + lut.at(i, 0, 1), 0.999f) << i;
-    EXPECT_LT(lut.at(i, 127, 0) + lut.at(i, 127, 1), lut.at(i, 0, 0) + lut.at(i, 0, 1) - 0.01f) << i;
   }
-  EXPECT_EQ(lut.pixels, dfg_lut(128, 256, 1).pixels);
+  EXPECT_EQ(dfg_lut_reference(128, 256, 2).pixels, dfg_lut_reference(128, 256, 1).pixels);
+  EXPECT_EQ(dfg_lut(128, 2).pixels, dfg_lut(128, 1).pixels);
 }
 
 TEST(IblDfg, MatchesGridIntegration) {
   // An independent integration: a midpoint grid over (theta_l, phi_l) instead of GGX sampling.
-  Image lut = dfg_lut(128, 1024, 2);
+  const auto tables = dfg_tables(1024);
   const int pairs[][2] = {{10, 50}, {64, 64}, {120, 100}, {30, 127}, {90, 40}, {5, 90}};
   for (auto [i, j] : pairs) {
     const double nv = (i + 0.5) / 128, s = (j + 0.5) / 128;
@@ -407,9 +415,39 @@ TEST(IblDfg, MatchesGridIntegration) {
         b += fc * f * dw;
       }
     }
-    EXPECT_NEAR(lut.at(i, j, 0), a, 5e-3) << "n.v " << nv << " alpha " << alpha;
-    EXPECT_NEAR(lut.at(i, j, 1), b, 5e-3) << "n.v " << nv << " alpha " << alpha;
+    for (const auto& [name, lut] : tables) {
+      EXPECT_NEAR(lut.at(i, j, 0), a, 5e-3) << name << " n.v " << nv << " alpha " << alpha;
+      EXPECT_NEAR(lut.at(i, j, 1), b, 5e-3) << name << " n.v " << nv << " alpha " << alpha;
+    }
   }
+}
+
+TEST(IblDfg, FastIsAsAccurateAsTheSampledTable) {
+  // Against a converged reference (2^18 visible-normal Hammersley samples per entry: its own error
+  // is far below the 1024-sample table's, so the two errors below are each measured, not masked),
+  // on entries spread over the 128 x 128 table including its grazing column 0 (n.v = 0.004) and
+  // its mirror and roughest rows. The fast table must be no less accurate than the 1024-sample one
+  // (the table `bake ibl` wrote before), both in its worst entry and on average.
+  const Image fast = dfg_lut(128, 2), old = dfg_lut_reference(128, 1024, 2);
+  double fast_max = 0.0, old_max = 0.0, fast_sum = 0.0, old_sum = 0.0;
+  int n = 0;
+  for (int i : {0, 1, 3, 10, 32, 64, 100, 127})
+    for (int j : {0, 20, 50, 80, 100, 120, 127}) {
+      const float s = (j + 0.5f) / 128;
+      const glm::dvec2 ref = dfg_reference_entry((i + 0.5f) / 128, s * s, 1 << 18);
+      for (int c = 0; c < 2; ++c) {
+        const double ef = std::abs(fast.at(i, j, c) - ref[c]), eo = std::abs(old.at(i, j, c) - ref[c]);
+        fast_max = std::max(fast_max, ef);
+        old_max = std::max(old_max, eo);
+        fast_sum += ef;
+        old_sum += eo;
+        ++n;
+      }
+    }
+  std::cout << "DFG error against 2^18 samples: fast max " << fast_max << " mean " << fast_sum / n << "; 1024 samples max "
+            << old_max << " mean " << old_sum / n << "\n";
+  EXPECT_LE(fast_max, old_max);
+  EXPECT_LE(fast_sum, old_sum);
 }
 
 // ---------------------------------------------------------------- AO
@@ -560,4 +598,126 @@ TEST(IblCommand, BadInputIsOneLine) {
   expect_error({"ibl", (dir / "ok").string(), "--out", (dir / "out").string(), "--mesh", (dir / "points.obj").string()}, "points.obj");
   expect_error({"ibl", (dir / "ok").string(), "--out", (dir / "out").string(), "--samples", "0"}, "--samples");
   fs::remove_all(dir);
+}
+
+// ---------------------------------------------------------------- computed on load (core/ibl_cache.h)
+
+namespace {
+
+// A scene whose environment is the cube folder dir/cube (the scene file itself is not read here).
+Scene cube_scene(const fs::path& dir) {
+  Scene s;
+  s.file = dir / "scene.json";
+  s.environment.kind = EnvironmentKind::kCube;
+  s.environment.path = dir / "cube";
+  return s;
+}
+
+bool same_ibl(const IblData& a, const IblData& b) { return hash_ibl_data(a) == hash_ibl_data(b); }
+
+}  // namespace
+
+TEST(IblOnLoad, EqualsTheBakeIblOutput) {
+  // The same maths and defaults as `bake ibl`: SH9 and the DFG table bit for bit (bake ibl writes
+  // the DFG in 32-bit floats and SH9 as the floats' decimal expansion), the prefiltered levels
+  // within half-float rounding (bake ibl writes halves: relative error <= 2^-11).
+  fs::path dir = temp_dir("onload_bake");
+  save_cubemap(dir / "cube", make_cube(32, bright_sky), false);
+  ASSERT_EQ(run_bake({"ibl", (dir / "cube").string(), "--out", (dir / "baked").string(), "--threads", "2"}), 0);
+  const IblData baked = load_ibl(dir / "baked");
+  std::ostringstream log;
+  const IblData onload = scene_ibl(cube_scene(dir), load_cubemap(dir / "cube"), log);
+  EXPECT_NE(log.str().find("computed"), std::string::npos) << log.str();
+  EXPECT_EQ(onload.sh9, baked.sh9);
+  EXPECT_EQ(onload.dfg.pixels, baked.dfg.pixels);
+  ASSERT_EQ(onload.prefiltered.size(), baked.prefiltered.size());
+  double worst = 0.0;
+  for (size_t l = 0; l < baked.prefiltered.size(); ++l)
+    for (int f = 0; f < 6; ++f) {
+      const auto &a = onload.prefiltered[l].faces[f].pixels, &b = baked.prefiltered[l].faces[f].pixels;
+      ASSERT_EQ(a.size(), b.size());
+      for (size_t k = 0; k < a.size(); ++k) worst = std::max(worst, std::abs(double(a[k]) - b[k]) / std::max(1e-6, double(a[k])));
+    }
+  EXPECT_LE(worst, std::ldexp(1.0, -11)) << "prefiltered texels differ by more than half-float rounding";
+}
+
+TEST(IblOnLoad, CacheIsReusedAndFollowsTheEnvironment) {
+  fs::path dir = temp_dir("onload_cache");
+  CubeMap cube = make_cube(32, smooth_sky);
+  const Scene scene = cube_scene(dir);
+  std::ostringstream first, second, third;
+  const IblData a = scene_ibl(scene, cube, first);
+  EXPECT_NE(first.str().find("computed"), std::string::npos) << first.str();
+  const fs::path entry = ibl_cache_dir(scene) / ("ibl-" + ibl_cache_key(cube, on_load_ibl_settings(cube.size)));
+  ASSERT_TRUE(fs::exists(entry / "ibl.json")) << entry;
+  EXPECT_TRUE(fs::exists(ibl_cache_dir(scene) / ".gitignore"));
+  // Served from the cache: nothing computed, nothing said, the same data.
+  const IblData b = scene_ibl(scene, cube, second);
+  EXPECT_EQ(second.str(), "");
+  EXPECT_TRUE(same_ibl(a, b));
+  // One texel changed: another key, computed again, and the data moves with it.
+  cube.faces[kPY].set_rgb(3, 4, glm::vec3(50.0f));
+  const IblData c = scene_ibl(scene, cube, third);
+  EXPECT_NE(third.str().find("computed"), std::string::npos) << third.str();
+  EXPECT_FALSE(same_ibl(a, c));
+  EXPECT_NE(ibl_cache_key(cube, on_load_ibl_settings(cube.size)), entry.filename().string().substr(4));
+  EXPECT_TRUE(same_ibl(c, compute_ibl(cube, on_load_ibl_settings(cube.size))));
+}
+
+TEST(IblOnLoad, BrokenEntryIsRebuiltNeverServed) {
+  fs::path dir = temp_dir("onload_broken");
+  const CubeMap cube = make_cube(32, smooth_sky);
+  const Scene scene = cube_scene(dir);
+  std::ostringstream log0;
+  const IblData good = scene_ibl(scene, cube, log0);
+  const fs::path entry = ibl_cache_dir(scene) / ("ibl-" + ibl_cache_key(cube, on_load_ibl_settings(cube.size)));
+  const std::vector<std::pair<std::string, std::function<void()>>> breakages = {
+      {"truncated face", [&] { fs::resize_file(entry / "prefiltered_1_px.exr", 100); }},
+      {"valid file, other values", [&] { write_image(entry / "prefiltered_2_nz.exr", Image(8, 8, 3, 0.25f)); }},
+      {"ibl.json not JSON", [&] { std::ofstream(entry / "ibl.json") << "{ not json"; }},
+      {"ibl.json of another key", [&] {
+         nlohmann::json j = read_json_file(entry / "ibl.json");
+         j["cache_key"] = "0000000000000000";
+         write_json_file(entry / "ibl.json", j);
+       }},
+      {"dfg missing", [&] { fs::remove(entry / "dfg.exr"); }},
+  };
+  for (const auto& [name, breakage] : breakages) {
+    breakage();
+    std::ostringstream log, after;
+    const IblData got = scene_ibl(scene, cube, log);
+    EXPECT_NE(log.str().find("ignoring a broken entry"), std::string::npos) << name << ": " << log.str();
+    EXPECT_TRUE(same_ibl(got, good)) << name;
+    // Rebuilt in place: the next load is served quietly.
+    EXPECT_TRUE(same_ibl(scene_ibl(scene, cube, after), good)) << name;
+    EXPECT_EQ(after.str(), "") << name;
+  }
+}
+
+TEST(IblOnLoad, UnwritableFolderComputesInMemoryAndSaysSoOnce) {
+  // A file where the cache folder would go: no folder can be made there, even for root.
+  fs::path dir = temp_dir("onload_readonly");
+  const CubeMap cube = make_cube(16, smooth_sky);
+  const Scene scene = cube_scene(dir);
+  std::ofstream(ibl_cache_dir(scene)) << "in the way";
+  std::ostringstream log;
+  const IblData a = scene_ibl(scene, cube, log);
+  const IblData b = scene_ibl(scene, cube, log);
+  EXPECT_TRUE(same_ibl(a, compute_ibl(cube, on_load_ibl_settings(cube.size))));
+  EXPECT_TRUE(same_ibl(a, b));
+  const std::string text = log.str();
+  size_t count = 0;
+  for (size_t p = text.find("not writable"); p != std::string::npos; p = text.find("not writable", p + 1)) ++count;
+  EXPECT_EQ(count, 1u) << text;
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << text;
+}
+
+TEST(IblOnLoad, SmallConstantEnvironmentIsRaisedTo16Px) {
+  const IblSettings s = on_load_ibl_settings(8);
+  EXPECT_EQ(s.face, 16);
+  EXPECT_EQ(on_load_ibl_settings(512).face, 256);
+  const IblData d = compute_ibl(constant_cubemap(glm::vec3(0.5f), 8), s);
+  EXPECT_NEAR(d.sh9[0].r, 0.5f * kPi, 1e-4f);
+  for (const CubeMap& level : d.prefiltered)
+    for (float v : level.faces[kNY].pixels) ASSERT_NEAR(v, 0.5f, 1e-3f);
 }
