@@ -422,15 +422,15 @@ int run_bench(Args& args) {
       d.kind = fs::is_directory(env_file) ? EnvironmentKind::kCube : EnvironmentKind::kEquirect;
       d.path = env_file;
       d.intensity = 1.0f;
-      e->env = std::make_unique<EnvironmentLight>(load_environment(d), d);
+      e->env = std::make_unique<EnvironmentLight>(load_environment_map(d), d);
     } else if (scene.environment.kind == EnvironmentKind::kConstant) {
       e->env = std::make_unique<EnvironmentLight>(synthetic_environment(), scene.environment);
     }
   }
-  {  // What the sampler's tables cost: built again from the same cube, timed (1 thread).
-    CubeMap cube = estimators[0]->env->cube();
+  {  // What the sampler's tables cost: built again from the same map, timed (1 thread).
+    EnvironmentMap map = estimators[0]->env->map();
     const double c0 = thread_cpu_seconds();
-    EnvironmentLight again(std::move(cube), scene.environment);
+    EnvironmentLight again(std::move(map), scene.environment);
     j["env_sampler_build_cpu_seconds"] = thread_cpu_seconds() - c0;
     j["env_sampler_mib"] = again.memory_bytes() / 1048576.0;
     j["env_face_size"] = again.cube().size;

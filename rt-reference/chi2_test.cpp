@@ -19,7 +19,7 @@ namespace envmap {
 namespace {
 
 constexpr int kSamples = 1000000;
-constexpr int kCorrectSamplerTests = 23;  // the tests below that must pass
+constexpr int kCorrectSamplerTests = 24;  // the tests below that must pass
 const double kAlpha = 1.0 - std::pow(1.0 - 0.01, 1.0 / kCorrectSamplerTests);
 
 // Regularised upper incomplete gamma Q(a, x) (series below a + 1, Lentz continued fraction above).
@@ -315,6 +315,28 @@ TEST(Chi2, EnvironmentSamplerForAShadingNormal) {
       EXPECT_LE(edge, 10);
       EXPECT_GT(r.p_value, kAlpha) << "normal " << n.x << " " << n.y << " " << n.z << " rotation " << rotation;
     }
+}
+
+// An equirect map: its tables are built over a cube resampled from it (face width / 4), while
+// radiance comes from the equirect itself. Sampling and pdf must still agree.
+TEST(Chi2, EnvironmentSamplerOfAnEquirect) {
+  EnvironmentDesc desc;
+  desc.rotation_deg = 30;
+  EnvironmentMap map;
+  map.equirect = Image(128, 64, 3);
+  Rng g(23, 5);
+  for (size_t t = 0; t < map.equirect.pixels.size(); t += 3) {
+    bool black = g.uniform() < 0.15f;
+    for (int c = 0; c < 3; ++c) map.equirect.pixels[t + c] = black ? 0.0f : 4.0f * g.uniform() * g.uniform();
+  }
+  EnvironmentLight env(std::move(map), desc);
+  ASSERT_EQ(env.cube().size, 32);
+  int edge = 0;
+  Chi2 r = run_environment_test(env, desc, kNormals[2], kNormals[2], 81, &edge);
+  std::printf("environment from a 128 x 64 equirect, normal 2: chi2 %.1f dof %d p %.4f (%d on block edges)\n", r.statistic,
+              r.dof, r.p_value, edge);
+  EXPECT_GT(r.p_value, kAlpha);
+  EXPECT_LE(edge, 10);
 }
 
 // Within a block the point is uniform: the cell's and the block's numbers leave remainders that

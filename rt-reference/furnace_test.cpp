@@ -207,7 +207,39 @@ TEST_F(Furnace, SobolSamplerIsUnbiased) {
   EXPECT_EQ(qmc.film.rejected, 0u);
 }
 
-// The same furnace lit by an equirect file (resampled to a cube by core), rotated: still 1.
+// An equirect map is looked up at its own resolution while its sampling tables come from a cube
+// resampled from it, so the two disagree texel by texel (a lit equirect pixel can fall in a block
+// of no power). The estimator must stay unbiased: on a coated sphere in a rotated high-contrast
+// equirect (a bright spot, 30% black pixels, so blocks are mixed), environment sampling + MIS
+// agrees pixel by pixel with BSDF sampling alone. (The spot is wider and dimmer than the cube
+// test's: with a 20x spot over 18 degrees, BSDF sampling alone at 1024 spp missed it often enough
+// that one pixel in four seeds read 7.8 sigma while the image means agreed within 0.6 sigma.)
+TEST_F(Furnace, EnvironmentSamplingOfAnEquirectAgreesWithBsdfSampling) {
+  Image sky(64, 32, 3);
+  Rng g(9, 9);
+  const glm::vec3 spot = glm::normalize(glm::vec3(-0.4f, 0.9f, 0.3f));
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 64; ++x) {
+      bool bright = glm::dot(equirect_direction((x + 0.5f) / 64, (y + 0.5f) / 32), spot) > 0.9f;
+      float l = bright ? 8.0f : g.uniform() < 0.3f ? 0.0f : 0.5f * g.uniform();
+      sky.set_rgb(x, y, glm::vec3(l, 0.7f * l, 0.5f * l));
+    }
+  write_image(dir_ / "contrast.exr", sky);
+  auto f = scene("contrast.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16,
+                                             "{\"base_color\": [0.6, 0.4, 0.3], \"roughness\": 0.15, \"ior\": 1.38}", "[]",
+                                             "{\"equirect\": \"contrast.exr\", \"rotation_deg\": 40}"));
+  RenderSettings bsdf_only;
+  bsdf_only.env_sampling = false;
+  Rendered bsdf = render_scene(f, 1024, 8, 2, bsdf_only, 11), full = render_scene(f, 1024, 8);
+  Agreement r = agreement(full.image, bsdf.image);
+  std::printf("equirect: environment sampling vs BSDF sampling: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n",
+              r.mean_a, r.mean_b, r.z_mean, r.worst);
+  EXPECT_LT(r.worst, 6.0);
+  EXPECT_LT(r.z_mean, 5.0);
+  EXPECT_EQ(full.film.rejected + bsdf.film.rejected, 0u);
+}
+
+// The same furnace lit by an equirect file (looked up at its own resolution), rotated: still 1.
 TEST_F(Furnace, WhiteSphereInUniformEquirectReadsOne) {
   write_image(dir_ / "sky.exr", Image(64, 32, 3, 1.0f));
   auto f = scene("equirect.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16, "{\"base_color\": [1, 1, 1], \"ior\": 1.0}",

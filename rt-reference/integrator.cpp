@@ -127,7 +127,7 @@ std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, co
   rs->epsilon = std::max(1e-4f * extent, 1e-7f);
   rs->tracer = std::make_unique<RayTracer>(rs->mesh);
   if (!scene.material.base_texture.empty()) rs->texture = read_image(scene.material.base_texture, {true, 3});
-  rs->env = std::make_unique<EnvironmentLight>(load_environment(scene.environment), scene.environment);
+  rs->env = std::make_unique<EnvironmentLight>(load_environment_map(scene.environment), scene.environment);
   rs->lights = delta_lights(scene);
   rs->alpha = roughness_to_alpha(scene.material.roughness);
   rs->eta = scene.material.ior;

@@ -10,17 +10,65 @@
 
 namespace envmap {
 
-EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : cube_(std::move(cube)) {
+namespace {
+
+// Negative texels (ringing in a resampled map) are not light.
+void clamp_negative(Image& img) {
+  for (float& v : img.pixels) v = std::max(v, 0.0f);
+}
+
+}  // namespace
+
+glm::vec3 EnvironmentMap::lookup(const glm::vec3& d) const {
+  if (equirect.empty()) return cube.sample(d);
+  // Texel centres at (i + 0.5) / width: x wraps around the azimuth seam, y clamps at the poles.
+  const glm::vec2 e = equirect_uv(d);
+  const int w = equirect.width, h = equirect.height;
+  float fx = e.x * w - 0.5f, fy = std::clamp(e.y * h - 0.5f, 0.0f, float(h - 1));
+  if (!std::isfinite(fx)) fx = 0.0f;  // a NaN direction: any texel, never out of bounds
+  const float x_floor = std::floor(fx);
+  const float tx = fx - x_floor;
+  int x0 = int(x_floor) % w;
+  if (x0 < 0) x0 += w;
+  const int x1 = x0 + 1 == w ? 0 : x0 + 1;
+  const int y0 = int(fy), y1 = std::min(y0 + 1, h - 1);
+  const float ty = fy - float(y0);
+  const glm::vec3 a = equirect.rgb(x0, y0) * (1 - tx) + equirect.rgb(x1, y0) * tx;
+  const glm::vec3 b = equirect.rgb(x0, y1) * (1 - tx) + equirect.rgb(x1, y1) * tx;
+  return a * (1 - ty) + b * ty;
+}
+
+EnvironmentMap load_environment_map(const EnvironmentDesc& desc) {
+  EnvironmentMap map;
+  if (desc.kind == EnvironmentKind::kEquirect) {
+    map.equirect = read_image(desc.path, {true, 3});
+    if (desc.intensity != 1.0f)
+      for (float& v : map.equirect.pixels) v *= desc.intensity;
+  } else {
+    map.cube = load_environment(desc);  // a cube at its own face size, or a constant
+  }
+  return map;
+}
+
+EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : EnvironmentLight(EnvironmentMap{std::move(cube), {}}, desc) {}
+
+EnvironmentLight::EnvironmentLight(EnvironmentMap map, const EnvironmentDesc& desc) : map_(std::move(map)) {
   to_env_.rotation_deg = desc.rotation_deg;
   to_world_.rotation_deg = -desc.rotation_deg;
-  // Negative texels (ringing in a resampled map) are not light: clamp them once here.
-  for (auto& f : cube_.faces)
-    for (float& v : f.pixels) v = std::max(v, 0.0f);
+  for (auto& f : map_.cube.faces) clamp_negative(f);
+  clamp_negative(map_.equirect);
+  // The tables of an equirect map are built over a cube resampled from it (the resolution the
+  // renderer had before it looked the equirect up directly); its texels are never looked up.
+  if (!map_.equirect.empty()) sampling_cube_ = cubemap_from_equirect(map_.equirect, std::max(8, map_.equirect.width / 4));
+  build_tables(cube());
+}
+
+void EnvironmentLight::build_tables(const CubeMap& cube) {
   // The sampling grid: blocks of k x k texels, k the largest divisor of the face size up to
   // size / kSampleFace.
-  int k = std::max(1, cube_.size / kSampleFace);
-  while (cube_.size % k) --k;
-  const int n = cube_.size / k, c = std::min(kCells, n);
+  int k = std::max(1, cube.size / kSampleFace);
+  while (cube.size % k) --k;
+  const int n = cube.size / k, c = std::min(kCells, n);
   grid_ = n;
   cells_per_edge_ = c;
   cell_of_column_.resize(n);
@@ -39,7 +87,7 @@ EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : 
             double p = 0.0;
             for (int ty = y * k; ty < (y + 1) * k; ++ty)
               for (int tx = x * k; tx < (x + 1) * k; ++tx)
-                p += double(luminance(cube_.texel(f, tx, ty))) * cube_texel_solid_angle(tx, ty, cube_.size);
+                p += double(luminance(cube.texel(f, tx, ty))) * cube_texel_solid_angle(tx, ty, cube.size);
             w.push_back(p);
           }
         cell.blocks = Distribution(w);
@@ -64,7 +112,7 @@ EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : 
 }
 
 glm::vec3 EnvironmentLight::radiance(const glm::vec3& world_dir) const {
-  return cube_.sample(environment_lookup_direction(to_env_, world_dir));
+  return map_.lookup(environment_lookup_direction(to_env_, world_dir));
 }
 
 int EnvironmentLight::bin_of(const glm::vec3& world_normal) const {

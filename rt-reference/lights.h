@@ -11,6 +11,20 @@
 
 namespace envmap {
 
+// The environment's radiance as the scene's file holds it, at its own resolution: a cube map's
+// faces, or an equirect image (never resampled into a cube on load: that blurred the background
+// seen directly by 5-14% relative RMSE against Cycles on the liver). Lookups are bilinear in linear
+// colour: within the face for a cube (CubeMap::sample, what the GPU filters), wrapping in azimuth
+// and clamped at the poles for an equirect.
+struct EnvironmentMap {
+  CubeMap cube;    // a cube or a constant scene: the faces; empty for an equirect
+  Image equirect;  // an equirect scene: the image
+  glm::vec3 lookup(const glm::vec3& env_dir) const;  // a direction in the map's own frame
+};
+// The scene's map with its intensity applied and negative texels (ringing) clamped to 0: they are
+// not light. Errors name the file.
+EnvironmentMap load_environment_map(const EnvironmentDesc& desc);
+
 // The environment, sampled for a shading normal n roughly in proportion to L(w) max(0, n.w), the
 // integrand of diffuse direct lighting: a sampler by luminance alone spends most samples below the
 // horizon when the bright part of the map is behind the surface. Normals are quantised to the bins
@@ -22,13 +36,20 @@ namespace envmap {
 // P(cell | bin of n) P(block | cell) / (2/G)^2 (1 + u^2 + v^2)^(3/2), G blocks to a face edge. It is 0
 // for a few directions above n's horizon (cells below the bin centre's): BSDF sampling covers
 // those, with MIS weight 1.
+// The distribution is built over a cube: the map's own for a cube scene, for an equirect one a cube
+// of face width / 4 resampled from it for the tables alone. Radiance always comes from the map
+// itself, so a direction whose sampling cell has no power but whose map texels do is left to BSDF
+// sampling like one below the horizon (MIS weight 1 there): unbiased either way.
 class EnvironmentLight {
  public:
   static constexpr int kNormalBins = 8, kCells = 16, kSampleFace = 128;
 
-  // `cube` already carries the scene's intensity (load_environment); desc gives the rotation.
+  // `map` already carries the scene's intensity (load_environment_map); desc gives the rotation.
+  EnvironmentLight(EnvironmentMap map, const EnvironmentDesc& desc);
+  // A cube given directly (tests, the bench's synthetic map): the map is that cube.
   EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc);
 
+  // The map's own bilinear lookup in the world direction (rotated into the map's frame).
   glm::vec3 radiance(const glm::vec3& world_dir) const;
   // A world direction for the (unit, world) shading normal, with its solid-angle pdf given that
   // normal. False when no lit cell lies above the horizon of the normal's bin centre (cells the
@@ -37,7 +58,9 @@ class EnvironmentLight {
   // left of each places the point in the block.
   bool sample(const glm::vec3& normal, uint32_t u_cell, uint32_t u_block, glm::vec3& world_dir, float& pdf) const;
   float pdf(const glm::vec3& normal, const glm::vec3& world_dir) const;
-  const CubeMap& cube() const { return cube_; }
+  // The cube the sampling tables were built over: the map's own, or the one resampled from its equirect.
+  const CubeMap& cube() const { return map_.equirect.empty() ? map_.cube : sampling_cube_; }
+  const EnvironmentMap& map() const { return map_; }
   int grid_size() const { return grid_; }  // blocks of the sampling grid to a face edge
   size_t memory_bytes() const;  // the sampling tables
 
@@ -49,7 +72,10 @@ class EnvironmentLight {
   int bin_of(const glm::vec3& world_normal) const;
   float texel_pdf(double p, float u, float v) const;
 
-  CubeMap cube_;
+  void build_tables(const CubeMap& cube);
+
+  EnvironmentMap map_;
+  CubeMap sampling_cube_;  // an equirect map only
   EnvironmentDesc to_env_, to_world_;  // rotations: world -> environment frame, and back
   int grid_ = 0;                       // blocks of the sampling grid to a face edge
   int cells_per_edge_ = 0;             // min(kCells, grid_)
