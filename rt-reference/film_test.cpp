@@ -119,11 +119,13 @@ TEST_F(RenderFixture, FourMergedShardsEqualTheOneShotRender) {
   EXPECT_NE(err.find("different render"), std::string::npos) << err;
 }
 
-// The scrambled Sobol sampler keeps every guarantee: its numbers depend only on the seed, the pixel
-// and the sample index. Its shards are another render than the independent sampler's.
+// The scrambled Sobol sampler (the default since issue 17; the tests above render with it) keeps
+// every guarantee: its numbers depend only on the seed, the pixel and the sample index. Its shards
+// are another render than the independent sampler's.
 TEST_F(RenderFixture, SobolRendersAreBitIdenticalForAnyThreadCountAndShardSplit) {
   std::string a = render("q1.exr", "--spp 12 --seed 5 --threads 1 --sampler sobol");
   expect_identical(a, render("q2.exr", "--spp 12 --seed 5 --threads 2 --sampler sobol"));
+  expect_identical(a, render("q0.exr", "--spp 12 --seed 5 --threads 2"));  // it is the default
   std::string shards;
   for (int i = 0; i < 4; ++i)
     shards += " " + render("qs" + std::to_string(i) + ".exr", "--spp 12 --seed 5 --sampler sobol --shard " + std::to_string(i) + "/4");
@@ -131,9 +133,9 @@ TEST_F(RenderFixture, SobolRendersAreBitIdenticalForAnyThreadCountAndShardSplit)
   ASSERT_EQ(run_rt("merge" + shards + " --out " + (dir_ / "qmerged.exr").string(), &err), 0) << err;
   expect_identical(a, (dir_ / "qmerged.exr").string());
   // Not the independent sampler's image, and not mergeable with its shards.
-  Image x = read_image(a), y = read_image(render("i.exr", "--spp 12 --seed 5 --threads 2"));
+  Image x = read_image(a), y = read_image(render("i.exr", "--spp 12 --seed 5 --threads 2 --sampler independent"));
   EXPECT_NE(x.pixels, y.pixels);
-  render("is1.exr", "--spp 12 --seed 5 --shard 1/4");
+  render("is1.exr", "--spp 12 --seed 5 --sampler independent --shard 1/4");
   EXPECT_NE(run_rt("merge " + (dir_ / "qs0.exr").string() + " " + (dir_ / "is1.exr").string() + " --out " + (dir_ / "bad.exr").string(), &err), 0);
   EXPECT_NE(err.find("different render"), std::string::npos) << err;
 }

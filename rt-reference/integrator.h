@@ -22,7 +22,10 @@ struct RenderSettings {
   bool env_sampling = true;   // false: the environment is reached by BSDF sampling only
   bool cosine_only = false;   // true: paths go on by the cosine lobe alone, never by the coat's
                               // GGX lobe (the bench's "cosine-only" baseline)
-  SamplerKind sampler = SamplerKind::kIndependent;  // see PathSampler
+  // See PathSampler. `rt-reference render` defaults to kSobol (issue 17); the library keeps
+  // kIndependent, because the tests and the bench read variance.RGB as the error of the pixel mean,
+  // which only independent samples make true.
+  SamplerKind sampler = SamplerKind::kIndependent;
   // How the environment sample and the BSDF sample share a direction. Balance: 1.2-1.5x lower
   // RMSE at equal time than power on the real maps (demo cube, liver cavity; README).
   MisHeuristic mis = MisHeuristic::kBalance;

@@ -18,7 +18,7 @@ namespace {
 const char* kUsage =
     "rt-reference render SCENE.json --out IMAGE.exr [--spp N] [--seed S] [--threads T] [--json F]\n"
     "                    [--shard i/n] [--checkpoint SECONDS] [--resume] [--max-depth D]\n"
-    "                    [--sampler independent|sobol] [--mis balance|power]\n"
+    "                    [--sampler sobol|independent] [--mis balance|power]\n"
     "  --spp N          samples per pixel of the whole render (default 64)\n"
     "  --seed S         random seed; the image is bit-identical for any --threads (default 1)\n"
     "  --shard i/n      render only shard i (0-based) of n: a disjoint range of sample indices;\n"
@@ -26,9 +26,11 @@ const char* kUsage =
     "  --checkpoint S   every S seconds write IMAGE.exr and IMAGE.exr.accum (the exact sample sums)\n"
     "  --resume         continue from IMAGE.exr.accum; the result equals an uninterrupted render\n"
     "  --max-depth D    scattering events per path (default 8)\n"
-    "  --sampler K      independent (default): PCG32 numbers, so variance.RGB estimates the error of\n"
-    "                   the pixel mean; sobol: Owen-scrambled Sobol points, less noise for the same\n"
-    "                   spp where the integrand is smooth, but variance.RGB then overstates the error\n"
+    "  --sampler K      sobol (default): Owen-scrambled Sobol points, stratified per pixel (pixel\n"
+    "                   position, every bounce's directions): on the liver 2.5x lower relative RMSE\n"
+    "                   over the object at 64 spp (2.9x on its outline), but variance.RGB overstates\n"
+    "                   the error; independent: PCG32 numbers, so variance.RGB estimates the error of\n"
+    "                   the pixel mean (the earlier default: --resume of its checkpoints needs it)\n"
     "  --mis H          how the environment sample and the BSDF sample are weighted: balance\n"
     "                   (default; at equal time 1.2-1.5x lower RMSE than power on the real maps,\n"
     "                   and no worse on a synthetic bright opening) or power (beta 2, the earlier\n"
@@ -56,7 +58,7 @@ int run_render(Args& args) {
   job.threads = thread_count(args);
   RenderSettings settings;
   settings.max_depth = int(args.get_int("--max-depth", 8, 1, 1000));
-  settings.sampler = parse_sampler(args.get("--sampler", "independent"));
+  settings.sampler = parse_sampler(args.get("--sampler", "sobol"));
   settings.mis = parse_mis(args.get("--mis", "balance"));
   const std::string json_out = args.get("--json", "");
   uint64_t shard_i = 0, shard_n = 1;
