@@ -583,6 +583,9 @@ static int run_mosaic(Args& args) {
   o.max_residual_px = args.get_double("--max-residual", o.max_residual_px, 0.01, 1000);
   o.work_megapixels = args.get_double("--work-mp", o.work_megapixels, 0.01, 100);
   o.refine_matches = parse_refine(args.get("--refine", "none"), "--refine");
+  const std::string fusion = args.get("--fusion", "robust");
+  if (fusion != "robust" && fusion != "mean") throw Error("--fusion", "expected robust or mean, got '" + fusion + "'");
+  o.robust_fusion = fusion == "robust";
   const std::string local = args.get("--local", "on");
   if (local != "on" && local != "off") throw Error("--local", "expected on or off, got '" + local + "'");
   o.local_refine = local == "on";
@@ -658,6 +661,9 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (global = bundle-adj
     "  --model M         global: auto (default: rotation with --camera, else homography) | rotation |\n"
     "                    homography | affine\n"
     "  --blend B         global: feather (default) | multiband\n"
+    "  --fusion F        global, feather: robust (default: each frame's pixels re-weighted by their\n"
+    "                    agreement with the fused colour, so a moving instrument or highlight that\n"
+    "                    other frames see past fades out) | mean (plain feathered mean)\n"
     "  --min-inliers N   fewer inliers between two frames: no registration between them (20)\n"
     "  --max-residual PX residual bound, px at 640 px width (1): global RMS; seed 90th pct <= 2x\n"
     "  --work-mp MP      features are detected at this many megapixels at most (0.35)\n"

@@ -58,6 +58,9 @@ struct MosaicOptions {
   // from one frame into the other. Real tissue is smooth and glossy: on endo.mp4 SIFT matched
   // 26-79 points a pair, of which RANSAC kept 10-36, and most frames were dropped for it.
   bool track_corners = true;
+  // global, feathered: frames re-weighted by their agreement with the fused colour, so that what
+  // moves on its own between frames (instruments, highlights) fades out where others see the tissue.
+  bool robust_fusion = true;
   double max_placement_px = 6.0;
   double max_warp_fraction = 0.05;  // the field moves no pixel by more than this part of the width
   // With the field, a frame's matches beyond 3 max_residual_px are things that move on their own

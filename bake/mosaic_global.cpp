@@ -542,6 +542,44 @@ static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx3
   return {worst, buf};
 }
 
+// One frame warped into its canvas rectangle: colours and feather weights.
+struct WarpedFrame {
+  cv::Rect roi;
+  cv::Mat3b img;
+  cv::Mat1f w;
+};
+
+// Adds a warped frame's feather-weighted colours to the canvas sums. With `mean` (earlier sums
+// and their weights), each pixel's weight is multiplied by the Cauchy weight of its distance from
+// that fused value (sigma 10 levels of 255, the largest channel difference), and instrument-like
+// pixels count a fifth.
+static void accumulate(const WarpedFrame& f, cv::Mat3f& sum, cv::Mat1f& wsum, const cv::Mat3f* mean, float inside,
+                       const cv::Mat1f* mean_w = nullptr) {
+  constexpr float kSigma = 10.0f;
+  cv::Mat3f s = sum(f.roi);
+  cv::Mat1f ws = wsum(f.roi);
+  cv::parallel_for_(cv::Range(0, f.roi.height), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y)
+      for (int x = 0; x < f.roi.width; ++x) {
+        float w = f.w(y, x);
+        if (w <= inside) continue;
+        const cv::Vec3b px = f.img(y, x);
+        const cv::Vec3f v(px[0], px[1], px[2]);
+        // Instrument-like (grey metal: bright, unsaturated) counts a fifth: where a frame sees
+        // tissue there, it wins even between two frames; where none does, the metal stays.
+        const int hi = std::max({px[0], px[1], px[2]}), lo = std::min({px[0], px[1], px[2]});
+        if (mean && hi > 60 && hi - lo < hi / 4) w *= 0.2f;
+        if (mean) {
+          const cv::Vec3f m = (*mean)(y + f.roi.y, x + f.roi.x) / (*mean_w)(y + f.roi.y, x + f.roi.x);
+          const float d = std::max({std::abs(v[0] - m[0]), std::abs(v[1] - m[1]), std::abs(v[2] - m[2])}) / kSigma;
+          w *= 1.0f / (1.0f + d * d);
+        }
+        s(y, x) += v * w;
+        ws(y, x) += w;
+      }
+  });
+}
+
 MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   MosaicResult r;
   const int n = int(input.frames.size());
@@ -793,6 +831,8 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     mb = cv::makePtr<cv::detail::MultiBandBlender>(false, 5);
     mb->prepare(cv::Rect(0, 0, canvas.width, canvas.height));
   }
+  std::vector<WarpedFrame> warped;  // kept for the robust fusion's re-weighting
+  constexpr float kInside = 2.0f;   // feather weight (px from the mask's edge) below which a pixel is left out
   cv::Mat1b dist_mask;  // the mask `dist` was made from
   cv::Mat1f dist;
   for (int i = 0; i < n; ++i) {
@@ -813,7 +853,6 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     // in the black rim (a dark line along the mosaic's border, through the inpainting too).
     // Frames with equal masks (all valid, on footage without a rim or glare) share the distance map,
     // the costliest step per frame.
-    constexpr float kInside = 2.0f;
     const cv::Mat1b& mask = input.frames[i].mask;
     if (dist_mask.empty() || mask.size() != dist_mask.size() || cv::norm(mask, dist_mask, cv::NORM_INF) != 0) {
       dist_mask = mask;
@@ -839,18 +878,21 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       mb->feed(s16, wm, roi.tl());
       continue;
     }
-    cv::Mat3f s = sum(roi);
-    cv::Mat1f ws = wsum(roi);
-    cv::parallel_for_(cv::Range(0, roi.height), [&](const cv::Range& rows) {
-      for (int y = rows.start; y < rows.end; ++y)
-        for (int x = 0; x < roi.width; ++x) {
-          const float w = wdist(y, x);
-          if (w <= kInside) continue;
-          const cv::Vec3b px = wimg(y, x);
-          s(y, x) += cv::Vec3f(px[0], px[1], px[2]) * w;
-          ws(y, x) += w;
-        }
-    });
+    WarpedFrame wf{roi, wimg, wdist};
+    accumulate(wf, sum, wsum, nullptr, kInside);
+    if (o.robust_fusion) warped.push_back(std::move(wf));
+  }
+  // Robust fusion: each frame's pixel re-weighted by its agreement with the fused value, a few
+  // times over (iteratively re-weighted least squares, Cauchy weights). What moves on its own
+  // between frames (an instrument, a sliding highlight) differs from the others where three or
+  // more frames see a pixel, and fades out of the fused mosaic; a pixel one frame alone sees is
+  // its own value, whatever its weight.
+  for (int it = 0; it < 3 && !warped.empty(); ++it) {
+    cv::Mat3f mean = sum.clone();
+    cv::Mat1f mean_w = wsum.clone();
+    sum.setTo(cv::Scalar::all(0));
+    wsum.setTo(0);
+    for (const WarpedFrame& wf : warped) accumulate(wf, sum, wsum, &mean, kInside, &mean_w);
   }
   r.raw = zeroed_canvas<cv::Vec3b>(canvas);
   r.coverage = zeroed_canvas<uchar>(canvas);

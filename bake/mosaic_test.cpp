@@ -400,3 +400,50 @@ TEST(MosaicReal, VideoThroughBakeFramesGivesAPlausibleMosaic) {
 
 }  // namespace
 }  // namespace envmap
+
+namespace envmap {
+namespace {
+
+// A grey bar (an instrument) in one frame of five whose neighbours see the tissue behind it: the
+// robust fusion leaves the tissue, the plain mean a ghost of the bar.
+TEST(MosaicFusion, AnInstrumentInOneFrameFadesOutWhereOthersSeeTheTissue) {
+  const PanSequence clean = make_pan_sequence(5, 320, 240, 0.15);
+  PanSequence bar = clean;
+  const cv::Rect rect(140, 100, 50, 30);
+  for (int y = rect.y; y < rect.br().y; ++y)
+    for (int x = rect.x; x < rect.br().x; ++x) bar.frames[2].set_rgb(x, y, glm::vec3(0.45f));
+  auto mosaic = [](const PanSequence& s, bool robust) {
+    MosaicInput in = input_from_images(s.frames, &s.camera);
+    MosaicOptions o;
+    o.method = MosaicMethod::kGlobal;
+    o.robust_fusion = robust;
+    return build_mosaic(in, o);
+  };
+  const MosaicResult ref = mosaic(clean, true);
+  ASSERT_TRUE(ref.ok) << ref.failure;
+  // Mean absolute difference (8-bit levels) from the clean mosaic over the bar's footprint.
+  auto ghost = [&](const MosaicResult& r) {
+    double sum = 0;
+    int n = 0;
+    for (int y = rect.y + 2; y < rect.br().y - 2; y += 2)
+      for (int x = rect.x + 2; x < rect.br().x - 2; x += 2) {
+        const cv::Vec3d p = r.to_ref[2] * cv::Vec3d(x, y, 1);
+        const cv::Vec3d a = r.canvas_from_ref * p, b = ref.canvas_from_ref * (ref.to_ref[2] * cv::Vec3d(x, y, 1));
+        const cv::Vec3b va = r.raw(int(std::lround(a[1] / a[2])), int(std::lround(a[0] / a[2])));
+        const cv::Vec3b vb = ref.raw(int(std::lround(b[1] / b[2])), int(std::lround(b[0] / b[2])));
+        for (int c = 0; c < 3; ++c) sum += std::abs(int(va[c]) - int(vb[c]));
+        n += 3;
+      }
+    return sum / n;
+  };
+  const MosaicResult robust = mosaic(bar, true), mean = mosaic(bar, false);
+  ASSERT_TRUE(robust.ok && mean.ok);
+  const double g_robust = ghost(robust), g_mean = ghost(mean);
+  std::cout << "[ figures ] bar footprint, mean |difference| from the clean mosaic: robust " << g_robust << ", mean "
+            << g_mean << " levels\n";
+  EXPECT_GT(g_mean, 15.0);  // the mean really shows a ghost
+  EXPECT_LT(g_robust, 0.25 * g_mean);
+}
+
+}  // namespace
+}  // namespace envmap
