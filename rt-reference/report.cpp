@@ -207,9 +207,11 @@ void section_bake(Page& p) {
   p.html << "</div></section>\n";
 }
 
-void section_renders(Page& p) {
-  p.html << "<section><h2>Reference and realtime modes</h2>\n";
-  const fs::path ref_file = p.demo() / "reference.exr";
+// The reference and every realtime mode rendered from the scene in `dir` (the demo folder, or its
+// real/ folder); page images are named with `prefix`.
+void section_renders(Page& p, const fs::path& dir, const std::string& title, const std::string& prefix) {
+  p.html << "<section><h2>" << esc(title) << "</h2>\n";
+  const fs::path ref_file = dir / "reference.exr";
   if (!present(ref_file)) {
     p.missing("the path-traced reference (reference.exr)");
     p.html << "</section>\n";
@@ -223,12 +225,12 @@ void section_renders(Page& p) {
     p.html << "</section>\n";
     return;
   }
-  fs::path ref_png = p.new_png("reference.png");
+  fs::path ref_png = p.new_png(prefix + "reference.png");
   write_tone_mapped(rgb_channels(ref, ref_file.string()), ref_png);
   std::string spp;
-  if (present(p.demo() / "reference.json")) {
+  if (present(dir / "reference.json")) {
     try {
-      spp = " (" + std::to_string(read_json_file(p.demo() / "reference.json").value("spp", 0)) + " spp)";
+      spp = " (" + std::to_string(read_json_file(dir / "reference.json").value("spp", 0)) + " spp)";
     } catch (const Error&) {
     }
   }
@@ -241,7 +243,7 @@ void section_renders(Page& p) {
   CompareOptions options;
   options.mask = true;
   for (const char* mode : kModes) {
-    const fs::path exr = p.demo() / ("realtime_" + std::string(mode) + ".exr");
+    const fs::path exr = dir / ("realtime_" + std::string(mode) + ".exr");
     if (!present(exr)) {
       p.html << "<tr><td>" << mode << "</td><td colspan=\"8\" class=\"missing\">not rendered (" << esc(exr.filename().string())
              << " missing)</td></tr>\n";
@@ -250,7 +252,7 @@ void section_renders(Page& p) {
     try {
       Image img = read_compare_input(exr);
       CompareResult r = compare_images(ref, img, ref_file.string(), exr.string(), options);
-      fs::path png = p.new_png(std::string("realtime_") + mode + ".png"), map = p.new_png(std::string("flip_") + mode + ".png");
+      fs::path png = p.new_png(prefix + "realtime_" + mode + ".png"), map = p.new_png(prefix + "flip_" + mode + ".png");
       write_tone_mapped(rgb_channels(img, exr.string()), png);
       write_image(map, flip_picture(r));
       p.html << "<tr><td>" << mode << "</td><td>";
@@ -401,9 +403,13 @@ int run_report(Args& args) {
             "#broken{background:#fdd;padding:6px;display:none}\n"
             "</style></head><body>\n<h1>envmap demo report</h1>\n<p>Folder: <code>" << esc(demo.string()) << "</code></p>\n"
             "<p id=\"broken\"></p>\n";
+  // The headline first: the liver inside the environment baked from real footage (the demo's
+  // real/ folder, made when ../shared is present).
+  if (present(demo / "real" / "reference.exr"))
+    section_renders(p, demo / "real", "The liver inside the environment baked from real footage (endo.mp4)", "real_");
   section_calibration(p);
   section_bake(p);
-  section_renders(p);
+  section_renders(p, demo, "Reference and realtime modes (the synthetic sequence's environment)", "");
   section_chart(p);
   section_study(p);
   section_timings(p);
