@@ -583,6 +583,9 @@ static int run_mosaic(Args& args) {
   o.max_residual_px = args.get_double("--max-residual", o.max_residual_px, 0.01, 1000);
   o.work_megapixels = args.get_double("--work-mp", o.work_megapixels, 0.01, 100);
   o.refine_matches = parse_refine(args.get("--refine", "none"), "--refine");
+  const std::string track = args.get("--track", "on");
+  if (track != "on" && track != "off") throw Error("--track", "expected on or off, got '" + track + "'");
+  o.track_corners = track == "on";
   const std::string fusion = args.get("--fusion", "robust");
   if (fusion != "robust" && fusion != "mean") throw Error("--fusion", "expected robust or mean, got '" + fusion + "'");
   o.robust_fusion = fusion == "robust";
@@ -637,6 +640,8 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (global = bundle-adj
     "                    parallax no global model fits (--local), gain-compensated, feathered seams.\n"
     "                    seed: the thesis's method: F by RANSAC, E = K^T F K, SVD, cheirality-chosen\n"
     "                    (R, t), frames placed by scaled translation, alpha-blended.\n"
+    "  --track on|off    global: corners tracked by pyramidal Lucas-Kanade join each pair's\n"
+    "                    feature matches (on): smooth, glossy tissue gives SIFT few matches\n"
     "  --local on|off    global: the per-frame local refinement (on). A frame is placed when its\n"
     "                    global fit is within --max-placement and, with its field, within\n"
     "                    --max-residual; a field that moves pixels by more than 5% of the width or\n"

@@ -144,7 +144,7 @@ struct DetectedFeatures {
   std::vector<cv::Mat1b> refine_mask;
   // Corners (work pixels) that the global method tracks between frames (options.track_corners).
   std::vector<std::vector<cv::Point2f>> corners;
-  static constexpr int kMaxCorners = 1000;
+  static constexpr int kMaxCorners = 500;
   static constexpr int kRefineRadius = 5;
   cv::Size size;          // the frames' full size
   double sx = 1, sy = 1;  // work / full size per axis: work x = (full x + 0.5) sx - 0.5

@@ -266,23 +266,42 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
 
 void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat1f& map_x,
                      cv::Mat1f& map_y) {
-  map_x.create(roi.size());
-  map_y.create(roi.size());
+  // The inverse is solved exactly on a lattice every kStep canvas pixels and interpolated
+  // bilinearly between: the map is smooth (a homography after a field of 13 x 10 nodes over the
+  // frame), and the per-pixel fixed point cost most of a 1280 x 720 mosaic's compositing.
+  constexpr int kStep = 4;
   const cv::Matx33d inv = canvas_from_frame.inv();
-  cv::parallel_for_(cv::Range(0, roi.height), [&](const cv::Range& rows) {
-    for (int y = rows.start; y < rows.end; ++y)
-      for (int x = 0; x < roi.width; ++x) {
-        const cv::Point2d u = project(inv, {double(x + roi.x), double(y + roi.y)});
+  const int gw = (roi.width + kStep - 1) / kStep + 1, gh = (roi.height + kStep - 1) / kStep + 1;
+  cv::Mat2d lattice(gh, gw);
+  cv::parallel_for_(cv::Range(0, gh), [&](const cv::Range& rows) {
+    for (int gy = rows.start; gy < rows.end; ++gy)
+      for (int gx = 0; gx < gw; ++gx) {
+        const cv::Point2d u = project(inv, {double(roi.x + gx * kStep), double(roi.y + gy * kStep)});
         cv::Point2d p = u;
-        for (int k = 0; k < 4; ++k) {
+        for (int k = 0; k < 6; ++k) {
           const cv::Vec2d d = w.at(p.x, p.y);
           p = {u.x - d[0], u.y - d[1]};
         }
-        const bool inside = std::isfinite(p.x) && std::isfinite(p.y) && p.x >= -0.5 && p.y >= -0.5 &&
-                            p.x <= w.frame.width - 0.5 && p.y <= w.frame.height - 0.5;
-        map_x(y, x) = inside ? float(p.x) : -1.0f;
-        map_y(y, x) = inside ? float(p.y) : -1.0f;
+        lattice(gy, gx) = cv::Vec2d(p.x, p.y);
       }
+  });
+  map_x.create(roi.size());
+  map_y.create(roi.size());
+  cv::parallel_for_(cv::Range(0, roi.height), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y) {
+      const int gy = y / kStep;
+      const double fy = double(y - gy * kStep) / kStep;
+      for (int x = 0; x < roi.width; ++x) {
+        const int gx = x / kStep;
+        const double fx = double(x - gx * kStep) / kStep;
+        const cv::Vec2d p = (lattice(gy, gx) * (1 - fx) + lattice(gy, gx + 1) * fx) * (1 - fy) +
+                            (lattice(gy + 1, gx) * (1 - fx) + lattice(gy + 1, gx + 1) * fx) * fy;
+        const bool inside = std::isfinite(p[0]) && std::isfinite(p[1]) && p[0] >= -0.5 && p[1] >= -0.5 &&
+                            p[0] <= w.frame.width - 0.5 && p[1] <= w.frame.height - 0.5;
+        map_x(y, x) = inside ? float(p[0]) : -1.0f;
+        map_y(y, x) = inside ? float(p[1]) : -1.0f;
+      }
+    }
   });
 }
 

@@ -118,8 +118,10 @@ TEST(LocalRefine, RemapTablesInvertTheFrameMap) {
     for (int x = 0; x < roi.width; x += 41) {
       if (mx(y, x) < 0) continue;
       const cv::Point2d back = map_to_reference(canvas_from_ref * c.global[1], r.warps[1], {mx(y, x), my(y, x)});
-      EXPECT_NEAR(back.x, x + roi.x, 2e-3);
-      EXPECT_NEAR(back.y, y + roi.y, 2e-3);
+      // Within a third of cv::remap's own resolution (it quantises map coordinates to 1/32 px);
+      // the tables are exact on a 4 px lattice and interpolated between.
+      EXPECT_NEAR(back.x, x + roi.x, 0.01);
+      EXPECT_NEAR(back.y, y + roi.y, 0.01);
       ++checked;
     }
   EXPECT_GT(checked, 50);
