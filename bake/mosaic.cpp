@@ -572,9 +572,10 @@ static int run_mosaic(Args& args) {
   const std::string model = args.get("--model", "auto");
   if (model == "auto") o.model = MotionModel::kAuto;
   else if (model == "rotation") o.model = MotionModel::kRotation;
+  else if (model == "rotation-zoom") o.model = MotionModel::kRotationZoom;
   else if (model == "homography") o.model = MotionModel::kHomography;
   else if (model == "affine") o.model = MotionModel::kAffine;
-  else throw Error("--model", "expected auto, rotation, homography or affine, got '" + model + "'");
+  else throw Error("--model", "expected auto, rotation, rotation-zoom, homography or affine, got '" + model + "'");
   const std::string blend = args.get("--blend", "feather");
   if (blend == "feather") o.blend = BlendMode::kFeather;
   else if (blend == "multiband") o.blend = BlendMode::kMultiband;
@@ -663,8 +664,10 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (global = bundle-adj
     "                    The global method uses it for its coarse match of the 500 strongest features;\n"
     "                    its guided matching then takes Lowe's ratio among the candidates near the\n"
     "                    prediction, mutual, within the band's floor.\n"
-    "  --model M         global: auto (default: rotation with --camera, else homography) | rotation |\n"
-    "                    homography | affine\n"
+    "  --model M         global: auto (default: with --camera a rotation per frame, then, where\n"
+    "                    it misses --max-residual, rotation + zoom (the scope sliding along its axis)\n"
+    "                    and a homography, each only for a clearly better fit; without --camera a\n"
+    "                    homography) | rotation | rotation-zoom | homography | affine\n"
     "  --blend B         global: feather (default) | multiband\n"
     "  --fusion F        global, feather: robust (default: each frame's pixels re-weighted by their\n"
     "                    agreement with the fused colour, so a moving instrument or highlight that\n"

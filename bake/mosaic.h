@@ -30,7 +30,7 @@ struct MosaicInput {
 };
 
 enum class MosaicMethod { kSeed, kGlobal };
-enum class MotionModel { kAuto, kRotation, kHomography, kAffine };
+enum class MotionModel { kAuto, kRotation, kRotationZoom, kHomography, kAffine };
 enum class BlendMode { kFeather, kMultiband };
 
 struct MosaicOptions {

@@ -23,22 +23,47 @@ static double since(Clock::time_point t) { return std::chrono::duration<double>(
 
 // ---- the per-frame parameterisation ----
 
-static int param_count(MotionModel m) { return m == MotionModel::kRotation ? 3 : m == MotionModel::kAffine ? 6 : 8; }
+static int param_count(MotionModel m) {
+  return m == MotionModel::kRotation ? 3 : m == MotionModel::kRotationZoom ? 4 : m == MotionModel::kAffine ? 6 : 8;
+}
 
+// Rotation + zoom is the motion a laparoscope makes: it pivots about the trocar and slides in and
+// out along its axis, which (for tissue well beyond the tip) magnifies the view about the principal
+// point: H = K R diag(1, 1, e^z) K^-1, four parameters. Unlike a homography it cannot tip a frame
+// towards the horizon line where parallax pulls its unconstrained corners.
 static cv::Matx33d params_to_h(const double* p, MotionModel m, const cv::Matx33d& K, const cv::Matx33d& Kinv) {
-  if (m == MotionModel::kRotation) {
+  if (m == MotionModel::kRotation || m == MotionModel::kRotationZoom) {
     cv::Matx33d R;
     cv::Rodrigues(cv::Vec3d(p[0], p[1], p[2]), R);
-    return K * R * Kinv;
+    if (m == MotionModel::kRotation) return K * R * Kinv;
+    return K * R * cv::Matx33d(1, 0, 0, 0, 1, 0, 0, 0, std::exp(p[3])) * Kinv;
   }
   if (m == MotionModel::kAffine) return cv::Matx33d(p[0], p[1], p[2], p[3], p[4], p[5], 0, 0, 1);
   return cv::Matx33d(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], 1);
 }
 
 static void h_to_params(const cv::Matx33d& H, MotionModel m, const cv::Matx33d& K, const cv::Matx33d& Kinv, double* p) {
-  if (m == MotionModel::kRotation) {
-    // The rotation nearest to K^-1 H K.
+  if (m == MotionModel::kRotation || m == MotionModel::kRotationZoom) {
+    // The rotation nearest to K^-1 H K (for the zoom: to its first two columns, scaled to unit
+    // length, and their cross product; the zoom is what the third column then leaves).
     cv::Matx33d M = Kinv * H * K, U, Vt;
+    if (m == MotionModel::kRotationZoom) {
+      const cv::Vec3d c0(M(0, 0), M(1, 0), M(2, 0)), c1(M(0, 1), M(1, 1), M(2, 1));
+      const double scale = 0.5 * (cv::norm(c0) + cv::norm(c1));
+      M *= 1.0 / scale;
+      const cv::Vec3d a(M(0, 0), M(1, 0), M(2, 0)), b(M(0, 1), M(1, 1), M(2, 1)), c = a.cross(b);
+      cv::Matx33d Q(a[0], b[0], c[0], a[1], b[1], c[1], a[2], b[2], c[2]);
+      cv::Matx31d w;
+      cv::SVD::compute(Q, w, U, Vt);
+      cv::Matx33d R = U * Vt;
+      if (cv::determinant(R) < 0) R = -R;
+      const double z = M(0, 2) * R(0, 2) + M(1, 2) * R(1, 2) + M(2, 2) * R(2, 2);
+      cv::Vec3d r;
+      cv::Rodrigues(R, r);
+      for (int k = 0; k < 3; ++k) p[k] = r[k];
+      p[3] = std::log(std::clamp(z, 0.1, 10.0));
+      return;
+    }
     cv::Matx31d w;
     cv::SVD::compute(M, w, U, Vt);
     cv::Matx33d R = U * Vt;
@@ -418,7 +443,7 @@ static PairFit fit_pair(int i, int j, const DetectedFeatures& d, const MosaicOpt
 }
 
 static std::string model_name(MotionModel m) {
-  return m == MotionModel::kRotation ? "rotation" : m == MotionModel::kAffine ? "affine" : "homography";
+  return m == MotionModel::kRotation ? "rotation" : m == MotionModel::kRotationZoom ? "rotation+zoom" : m == MotionModel::kAffine ? "affine" : "homography";
 }
 
 // Brown & Lowe's gain compensation, per channel, in linear light, from the colours at the inlier
@@ -511,6 +536,32 @@ static cv::Rect local_bounds(const cv::Matx33d& canvas_from_frame, const LocalWa
   const cv::Rect2d b = reference_bounds(canvas_from_frame, w, size);
   const cv::Rect roi(int(std::floor(b.x)) - 1, int(std::floor(b.y)) - 1, int(std::ceil(b.width)) + 3, int(std::ceil(b.height)) + 3);
   return roi & cv::Rect(0, 0, canvas.width, canvas.height);
+}
+
+// The reference becomes the registered frame nearest the middle of the chain's layout. The mosaic
+// is drawn in the reference's image plane, where a frame turned by theta from it is stretched by
+// about 1/cos^2 theta: from the first frame of a one-way sweep the far frames are stretched twice as
+// much (on a 25-frame cavity sweep they folded behind the plane), from the middle half as far.
+static void rebase_on_central_frame(MosaicResult& r, cv::Size size) {
+  const cv::Vec3d centre(size.width / 2.0, size.height / 2.0, 1);
+  cv::Point2d mean(0, 0);
+  int count = 0;
+  std::vector<cv::Point2d> at(r.to_ref.size());
+  for (size_t i = 0; i < r.to_ref.size(); ++i) {
+    if (!r.dropped[i].empty()) continue;
+    const cv::Vec3d p = r.to_ref[i] * centre;
+    at[i] = {p[0] / p[2], p[1] / p[2]};
+    mean += at[i];
+    ++count;
+  }
+  if (count == 0) return;
+  mean *= 1.0 / count;
+  int best = r.reference;
+  for (size_t i = 0; i < r.to_ref.size(); ++i)
+    if (r.dropped[i].empty() && cv::norm(at[i] - mean) < cv::norm(at[best] - mean)) best = int(i);
+  const cv::Matx33d to_new = r.to_ref[best].inv();
+  for (auto& h : r.to_ref) h = to_new * h;
+  r.reference = best;
 }
 
 // After the adjustment, the per-frame fields: the frame whose field is implausible, or whose
@@ -646,6 +697,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     return r;
   }
   r.times["matching_chain"] = since(t);
+  rebase_on_central_frame(r, size);
 
   // 2. Loop closures: every other pair the chain says overlaps. They hold the chain's drift. The
   // chain predicts where each feature lands, so their matching is guided (and runs in parallel).
@@ -722,14 +774,20 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       // homography. Only when the rotation misses the bound, and only for a clearly better fit:
       // with its eight degrees of freedom a homography always fits at least as well, and along a
       // long pan that extra freedom is where drift lives.
-      std::vector<cv::Matx33d> alt = r.to_ref;  // from the chain: the rotation fit is a poor start
-      const double alt_rms = bundle_adjust(alt, active, r.reference, obs, MotionModel::kHomography, K, huber, 50);
-      if (alt_rms < 0.5 * r.residual_px) {
-        r.notes.push_back("rotation model residual " + std::to_string(r.residual_px) + " px; homography model " +
-                          std::to_string(alt_rms) + " px: using the homography model");
-        model = MotionModel::kHomography;
-        est = alt;
-        r.residual_px = alt_rms;
+      // With the local fields, the scope's own motion (rotation + zoom) comes first: it places
+      // frames without the homography's freedom to tip them, and the fields take the parallax.
+      for (MotionModel next : {MotionModel::kRotationZoom, MotionModel::kHomography}) {
+        if (next == MotionModel::kRotationZoom && !o.local_refine) continue;
+        if (next == MotionModel::kHomography && model == MotionModel::kRotationZoom && r.residual_px <= placement) break;
+        std::vector<cv::Matx33d> alt = r.to_ref;  // from the chain: the rotation fit is a poor start
+        const double alt_rms = bundle_adjust(alt, active, r.reference, obs, next, K, huber, 50);
+        if (alt_rms < 0.5 * r.residual_px) {
+          r.notes.push_back(model_name(model) + " model residual " + std::to_string(r.residual_px) + " px; " + model_name(next) +
+                            " model " + std::to_string(alt_rms) + " px: using the " + model_name(next) + " model");
+          model = next;
+          est = alt;
+          r.residual_px = alt_rms;
+        }
       }
     }
     // The worst frame by plausibility, then by its own residual.

@@ -23,6 +23,15 @@ namespace fs = std::filesystem;
 namespace envmap {
 namespace {
 
+// The truth (frame -> frame 0) re-expressed against the result's own reference frame, which the
+// global method picks in the middle of the layout.
+std::vector<cv::Matx33d> rebased(const std::vector<cv::Matx33d>& truth_to0, int reference) {
+  std::vector<cv::Matx33d> t = truth_to0;
+  const cv::Matx33d to_ref = truth_to0[reference].inv();
+  for (auto& h : t) h = to_ref * h;
+  return t;
+}
+
 std::vector<cv::Matx33d> truth_homographies(const SequenceTruth& t) {
   std::vector<cv::Matx33d> h;
   for (const auto& f : t.frames) h.push_back(cv::Matx33d(f.homography_to_ref.data()));
@@ -94,9 +103,9 @@ TEST(MosaicPlanarPan, GlobalRegistersEightFramesWithinHalfAPixel) {
     for (size_t i = 0; i < s.to_ref.size(); ++i) {
       std::vector<std::string> only(s.to_ref.size(), "x");
       only[i] = r.dropped.empty() ? "" : r.dropped[i];
-      per.push_back(corner_error(r.to_ref, s.to_ref, size, only));
+      per.push_back(corner_error(r.to_ref, rebased(s.to_ref, r.reference), size, only));
     }
-    const double e = r.ok ? corner_error(r.to_ref, s.to_ref, size, r.dropped) : -1;
+    const double e = r.ok ? corner_error(r.to_ref, rebased(s.to_ref, r.reference), size, r.dropped) : -1;
     std::cout << "[ figures ] planar pan, " << (m == MosaicMethod::kGlobal ? "global" : "seed") << " (" << r.model
               << "): " << (r.ok ? "ok" : r.failure) << ", corner error " << e << " px; per frame:";
     for (double v : per) std::cout << " " << v;
@@ -132,7 +141,7 @@ TEST(MosaicPlanarPan, RefinementMakesOrbSubPixelWhereAHomographyHolds) {
       EXPECT_EQ(r.used_count(), 8);
     }
     used[refine] = r.used_count();
-    e[refine] = corner_error(r.to_ref, s.to_ref, size, r.dropped);
+    e[refine] = corner_error(r.to_ref, rebased(s.to_ref, r.reference), size, r.dropped);
   }
   std::cout << "[ figures ] planar pan, global orb at 0.15 MP: corner error " << e[0] << " px (" << used[0]
             << " frames), with the refinement " << e[1] << " px (" << used[1] << " frames)\n";
