@@ -187,9 +187,7 @@ nlohmann::json run_stitcher(const PanSequence& s, const std::vector<cv::Mat3b>& 
   return j;
 }
 
-// The frames every method gets. Made inside each method's child process: TBB's worker threads do
-// not survive fork(), so frames made by the parent with OpenCV's parallel code would leave every
-// child (ours and the Stitcher's alike) on one thread.
+// The frames every method gets.
 struct BenchFrames {
   PanSequence s;
   std::vector<cv::Mat3b> bgr;
@@ -204,9 +202,16 @@ BenchFrames make_bench_frames(int n, int w, int h) {
   return f;
 }
 
-// Runs `job` on freshly made frames in a child process, so that each method's peak memory and
-// CPU time are its own: both are measured from the moment the frames exist.
 nlohmann::json isolated(int n, int w, int h, const std::function<nlohmann::json(const BenchFrames&)>& job) {
+  return run_isolated([&]() -> BenchJob {
+    auto frames = std::make_shared<const BenchFrames>(make_bench_frames(n, w, h));
+    return [frames, &job] { return job(*frames); };
+  });
+}
+
+}  // namespace
+
+nlohmann::json run_isolated(const std::function<BenchJob()>& prepare) {
   int fds[2];
   if (pipe(fds) != 0) return {{"status", "pipe failed"}};
   const pid_t pid = fork();
@@ -219,10 +224,10 @@ nlohmann::json isolated(int n, int w, int h, const std::function<nlohmann::json(
     close(fds[0]);
     nlohmann::json j;
     try {
-      const BenchFrames frames = make_bench_frames(n, w, h);
+      const BenchJob job = prepare();
       const bool reset = reset_peak_rss();
       const double cpu0 = cpu_seconds();
-      j = job(frames);
+      j = job();
       j["peak_since"] = reset ? "frames made" : "process start (clear_refs not writable)";
       j["cpu_s"] = cpu_seconds() - cpu0;
       j["threads"] = cv::getNumThreads();
@@ -257,22 +262,40 @@ nlohmann::json isolated(int n, int w, int h, const std::function<nlohmann::json(
   }
 }
 
-int run_bench(Args& args) {
+namespace {
+
+}  // namespace
+
+std::vector<int> parse_frame_counts(const std::string& list, int max) {
   std::vector<int> counts;
-  {
-    std::stringstream ss(args.get("--frames", "8,25"));
-    std::string item;
-    while (std::getline(ss, item, ',')) {
-      char* end = nullptr;
-      const long v = std::strtol(item.c_str(), &end, 10);
-      if (item.empty() || *end || v < 2 || v > 200) throw Error("--frames", "expected a comma-separated list of frame counts in [2, 200]");
-      counts.push_back(int(v));
-    }
+  std::stringstream ss(list);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const long v = std::strtol(item.c_str(), &end, 10);
+    if (item.empty() || *end || v < 2 || v > max)
+      throw Error("--frames", "expected a comma-separated list of frame counts in [2, " + std::to_string(max) + "]");
+    counts.push_back(int(v));
   }
+  if (counts.empty()) throw Error("--frames", "expected a comma-separated list of frame counts");
+  return counts;
+}
+
+cv::Size parse_bench_size(const std::string& size, int max) {
   int w = 0, h = 0;
-  const std::string size = args.get("--size", "1280x720");
-  if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 64 || h < 64 || w > 8192 || h > 8192)
-    throw Error("--size", "expected WxH between 64x64 and 8192x8192");
+  if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 64 || h < 64 || w > max || h > max)
+    throw Error("--size", "expected WxH between 64x64 and " + std::to_string(max) + "x" + std::to_string(max));
+  return {w, h};
+}
+
+namespace {
+
+int run_bench(Args& args) {
+  if (args.has("--real")) return run_real_bench(args);
+  if (args.flag("--cavity")) return run_cavity_bench(args);
+  const std::vector<int> counts = parse_frame_counts(args.get("--frames", "8,25"), 200);
+  const cv::Size wh = parse_bench_size(args.get("--size", "1280x720"), 8192);
+  const int w = wh.width, h = wh.height;
   const bool no_stitcher = args.flag("--no-stitcher");
   std::vector<std::string> methods;
   {
@@ -330,8 +353,23 @@ CommandRegistration reg{{"bench", "mosaic speed, memory and registration error a
     "cv::Stitcher SCANS and PANORAMA on the same frames, each in its own process: seconds, time per\n"
     "stage, CPU seconds, peak resident memory (VmHWM from when the frames exist), mean corner\n"
     "registration error. The global entries carry speedup_vs_scans and error_ratio_vs_scans (SCANS'\n"
-    "seconds and corner error over ours, this run) where both registered every frame. One JSON line.",
-    {"--no-stitcher"}, run_bench}};
+    "seconds and corner error over ours, this run) where both registered every frame. One JSON line.\n"
+    "\n"
+    "bake bench --real DIR|VIDEO [--count 8] [--camera FILE] [--methods global,scans,panorama,hugin] [--out DIR]\n"
+    "Real footage, no truth: a `bake frames` folder, a folder of images, or a video (sampled into\n"
+    "--count frames as `bake frames` does). Per method (ours global, Stitcher SCANS and PANORAMA, each\n"
+    "in its own process; Hugin only where hugin-tools is installed, else skipped): frames kept and\n"
+    "dropped with reasons, seconds, solid angle covered (sr; ours through the reference camera's K,\n"
+    "PANORAMA on its spherical canvas under its own focal, SCANS omitted: affine), and overlap\n"
+    "consistency: NCC of each pair of warped frames in their overlap (from each method's own warps;\n"
+    "NCC is gain-invariant), per pair and the median, plus each method's median over the pairs all\n"
+    "of them measured (common_pairs). One JSON line; with --out, DIR/summary.json too.\n"
+    "\n"
+    "bake bench --cavity [--frames 8,25] [--size 640x480] [--instruments 2] [--seed 1] [--out DIR]\n"
+    "The global method on `bake synth --cavity` sequences (made in memory, not timed): frames kept,\n"
+    "median and p95 angular error of each mosaic pixel's direction from the reference camera\n"
+    "against the truth, instrument and highlight pixels left (fraction of the mosaic), overlap NCC.",
+    {"--no-stitcher", "--cavity"}, run_bench}};
 
 }  // namespace
 }  // namespace envmap

@@ -1,0 +1,163 @@
+// The bench's measures (bench_measures.h) on cases with known answers, and `bake bench --real`
+// and `--cavity` end to end on tiny inputs.
+#include <cmath>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "bake_test_util.h"
+#include "bench.h"
+#include "bench_measures.h"
+#include "mosaic.h"
+#include "synth.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+namespace {
+
+// Smooth random texture (correlation length a few px), values in [0, 255].
+cv::Mat1f texture(int w, int h, uint32_t seed) {
+  cv::RNG rng(seed);
+  cv::Mat1f t(h, w);
+  rng.fill(t, cv::RNG::UNIFORM, 0.0, 255.0);
+  cv::GaussianBlur(t, t, cv::Size(0, 0), 1.5);
+  return t;
+}
+
+WarpedFrame warped(int frame, cv::Point corner, const cv::Mat1f& grey) {
+  return {frame, corner, grey, cv::Mat1b(grey.size(), 255)};
+}
+
+TEST(BenchMeasures, NccIsOneForIdenticalAndGainedOverlapsAndDropsWhenShifted) {
+  const cv::Mat1f big = texture(200, 120, 3);
+  const cv::Mat1f a = big(cv::Rect(0, 0, 160, 120)).clone();
+  // Frame b is the same content placed where it belongs (offset 40 px): identical overlap.
+  const cv::Mat1f b = big(cv::Rect(40, 0, 160, 120)).clone();
+  auto pairs = overlap_consistency({warped(0, {0, 0}, a), warped(1, {40, 0}, b)}, 100);
+  ASSERT_EQ(pairs.size(), 1u);
+  EXPECT_NEAR(pairs[0].ncc, 1.0, 1e-9);
+  EXPECT_EQ(pairs[0].pixels, 120 * 120);
+  // A gain and an offset (exposure) do not change it.
+  const cv::Mat1f bg = b * 0.6 + 20;
+  pairs = overlap_consistency({warped(0, {0, 0}, a), warped(1, {40, 0}, bg)}, 100);
+  ASSERT_EQ(pairs.size(), 1u);
+  EXPECT_NEAR(pairs[0].ncc, 1.0, 1e-6);
+  // Misplaced by 1 and by 6 px: correlation falls with the shift.
+  pairs = overlap_consistency({warped(0, {0, 0}, a), warped(1, {41, 0}, b)}, 100);
+  ASSERT_EQ(pairs.size(), 1u);
+  const double one = pairs[0].ncc;
+  pairs = overlap_consistency({warped(0, {0, 0}, a), warped(1, {46, 0}, b)}, 100);
+  ASSERT_EQ(pairs.size(), 1u);
+  EXPECT_LT(one, 0.95);
+  EXPECT_LT(pairs[0].ncc, 0.3);
+  EXPECT_LT(pairs[0].ncc, one);
+  // No overlap, or an overlap below the minimum: no pair.
+  EXPECT_TRUE(overlap_consistency({warped(0, {0, 0}, a), warped(1, {400, 0}, b)}, 100).empty());
+  EXPECT_TRUE(overlap_consistency({warped(0, {0, 0}, a), warped(1, {150, 110}, b)}, 101).empty());
+}
+
+TEST(BenchMeasures, NccCountsOnlyMaskedPixels) {
+  const cv::Mat1f a = texture(100, 100, 5);
+  cv::Mat1f b = a.clone();
+  b(cv::Rect(0, 0, 50, 100)).setTo(0);  // garbage where b's mask is off
+  WarpedFrame wb = warped(1, {0, 0}, b);
+  wb.mask(cv::Rect(0, 0, 50, 100)).setTo(0);
+  const auto pairs = overlap_consistency({warped(0, {0, 0}, a), wb}, 100);
+  ASSERT_EQ(pairs.size(), 1u);
+  EXPECT_EQ(pairs[0].pixels, 50 * 100);
+  EXPECT_NEAR(pairs[0].ncc, 1.0, 1e-9);
+}
+
+TEST(BenchMeasures, PlaneSolidAngleOfAFrameIsItsPyramid) {
+  // A 640x480 frame with f = 500 and the principal point at its centre (pixel centres at integers,
+  // so the pixels span [-0.5, w - 0.5]): the pyramid's solid angle is 4 asin(sin a sin b).
+  const double f = 500, w = 640, h = 480;
+  const cv::Matx33d Kinv = cv::Matx33d(f, 0, (w - 1) / 2, 0, f, (h - 1) / 2, 0, 0, 1).inv();
+  const double a = std::atan(w / 2 / f), b = std::atan(h / 2 / f);
+  const double exact = 4 * std::asin(std::sin(a) * std::sin(b));
+  const double full = plane_solid_angle(cv::Mat1b(int(h), int(w), 255), Kinv);
+  EXPECT_NEAR(full, exact, 1e-4 * exact);
+  // The left half: half of it, by symmetry; the central quarter of the area: more than a quarter.
+  cv::Mat1b part(int(h), int(w), uchar(0));
+  part(cv::Rect(0, 0, int(w) / 2, int(h))).setTo(255);
+  EXPECT_NEAR(plane_solid_angle(part, Kinv), full / 2, 1e-9 * exact);
+  part.setTo(0);
+  part(cv::Rect(int(w) / 4, int(h) / 4, int(w) / 2, int(h) / 2)).setTo(255);
+  EXPECT_GT(plane_solid_angle(part, Kinv), 0.3 * exact);
+  // A canvas in the same pixels shifted by 100 px (ref_from_canvas a translation): the same figure.
+  cv::Mat1b wide(int(h), int(w) + 100, uchar(0));
+  wide(cv::Rect(100, 0, int(w), int(h))).setTo(255);
+  EXPECT_NEAR(plane_solid_angle(wide, Kinv * translation(-100, 0)), exact, 1e-4 * exact);
+}
+
+TEST(BenchMeasures, SphericalSolidAngleOfABandIsExact) {
+  // Longitudes [0, 1) rad, polar angles [pi/2 - 0.25, pi/2 + 0.25) at 400 px/rad: 2 sin(0.25) sr.
+  const double s = 400;
+  const cv::Mat1b band(200, 400, 255);
+  const cv::Point corner(0, int(std::lround((CV_PI / 2 - 0.25) * s)));
+  EXPECT_NEAR(spherical_solid_angle(band, corner, s), 2 * std::sin(0.25), 5e-3);
+}
+
+TEST(BenchMeasures, AngleStatsArePercentiles) {
+  std::vector<float> d;
+  for (int i = 0; i <= 100; ++i) d.push_back(float(i));
+  const AngleStats s = angle_stats(d);
+  EXPECT_EQ(s.samples, 101);
+  EXPECT_DOUBLE_EQ(s.median_deg, 50);
+  EXPECT_DOUBLE_EQ(s.p95_deg, 95);
+  EXPECT_DOUBLE_EQ(s.max_deg, 100);
+}
+
+// A rotating camera (the old `bake synth --motion rotate`): every homography is exact, so the
+// global method's directions match the truth to a small fraction of a pixel's angle; a frame's map
+// moved by 4 px shows as about atan(4 / f) on its pixels.
+TEST(BenchMeasures, DirectionErrorIsSmallForAnExactRotationAndSeesAShift) {
+  SequenceOptions so;
+  so.frames = 5;
+  so.motion = "rotate";
+  so.width = 320;
+  so.height = 240;
+  const Sequence s = make_sequence(so);
+  MosaicInput in = input_from_images(s.frames, &s.truth.camera);
+  undistort_input(in);
+  MosaicOptions o;
+  o.method = MosaicMethod::kGlobal;
+  MosaicResult r = build_mosaic(in, o);
+  ASSERT_TRUE(r.ok) << r.failure;
+  ASSERT_EQ(r.used_count(), 5);
+  const Intrinsics& c = s.truth.camera;
+  const cv::Matx33d K(c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1);
+  const double pixel_deg = std::atan(1.0 / c.fx) * 180 / CV_PI;
+  const AngleStats e = direction_error(in, r, K, pose_truth(s.truth, r.reference, nullptr, nullptr), 2);
+  EXPECT_GT(e.samples, 5 * 320 * 240 / 4 / 2);
+  EXPECT_LT(e.median_deg, 0.3 * pixel_deg);
+  EXPECT_LT(e.p95_deg, 1.0 * pixel_deg);
+  // The same frames with one frame's map shifted by 4 px in x.
+  const int moved = r.reference == 0 ? 1 : 0;
+  r.to_ref[moved] = translation(4, 0) * r.to_ref[moved];
+  r.local[moved] = LocalWarp();
+  const AngleStats shifted = direction_error(in, r, K, pose_truth(s.truth, r.reference, nullptr, nullptr), 2);
+  EXPECT_GT(shifted.p95_deg, 3.0 * pixel_deg);
+  EXPECT_GT(shifted.max_deg, 3.5 * pixel_deg);
+}
+
+TEST(BenchMeasures, OursOnRealStills) {
+  const fs::path dir = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/frames";
+  if (!fs::exists(dir)) GTEST_SKIP() << "shared data absent: " << dir;
+  MosaicInput in = load_mosaic_input({dir.string()}, nullptr, 8);
+  MosaicOptions o;
+  o.method = MosaicMethod::kGlobal;
+  const MosaicResult r = build_mosaic(in, o);
+  ASSERT_TRUE(r.ok) << r.failure;
+  const auto maps = frame_maps(r, in.frames[0].image.size());
+  const auto pairs = overlap_consistency(warp_frames(in, maps), 1000);
+  EXPECT_FALSE(pairs.empty());
+  EXPECT_GT(median_ncc(pairs), 0.5);
+}
+
+}  // namespace
+}  // namespace envmap

@@ -1,0 +1,419 @@
+// `bake bench --real DIR|VIDEO` and `bake bench --cavity` (bench.h): the methods on real footage,
+// measured without truth, and on the synthetic cavity against its exact truth.
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/stitching.hpp>
+#include <opencv2/stitching/detail/util.hpp>
+
+#include "bench.h"
+#include "bench_measures.h"
+#include "cli.h"
+#include "error.h"
+#include "frames.h"
+#include "image.h"
+#include "mosaic.h"
+#include "synth_cavity.h"
+
+namespace fs = std::filesystem;
+
+namespace envmap {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// Pairs overlapping by less than this part of a frame are left out: a sliver's NCC says little.
+constexpr double kMinOverlapFraction = 0.02;
+
+long long min_overlap_px(const MosaicInput& in) {
+  return (long long)(kMinOverlapFraction * in.frames[0].image.size().area());
+}
+
+nlohmann::json pairs_json(const std::vector<PairConsistency>& pairs) {
+  nlohmann::json per = nlohmann::json::array();
+  for (const auto& p : pairs) per.push_back({{"i", p.i}, {"j", p.j}, {"pixels", p.pixels}, {"ncc", p.ncc}});
+  const double med = median_ncc(pairs);
+  return {{"median_ncc", std::isfinite(med) ? nlohmann::json(med) : nlohmann::json(nullptr)}, {"pairs", per}};
+}
+
+nlohmann::json dropped_json(const MosaicInput& in, const std::vector<std::string>& dropped) {
+  nlohmann::json d = nlohmann::json::object();
+  for (size_t i = 0; i < dropped.size(); ++i)
+    if (!dropped[i].empty()) d[std::to_string(i) + " " + in.frames[i].name] = dropped[i];
+  return d;
+}
+
+// Our global method, with the measures every method gets, from its own warps.
+nlohmann::json run_ours(const MosaicInput& in, MosaicResult* keep = nullptr) {
+  const auto t0 = Clock::now();
+  MosaicOptions o;
+  o.method = MosaicMethod::kGlobal;
+  MosaicResult r = build_mosaic(in, o);
+  nlohmann::json j = {{"status", r.ok ? "ok" : r.failure}, {"seconds", since(t0)}, {"stages_s", r.times}, {"model", r.model}};
+  if (!r.ok) {
+    j["frames_kept"] = 0;
+    return j;
+  }
+  j["frames_kept"] = r.used_count();
+  j["dropped"] = dropped_json(in, r.dropped);
+  j["reference"] = r.reference;
+  const auto t1 = Clock::now();
+  const std::vector<FrameMaps> maps = frame_maps(r, in.frames[0].image.size());
+  j["overlap"] = pairs_json(overlap_consistency(warp_frames(in, maps), min_overlap_px(in)));
+  const cv::Matx33d K = camera_matrix(in, r.focal_px);
+  j["solid_angle_sr"] = plane_solid_angle(r.coverage, K.inv() * r.canvas_from_ref.inv());
+  j["solid_angle_from"] = std::string("the mosaic's coverage (raw canvas) through the reference camera's K, f = ") +
+                          std::to_string(int(std::lround(r.focal_px))) + " px" + (r.focal_estimated ? " (estimated)" : " (given)");
+  j["measure_s"] = since(t1);
+  if (keep) *keep = std::move(r);
+  return j;
+}
+
+// The Stitcher's own warps, rebuilt from its cameras the way composePanorama applies them at the
+// original resolution: K and the warper's scale (the median focal) from work to full pixels.
+// Checked against the panorama: the union of the warped frames must be its size.
+nlohmann::json run_stitcher(const MosaicInput& in, cv::Stitcher::Mode mode) {
+  std::vector<cv::Mat> imgs, masks;
+  for (const MosaicFrame& f : in.frames) {
+    imgs.push_back(f.image);
+    masks.push_back(f.mask);
+  }
+  const auto t0 = Clock::now();
+  cv::Ptr<cv::Stitcher> st = cv::Stitcher::create(mode);
+  cv::Mat pano;
+  cv::Stitcher::Status status;
+  try {
+    status = st->stitch(imgs, masks, pano);
+  } catch (const cv::Exception& e) {
+    return {{"status", "exception: " + std::string(e.what()).substr(0, 160)}, {"seconds", since(t0)}, {"frames_kept", 0}};
+  }
+  nlohmann::json j = {{"status", status == cv::Stitcher::OK ? "ok" : "status " + std::to_string(int(status))},
+                      {"seconds", since(t0)}, {"masks", "the same validity masks as ours (feature detection)"}};
+  if (status != cv::Stitcher::OK) {
+    j["frames_kept"] = 0;
+    return j;
+  }
+  const std::vector<int> comp = st->component();
+  const auto cams = st->cameras();
+  if (comp.size() != cams.size() || comp.empty()) {
+    j["status"] = "no cameras after stitching";
+    return j;
+  }
+  j["frames_kept"] = comp.size();
+  std::vector<std::string> dropped(in.frames.size(), "not in the stitched component (the Stitcher names no reason)");
+  for (int c : comp) dropped[c] = "";
+  j["dropped"] = dropped_json(in, dropped);
+  const auto t1 = Clock::now();
+  const double ws = st->workScale();
+  std::vector<double> focals;
+  for (const auto& c : cams) focals.push_back(c.focal);
+  std::sort(focals.begin(), focals.end());
+  const size_t m = focals.size() / 2;
+  const double scale = (focals.size() % 2 ? focals[m] : 0.5 * (focals[m - 1] + focals[m])) / ws;
+  cv::Ptr<cv::detail::RotationWarper> warper = st->warper()->create(float(scale));
+  std::vector<WarpedFrame> warped;
+  std::vector<cv::Point> corners;
+  std::vector<cv::Size> sizes;
+  for (size_t k = 0; k < comp.size(); ++k) {
+    cv::detail::CameraParams c = cams[k];
+    c.focal /= ws;
+    c.ppx /= ws;
+    c.ppy /= ws;
+    cv::Mat K, R;
+    c.K().convertTo(K, CV_32F);
+    c.R.convertTo(R, CV_32F);
+    const MosaicFrame& f = in.frames[comp[k]];
+    cv::Mat1b grey8;
+    cv::cvtColor(f.image, grey8, cv::COLOR_BGR2GRAY);
+    cv::Mat1f grey;
+    grey8.convertTo(grey, CV_32F);
+    WarpedFrame w;
+    w.frame = comp[k];
+    cv::Mat wg, wm;
+    w.corner = warper->warp(grey, K, R, cv::INTER_LINEAR, cv::BORDER_REFLECT, wg);
+    warper->warp(inner_mask(f.mask), K, R, cv::INTER_NEAREST, cv::BORDER_CONSTANT, wm);
+    w.grey = wg;
+    w.mask = wm;
+    corners.push_back(w.corner);
+    sizes.push_back(wm.size());
+    warped.push_back(std::move(w));
+  }
+  const cv::Rect all = cv::detail::resultRoi(corners, sizes);
+  j["warps_check"] = {{"union_of_warps", {all.width, all.height}}, {"panorama", {pano.cols, pano.rows}},
+                      {"agree", std::abs(all.width - pano.cols) <= 2 && std::abs(all.height - pano.rows) <= 2}};
+  j["overlap"] = pairs_json(overlap_consistency(warped, min_overlap_px(in)));
+  if (mode == cv::Stitcher::PANORAMA) {
+    cv::Mat1b cover(all.size(), 0);
+    for (const WarpedFrame& w : warped) {
+      cv::Mat1b c = cover(cv::Rect(w.corner - all.tl(), w.mask.size()));
+      c |= w.mask;
+    }
+    j["solid_angle_sr"] = spherical_solid_angle(cover, all.tl(), scale);
+    j["solid_angle_from"] = "the union of its warped frames on its spherical canvas, under its own estimated focal (median " +
+                            std::to_string(int(std::lround(scale))) + " px)";
+  } else {
+    j["solid_angle_sr"] = nullptr;
+    j["solid_angle_from"] = "omitted: SCANS' model is affine with no camera, so its canvas pixels have no directions";
+  }
+  j["measure_s"] = since(t1);
+  return j;
+}
+
+bool on_path(const char* program) {
+  const std::string cmd = std::string("command -v ") + program + " >/dev/null 2>&1";
+  return std::system(cmd.c_str()) == 0;
+}
+
+// Hugin (Debian hugin-tools) is a peer only where it is installed: it is not a build dependency.
+nlohmann::json run_hugin() {
+  for (const char* p : {"pto_gen", "cpfind", "autooptimiser", "nona", "enblend"})
+    if (!on_path(p)) return {{"status", std::string("skipped: ") + p + " not installed (Debian hugin-tools, enblend)"}};
+  return {{"status", "skipped: Hugin is installed, but its run is not implemented in this bench yet"}};
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) out.push_back(item);
+  return out;
+}
+
+// A child's "error: ..." (a bad input) as the one line the command fails with.
+void rethrow_child_error(const nlohmann::json& j) {
+  const std::string status = j.value("status", "");
+  if (status.rfind("error: ", 0) == 0) throw Error("", status.substr(7));
+  if (status.rfind("child failed", 0) == 0) throw Error("bench", status);
+}
+
+// The median NCC of each method over the pairs every method that succeeded measured: the same
+// pairs, so the figures compare.
+nlohmann::json common_pairs(const nlohmann::json& methods) {
+  std::vector<std::pair<int, int>> common;
+  bool first = true;
+  for (const auto& [name, m] : methods.items()) {
+    if (!m.contains("overlap")) continue;
+    std::vector<std::pair<int, int>> mine;
+    for (const auto& p : m["overlap"]["pairs"]) mine.emplace_back(p["i"].get<int>(), p["j"].get<int>());
+    if (first) common = mine;
+    else {
+      std::vector<std::pair<int, int>> both;
+      std::set_intersection(common.begin(), common.end(), mine.begin(), mine.end(), std::back_inserter(both));
+      common = both;
+    }
+    first = false;
+  }
+  nlohmann::json out = {{"pairs", nlohmann::json::array()}, {"median_ncc", nlohmann::json::object()}};
+  for (const auto& p : common) out["pairs"].push_back({p.first, p.second});
+  for (const auto& [name, m] : methods.items()) {
+    if (!m.contains("overlap")) continue;
+    std::vector<PairConsistency> sel;
+    for (const auto& p : m["overlap"]["pairs"])
+      if (std::binary_search(common.begin(), common.end(), std::make_pair(p["i"].get<int>(), p["j"].get<int>())))
+        sel.push_back({p["i"].get<int>(), p["j"].get<int>(), p["pixels"].get<long long>(), p["ncc"].get<double>()});
+    const double med = median_ncc(sel);
+    out["median_ncc"][name] = std::isfinite(med) ? nlohmann::json(med) : nlohmann::json(nullptr);
+  }
+  return out;
+}
+
+void write_summary(const std::string& out_dir, const nlohmann::json& j) {
+  if (out_dir.empty()) return;
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (!fs::is_directory(out_dir)) throw Error(out_dir, "cannot create the output folder");
+  write_text_file(fs::path(out_dir) / "summary.json", j.dump(2) + "\n");
+}
+
+// Removes a scratch folder of extracted frames when the bench ends (and only that folder).
+struct Scratch {
+  fs::path dir;
+  ~Scratch() {
+    std::error_code ec;
+    if (!dir.empty()) fs::remove_all(dir, ec);
+  }
+};
+
+}  // namespace
+
+int run_real_bench(Args& args) {
+  const std::string source = args.require("--real");
+  const int count = int(args.get_int("--count", 8, 2, 200));
+  const bool has_camera = args.has("--camera");
+  const fs::path camera = args.get("--camera", "");
+  const std::string out_dir = args.get("--out", "");
+  const std::vector<std::string> methods = split_list(args.get("--methods", "global,scans,panorama,hugin"));
+  for (const auto& m : methods)
+    if (m != "global" && m != "scans" && m != "panorama" && m != "hugin")
+      throw Error("--methods", "expected a comma-separated list of global, scans, panorama, hugin; got '" + m + "'");
+  auto wanted = [&](const char* m) { return std::find(methods.begin(), methods.end(), m) != methods.end(); };
+  args.finish();
+  if (!fs::exists(source)) throw Error(source, "no such file or folder");
+
+  nlohmann::json out = {{"bench", "mosaic_real"}, {"input", source}};
+  // A video is sampled as `bake frames` samples it (into a scratch folder), in a child of its own:
+  // the parent stays free of OpenCV's thread pool (run_isolated).
+  Scratch scratch;
+  std::string frames_source = source;
+  if (!fs::is_directory(source)) {
+    scratch.dir = fs::temp_directory_path() / ("envmap_bench_frames_" + std::to_string(getpid()));
+    fs::remove_all(scratch.dir);
+    const fs::path dir = scratch.dir;
+    const nlohmann::json ex = run_isolated([&]() -> BenchJob {
+      FramesOptions fo;
+      fo.count = count;
+      const FramesResult fr = extract_frames(source, dir, fo);
+      return [fr] { return nlohmann::json{{"status", "ok"}, {"frames", fr.to_json()}}; };
+    });
+    rethrow_child_error(ex);
+    out["frames_extracted"] = ex["frames"];
+    frames_source = dir.string();
+  }
+  auto load = [&] {
+    MosaicInput in = load_mosaic_input({frames_source}, has_camera ? &camera : nullptr, count);
+    undistort_input(in);
+    return std::make_shared<const MosaicInput>(std::move(in));
+  };
+  const nlohmann::json names = run_isolated([&]() -> BenchJob {
+    auto in = load();
+    return [in] {
+      nlohmann::json n = nlohmann::json::array();
+      for (const auto& f : in->frames) n.push_back(f.name);
+      return nlohmann::json{{"status", "ok"}, {"names", n}, {"camera_known", in->camera_known},
+                            {"size", {in->frames[0].image.cols, in->frames[0].image.rows}}};
+    };
+  });
+  rethrow_child_error(names);
+  out["frames"] = names["names"];
+  out["size"] = names["size"];
+  out["camera_known"] = names["camera_known"];
+  nlohmann::json runs = nlohmann::json::object();
+  auto with_input = [&](const std::function<nlohmann::json(const MosaicInput&)>& job) {
+    return run_isolated([&]() -> BenchJob {
+      auto in = load();
+      return [in, &job] { return job(*in); };
+    });
+  };
+  if (wanted("global")) runs["global"] = with_input([](const MosaicInput& in) { return run_ours(in); });
+  if (wanted("scans")) runs["stitcher_scans"] = with_input([](const MosaicInput& in) { return run_stitcher(in, cv::Stitcher::SCANS); });
+  if (wanted("panorama"))
+    runs["stitcher_panorama"] = with_input([](const MosaicInput& in) { return run_stitcher(in, cv::Stitcher::PANORAMA); });
+  if (wanted("hugin")) runs["hugin"] = run_hugin();
+  out["methods"] = runs;
+  out["common_pairs"] = common_pairs(runs);
+  out["min_overlap_fraction"] = kMinOverlapFraction;
+  write_summary(out_dir, out);
+  std::cout << out.dump() << "\n";
+  return 0;
+}
+
+namespace {
+
+cv::Mat1b to_mask(const Image& m) {
+  cv::Mat1b out(m.height, m.width);
+  for (int y = 0; y < m.height; ++y)
+    for (int x = 0; x < m.width; ++x) out(y, x) = m.at(x, y, 0) > 0.5f ? 255 : 0;
+  return out;
+}
+
+// Masks on the frames' distorted pixels -> undistorted, exactly as the frames are (undistort_input).
+std::vector<cv::Mat1b> undistort_masks(const Intrinsics& camera, const std::vector<cv::Mat1b>& masks) {
+  MosaicInput m;
+  m.camera = camera;
+  m.camera_known = true;
+  for (const auto& k : masks) m.frames.push_back({"", cv::Mat3b(k.size(), cv::Vec3b(0, 0, 0)), k.clone()});
+  undistort_input(m);
+  std::vector<cv::Mat1b> out;
+  for (const auto& f : m.frames) out.push_back(f.mask);
+  return out;
+}
+
+nlohmann::json angles_json(const AngleStats& a) {
+  return {{"samples", a.samples}, {"median_deg", a.median_deg}, {"p95_deg", a.p95_deg}, {"max_deg", a.max_deg}};
+}
+
+struct CavityRun {
+  CavitySequence seq;
+  MosaicInput input;
+  double generate_s = 0;
+};
+
+nlohmann::json run_cavity(const CavityRun& c) {
+  MosaicResult r;
+  nlohmann::json j = run_ours(c.input, &r);
+  j["generate_s"] = c.generate_s;
+  if (!r.ok) return j;
+  const auto t0 = Clock::now();
+  std::vector<Image> depth, instruments, highlights;
+  std::vector<cv::Mat1b> inst_masks, high_masks;
+  for (const CavityFrame& f : c.seq.frames) {
+    depth.push_back(f.depth);
+    instruments.push_back(f.instruments);
+    inst_masks.push_back(to_mask(f.instruments));
+    high_masks.push_back(to_mask(f.highlights));
+  }
+  const Intrinsics& cam = c.seq.truth.camera;
+  const cv::Matx33d K(cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
+  j["direction_error"] = angles_json(direction_error(c.input, r, K, pose_truth(c.seq.truth, r.reference, &depth, &instruments), 1));
+  j["direction_error_from"] = "each kept frame's valid, non-instrument pixel: its mosaic direction against the seen point's true direction from the reference camera";
+  j["direction_error_rotation"] = angles_json(direction_error(c.input, r, K, pose_truth(c.seq.truth, r.reference, nullptr, nullptr), 1));
+  j["direction_error_rotation_from"] = "the same pixels against the frame's own ray rotated into the reference camera (parallax-free)";
+  const std::vector<FrameMaps> maps = frame_maps(r, c.input.frames[0].image.size());
+  j["instrument_pixels_left"] = flagged_fraction(c.input, r, maps, undistort_masks(cam, inst_masks));
+  j["highlight_pixels_left"] = flagged_fraction(c.input, r, maps, undistort_masks(cam, high_masks));
+  j["pixels_left_from"] = "share of the mosaic's covered pixels onto which a kept frame's valid pixel lands from a masked pixel";
+  j["truth_s"] = since(t0);
+  return j;
+}
+
+}  // namespace
+
+int run_cavity_bench(Args& args) {
+  const std::vector<int> counts = parse_frame_counts(args.get("--frames", "8,25"), 40);
+  const cv::Size wh = parse_bench_size(args.get("--size", "640x480"), 4096);
+  const int w = wh.width, h = wh.height;
+  CavityOptions base;
+  base.width = w;
+  base.height = h;
+  base.instruments = int(args.get_int("--instruments", 2, 0, 4));
+  base.seed = uint32_t(args.get_int("--seed", 1, 0, 1LL << 31));
+  base.cube_size = 32;  // the truth cube maps are not used here
+  const std::string out_dir = args.get("--out", "");
+  args.finish();
+  nlohmann::json out = {{"bench", "mosaic_cavity"}, {"size", {w, h}}, {"instruments", base.instruments}, {"seed", base.seed},
+                        {"runs", nlohmann::json::array()}};
+  for (int n : counts) {
+    CavityOptions o = base;
+    o.frames = n;
+    nlohmann::json run = run_isolated([&]() -> BenchJob {
+      auto c = std::make_shared<CavityRun>();
+      const auto t0 = Clock::now();
+      c->seq = make_cavity_sequence(o);
+      std::vector<cv::Mat3b> bgr;
+      for (const CavityFrame& f : c->seq.frames) bgr.push_back(linear_to_bgr8(f.rgb));
+      c->input = input_from_bgr(bgr, &c->seq.truth.camera);
+      undistort_input(c->input);
+      c->generate_s = since(t0);
+      return [c] { return run_cavity(*c); };
+    });
+    rethrow_child_error(run);
+    run["frames"] = n;
+    out["runs"].push_back(run);
+  }
+  write_summary(out_dir, out);
+  std::cout << out.dump() << "\n";
+  return 0;
+}
+
+}  // namespace envmap
