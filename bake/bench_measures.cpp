@@ -66,6 +66,20 @@ double median_ncc(const std::vector<PairConsistency>& pairs) {
   return median_of(v);
 }
 
+double coverage_in_frames(const std::vector<WarpedFrame>& frames) {
+  if (frames.empty()) return 0;
+  cv::Rect all(frames[0].corner, frames[0].mask.size());
+  for (const auto& f : frames) all |= cv::Rect(f.corner, f.mask.size());
+  cv::Mat1b cover(all.size(), uchar(0));
+  double sum = 0;
+  for (const auto& f : frames) {
+    cv::Mat1b c = cover(cv::Rect(f.corner - all.tl(), f.mask.size()));
+    c |= f.mask;
+    sum += cv::countNonZero(f.mask);
+  }
+  return sum > 0 ? cv::countNonZero(cover) / (sum / frames.size()) : 0.0;
+}
+
 double plane_solid_angle(const cv::Mat1b& coverage, const cv::Matx33d& M) {
   const double det = std::abs(cv::determinant(M));
   double sum = 0;

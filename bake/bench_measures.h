@@ -39,6 +39,11 @@ std::vector<PairConsistency> overlap_consistency(const std::vector<WarpedFrame>&
 // Median of the pairs' NCC (NaN for none).
 double median_ncc(const std::vector<PairConsistency>& pairs);
 
+// The union of the frames' warped masks over their mean area: how many frames' worth of view the
+// mosaic covers, on any method's canvas and without a focal length (1 for frames all in one
+// place, n for n frames that do not overlap; a canvas that stretches frames counts them as seen).
+double coverage_in_frames(const std::vector<WarpedFrame>& frames);
+
 // Solid angle (sr) of the nonzero pixels of a planar canvas. ray_from_canvas takes canvas pixel
 // (x, y, 1) to a ray in camera axes (K^-1 ref_from_canvas for a mosaic in the reference frame's
 // pixels). Each pixel counts |det M| / |M c|^3, the solid angle of its unit square at its centre.

@@ -161,3 +161,117 @@ TEST(BenchMeasures, OursOnRealStills) {
 
 }  // namespace
 }  // namespace envmap
+
+namespace envmap {
+namespace {
+
+nlohmann::json last_json_line(const std::string& out) {
+  const size_t end = out.find_last_not_of('\n');
+  const size_t start = out.rfind('\n', end);
+  return nlohmann::json::parse(out.substr(start == std::string::npos ? 0 : start + 1, end + 1));
+}
+
+// A folder of 4 planar-pan frames (exact homographies): every method should keep them all and
+// their overlaps agree closely.
+TEST(BenchReal, RunsOnATinyFolderAndPrintsOneJsonLine) {
+  const fs::path dir = bake_test::fresh_dir("bench_real");
+  const PanSequence s = make_pan_sequence(4, 320, 240, 0.25);
+  for (size_t i = 0; i < s.frames.size(); ++i)
+    cv::imwrite((dir / ("frame_" + std::to_string(i) + ".png")).string(), linear_to_bgr8(s.frames[i]));
+  const fs::path out = dir / "out";
+  const auto r = bake_test::run_bake("bench --real '" + dir.string() + "' --methods global,scans,hugin --out '" + out.string() + "'", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(bake_test::line_count(r.out), 1);
+  const nlohmann::json j = last_json_line(r.out);
+  EXPECT_EQ(j, nlohmann::json::parse(bake_test::slurp(out / "summary.json")));
+  ASSERT_EQ(j["frames"].size(), 4u);
+  const auto& g = j["methods"]["global"];
+  ASSERT_EQ(g["status"], "ok") << g.dump();
+  EXPECT_EQ(g["frames_kept"], 4);
+  EXPECT_GT(g["seconds"].get<double>(), 0);
+  // Consecutive frames overlap by 75 %, frames two apart by 50 %, 0 and 3 by 25 %: 6 pairs.
+  EXPECT_EQ(g["overlap"]["pairs"].size(), 6u);
+  EXPECT_GT(g["overlap"]["median_ncc"].get<double>(), 0.9);
+  // The mosaic covers more than one frame's pyramid (f = 0.8 w) and less than three.
+  const double a = std::atan(0.5 / 0.8), b = std::atan(0.375 / 0.8), frame = 4 * std::asin(std::sin(a) * std::sin(b));
+  EXPECT_GT(g["solid_angle_sr"].get<double>(), 1.2 * frame);
+  EXPECT_LT(g["solid_angle_sr"].get<double>(), 3 * frame);
+  const auto& sc = j["methods"]["stitcher_scans"];
+  EXPECT_TRUE(sc.contains("status"));
+  if (sc["status"] == "ok") {
+    EXPECT_TRUE(sc["warps_check"]["agree"].get<bool>()) << sc["warps_check"].dump();
+    EXPECT_TRUE(sc["solid_angle_sr"].is_null());
+    EXPECT_TRUE(j["shared_pairs"]["stitcher_scans"].contains("median_ncc_global"));
+  }
+  EXPECT_TRUE(j["methods"]["hugin"].contains("status"));
+  fs::remove_all(dir);
+}
+
+TEST(BenchReal, MissingInputIsOneLineNamingIt) {
+  const fs::path dir = bake_test::fresh_dir("bench_real_bad");
+  const std::string missing = (dir / "no_such.mp4").string();
+  const auto r = bake_test::run_bake("bench --real '" + missing + "'", dir);
+  EXPECT_NE(r.code, 0);
+  EXPECT_EQ(bake_test::line_count(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find(missing), std::string::npos) << r.err;
+  EXPECT_TRUE(r.out.empty());
+  fs::remove_all(dir);
+}
+
+TEST(BenchReal, EndoVideoSampledLikeBakeFrames) {
+  const fs::path video = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/endo.mp4";
+  if (!fs::exists(video)) GTEST_SKIP() << "shared data absent: " << video;
+  const fs::path dir = bake_test::fresh_dir("bench_endo");
+  const auto r = bake_test::run_bake("bench --real '" + video.string() + "' --count 4 --methods global", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = last_json_line(r.out);
+  EXPECT_EQ(j["frames"].size(), 4u);
+  EXPECT_TRUE(j.contains("frames_extracted"));
+  const auto& g = j["methods"]["global"];
+  EXPECT_TRUE(g.contains("status"));
+  if (g["status"] == "ok") {
+    EXPECT_GE(g["frames_kept"].get<int>(), 2);
+    EXPECT_GT(g["overlap"]["median_ncc"].get<double>(), 0.3);
+  }
+  fs::remove_all(dir);
+}
+
+// A tiny cavity: the command runs and reports the truth measures, in range.
+TEST(BenchCavity, TinySequencePrintsTheTruthMeasures) {
+  const fs::path dir = bake_test::fresh_dir("bench_cavity");
+  const auto r = bake_test::run_bake("bench --cavity --frames 3 --size 240x180 --instruments 1", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = last_json_line(r.out);
+  ASSERT_EQ(j["runs"].size(), 1u);
+  const auto& run = j["runs"][0];
+  EXPECT_EQ(run["frames"], 3);
+  ASSERT_TRUE(run.contains("status")) << run.dump();
+  if (run["status"] == "ok") {
+    const auto& e = run["direction_error"];
+    EXPECT_GT(e["samples"].get<long long>(), 1000);
+    EXPECT_GE(e["median_deg"].get<double>(), 0);
+    EXPECT_LE(e["median_deg"].get<double>(), e["p95_deg"].get<double>());
+    for (const char* k : {"instrument_pixels_left", "highlight_pixels_left"}) {
+      EXPECT_GE(run[k].get<double>(), 0);
+      EXPECT_LE(run[k].get<double>(), 1);
+    }
+  }
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace envmap
+
+namespace envmap {
+namespace {
+
+TEST(BenchMeasures, CoverageInFramesCountsTheUnion) {
+  const cv::Mat1f t = texture(100, 80, 7);
+  EXPECT_DOUBLE_EQ(coverage_in_frames({warped(0, {0, 0}, t), warped(1, {0, 0}, t)}), 1.0);
+  EXPECT_DOUBLE_EQ(coverage_in_frames({warped(0, {0, 0}, t), warped(1, {500, 0}, t)}), 2.0);
+  EXPECT_DOUBLE_EQ(coverage_in_frames({warped(0, {0, 0}, t), warped(1, {50, 0}, t)}), 1.5);
+  EXPECT_EQ(coverage_in_frames({}), 0.0);
+}
+
+}  // namespace
+}  // namespace envmap

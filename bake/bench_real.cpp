@@ -70,7 +70,9 @@ nlohmann::json run_ours(const MosaicInput& in, MosaicResult* keep = nullptr) {
   j["reference"] = r.reference;
   const auto t1 = Clock::now();
   const std::vector<FrameMaps> maps = frame_maps(r, in.frames[0].image.size());
-  j["overlap"] = pairs_json(overlap_consistency(warp_frames(in, maps), min_overlap_px(in)));
+  const std::vector<WarpedFrame> warped = warp_frames(in, maps);
+  j["overlap"] = pairs_json(overlap_consistency(warped, min_overlap_px(in)));
+  j["coverage_frames"] = coverage_in_frames(warped);
   const cv::Matx33d K = camera_matrix(in, r.focal_px);
   j["solid_angle_sr"] = plane_solid_angle(r.coverage, K.inv() * r.canvas_from_ref.inv());
   j["solid_angle_from"] = std::string("the mosaic's coverage (raw canvas) through the reference camera's K, f = ") +
@@ -153,6 +155,7 @@ nlohmann::json run_stitcher(const MosaicInput& in, cv::Stitcher::Mode mode) {
   j["warps_check"] = {{"union_of_warps", {all.width, all.height}}, {"panorama", {pano.cols, pano.rows}},
                       {"agree", std::abs(all.width - pano.cols) <= 2 && std::abs(all.height - pano.rows) <= 2}};
   j["overlap"] = pairs_json(overlap_consistency(warped, min_overlap_px(in)));
+  j["coverage_frames"] = coverage_in_frames(warped);
   if (mode == cv::Stitcher::PANORAMA) {
     cv::Mat1b cover(all.size(), 0);
     for (const WarpedFrame& w : warped) {
@@ -197,33 +200,38 @@ void rethrow_child_error(const nlohmann::json& j) {
   if (status.rfind("child failed", 0) == 0) throw Error("bench", status);
 }
 
-// The median NCC of each method over the pairs every method that succeeded measured: the same
-// pairs, so the figures compare.
-nlohmann::json common_pairs(const nlohmann::json& methods) {
-  std::vector<std::pair<int, int>> common;
-  bool first = true;
-  for (const auto& [name, m] : methods.items()) {
-    if (!m.contains("overlap")) continue;
-    std::vector<std::pair<int, int>> mine;
-    for (const auto& p : m["overlap"]["pairs"]) mine.emplace_back(p["i"].get<int>(), p["j"].get<int>());
-    if (first) common = mine;
-    else {
-      std::vector<std::pair<int, int>> both;
-      std::set_intersection(common.begin(), common.end(), mine.begin(), mine.end(), std::back_inserter(both));
-      common = both;
+std::vector<std::pair<int, int>> pair_keys(const nlohmann::json& m) {
+  std::vector<std::pair<int, int>> k;
+  for (const auto& p : m["overlap"]["pairs"]) k.emplace_back(p["i"].get<int>(), p["j"].get<int>());
+  return k;  // sorted: overlap_consistency orders them
+}
+
+double median_over(const nlohmann::json& m, const std::vector<std::pair<int, int>>& keys) {
+  std::vector<PairConsistency> sel;
+  for (const auto& p : m["overlap"]["pairs"])
+    if (std::binary_search(keys.begin(), keys.end(), std::make_pair(p["i"].get<int>(), p["j"].get<int>())))
+      sel.push_back({p["i"].get<int>(), p["j"].get<int>(), p["pixels"].get<long long>(), p["ncc"].get<double>()});
+  return median_ncc(sel);
+}
+
+// Ours against each peer on the pairs both measured (both kept the two frames and they overlap):
+// the only NCC figures that compare, since a method that drops the hard frames drops their pairs.
+nlohmann::json versus_ours(const nlohmann::json& runs) {
+  nlohmann::json out = nlohmann::json::object();
+  if (!runs.contains("global") || !runs["global"].contains("overlap")) return out;
+  const nlohmann::json& ours = runs["global"];
+  const auto mine = pair_keys(ours);
+  for (const auto& [name, m] : runs.items()) {
+    if (name == "global" || !m.contains("overlap")) continue;
+    const auto theirs = pair_keys(m);
+    std::vector<std::pair<int, int>> both;
+    std::set_intersection(mine.begin(), mine.end(), theirs.begin(), theirs.end(), std::back_inserter(both));
+    nlohmann::json v = {{"pairs", both.size()}};
+    for (const auto& [who, run] : {std::pair<std::string, const nlohmann::json*>{"global", &ours}, {name, &m}}) {
+      const double med = median_over(*run, both);
+      v["median_ncc_" + who] = std::isfinite(med) ? nlohmann::json(med) : nlohmann::json(nullptr);
     }
-    first = false;
-  }
-  nlohmann::json out = {{"pairs", nlohmann::json::array()}, {"median_ncc", nlohmann::json::object()}};
-  for (const auto& p : common) out["pairs"].push_back({p.first, p.second});
-  for (const auto& [name, m] : methods.items()) {
-    if (!m.contains("overlap")) continue;
-    std::vector<PairConsistency> sel;
-    for (const auto& p : m["overlap"]["pairs"])
-      if (std::binary_search(common.begin(), common.end(), std::make_pair(p["i"].get<int>(), p["j"].get<int>())))
-        sel.push_back({p["i"].get<int>(), p["j"].get<int>(), p["pixels"].get<long long>(), p["ncc"].get<double>()});
-    const double med = median_ncc(sel);
-    out["median_ncc"][name] = std::isfinite(med) ? nlohmann::json(med) : nlohmann::json(nullptr);
+    out[name] = v;
   }
   return out;
 }
@@ -311,7 +319,7 @@ int run_real_bench(Args& args) {
     runs["stitcher_panorama"] = with_input([](const MosaicInput& in) { return run_stitcher(in, cv::Stitcher::PANORAMA); });
   if (wanted("hugin")) runs["hugin"] = run_hugin();
   out["methods"] = runs;
-  out["common_pairs"] = common_pairs(runs);
+  out["shared_pairs"] = versus_ours(runs);
   out["min_overlap_fraction"] = kMinOverlapFraction;
   write_summary(out_dir, out);
   std::cout << out.dump() << "\n";
