@@ -195,11 +195,11 @@ std::vector<WarpedFrame> warp_frames(const MosaicInput& in, const std::vector<Fr
 }
 
 AngleStats direction_error(const MosaicInput& in, const MosaicResult& r, const cv::Matx33d& K, const TrueDirection& truth,
-                           int step) {
+                           int step, bool with_reference) {
   const cv::Matx33d Kinv = K.inv();
   std::vector<float> deg;
   for (size_t i = 0; i < r.dropped.size(); ++i) {
-    if (!r.dropped[i].empty()) continue;
+    if (!r.dropped[i].empty() || (!with_reference && int(i) == r.reference)) continue;
     const cv::Mat1b mask = inner_mask(in.frames[i].mask);
     const LocalWarp empty;
     const LocalWarp& w = i < r.local.size() ? r.local[i] : empty;

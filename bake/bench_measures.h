@@ -80,9 +80,11 @@ using TrueDirection = std::function<cv::Vec3d(int frame, const cv::Point2d& x)>;
 
 // Every `step`-th valid pixel of every kept frame: the angle between the direction the mosaic gives
 // it (its reference pixel through K^-1) and the truth. Each frame pixel is a mosaic pixel's
-// source, so these are the mosaic pixels' errors, a pixel seen by two frames counted twice.
+// source, so these are the mosaic pixels' errors, a pixel seen by two frames counted twice. The
+// reference frame's own pixels are exact by construction (under the point truth) and can be left
+// out, so that they do not pull the median down.
 AngleStats direction_error(const MosaicInput& in, const MosaicResult& r, const cv::Matx33d& K, const TrueDirection& truth,
-                           int step);
+                           int step, bool with_reference = true);
 
 // Truth from poses (poses.h, x_cam = R x_world + t) relative to `reference`:
 //  - with `depth` (per frame, the seen point's z in the camera, on the distorted pixels of

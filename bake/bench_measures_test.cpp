@@ -13,6 +13,7 @@
 #include "bench_measures.h"
 #include "mosaic.h"
 #include "synth.h"
+#include "synth_cavity.h"
 
 namespace fs = std::filesystem;
 
@@ -271,6 +272,41 @@ TEST(BenchMeasures, CoverageInFramesCountsTheUnion) {
   EXPECT_DOUBLE_EQ(coverage_in_frames({warped(0, {0, 0}, t), warped(1, {500, 0}, t)}), 2.0);
   EXPECT_DOUBLE_EQ(coverage_in_frames({warped(0, {0, 0}, t), warped(1, {50, 0}, t)}), 1.5);
   EXPECT_EQ(coverage_in_frames({}), 0.0);
+}
+
+}  // namespace
+}  // namespace envmap
+
+namespace envmap {
+namespace {
+
+// The point truth against the cavity generator's own depth-derived correspondences (frame 1's
+// grid pixels, reprojected into frame 0 with depth and poses): the same directions.
+TEST(BenchMeasures, PoseTruthAgreesWithTheCavityCorrespondences) {
+  CavityOptions o;
+  o.frames = 2;
+  o.width = 160;
+  o.height = 120;
+  o.cube_size = 8;
+  const CavitySequence s = make_cavity_sequence(o);
+  std::vector<Image> depth;
+  for (const auto& f : s.frames) depth.push_back(f.depth);
+  const Correspondences c = cavity_correspondences(s, 1, 0, 4);
+  ASSERT_GT(c.from.size(), 100u);
+  const Intrinsics& k = s.truth.camera;
+  const cv::Matx33d Kinv = cv::Matx33d(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1).inv();
+  const TrueDirection point = pose_truth(s.truth, 0, &depth, nullptr), rotation = pose_truth(s.truth, 0, nullptr, nullptr);
+  double worst = 0, rotation_sum = 0;
+  for (size_t n = 0; n < c.from.size(); ++n) {
+    const cv::Vec3d t = point(1, c.from[n]);
+    ASSERT_NE(t, cv::Vec3d());
+    const cv::Vec3d seen = cv::normalize(Kinv * cv::Vec3d(c.to[n].x, c.to[n].y, 1));
+    worst = std::max(worst, std::acos(std::min(1.0, t.dot(seen))) * 180 / CV_PI);
+    rotation_sum += std::acos(std::min(1.0, rotation(1, c.from[n]).dot(seen))) * 180 / CV_PI;
+  }
+  EXPECT_LT(worst, 0.01);
+  // The parallax-free direction differs: the scope translates between the frames.
+  EXPECT_GT(rotation_sum / c.from.size(), 1.0);
 }
 
 }  // namespace
