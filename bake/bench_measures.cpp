@@ -195,11 +195,13 @@ std::vector<WarpedFrame> warp_frames(const MosaicInput& in, const std::vector<Fr
 }
 
 AngleStats direction_error(const MosaicInput& in, const MosaicResult& r, const cv::Matx33d& K, const TrueDirection& truth,
-                           int step, bool with_reference) {
+                           int step, bool with_reference, std::vector<AngleStats>* per_frame) {
   const cv::Matx33d Kinv = K.inv();
   std::vector<float> deg;
+  if (per_frame) per_frame->assign(r.dropped.size(), AngleStats());
   for (size_t i = 0; i < r.dropped.size(); ++i) {
     if (!r.dropped[i].empty() || (!with_reference && int(i) == r.reference)) continue;
+    const size_t first = deg.size();
     const cv::Mat1b mask = inner_mask(in.frames[i].mask);
     const LocalWarp empty;
     const LocalWarp& w = i < r.local.size() ? r.local[i] : empty;
@@ -214,6 +216,7 @@ AngleStats direction_error(const MosaicInput& in, const MosaicResult& r, const c
         const double a = std::atan2(cv::norm(e.cross(t)), e.dot(t));
         deg.push_back(float(a * 180.0 / CV_PI));
       }
+    if (per_frame) (*per_frame)[i] = angle_stats(std::vector<float>(deg.begin() + first, deg.end()));
   }
   return angle_stats(std::move(deg));
 }

@@ -82,9 +82,10 @@ using TrueDirection = std::function<cv::Vec3d(int frame, const cv::Point2d& x)>;
 // it (its reference pixel through K^-1) and the truth. Each frame pixel is a mosaic pixel's
 // source, so these are the mosaic pixels' errors, a pixel seen by two frames counted twice. The
 // reference frame's own pixels are exact by construction (under the point truth) and can be left
-// out, so that they do not pull the median down.
+// out, so that they do not pull the median down. `per_frame` (optional) gets each input frame's own
+// figures (no samples for dropped frames).
 AngleStats direction_error(const MosaicInput& in, const MosaicResult& r, const cv::Matx33d& K, const TrueDirection& truth,
-                           int step, bool with_reference = true);
+                           int step, bool with_reference = true, std::vector<AngleStats>* per_frame = nullptr);
 
 // Truth from poses (poses.h, x_cam = R x_world + t) relative to `reference`:
 //  - with `depth` (per frame, the seen point's z in the camera, on the distorted pixels of

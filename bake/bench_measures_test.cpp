@@ -141,9 +141,16 @@ TEST(BenchMeasures, DirectionErrorIsSmallForAnExactRotationAndSeesAShift) {
   const int moved = r.reference == 0 ? 1 : 0;
   r.to_ref[moved] = translation(4, 0) * r.to_ref[moved];
   r.local[moved] = LocalWarp();
-  const AngleStats shifted = direction_error(in, r, K, pose_truth(s.truth, r.reference, nullptr, nullptr), 2);
+  std::vector<AngleStats> per;
+  const AngleStats shifted = direction_error(in, r, K, pose_truth(s.truth, r.reference, nullptr, nullptr), 2, true, &per);
   EXPECT_GT(shifted.p95_deg, 3.0 * pixel_deg);
   EXPECT_GT(shifted.max_deg, 3.5 * pixel_deg);
+  // Per frame: the moved one alone is off, by about 4 px.
+  ASSERT_EQ(per.size(), 5u);
+  for (int i = 0; i < 5; ++i) {
+    if (i == moved) EXPECT_NEAR(per[i].median_deg, 4 * pixel_deg, 1.0 * pixel_deg);
+    else EXPECT_LT(per[i].median_deg, 0.3 * pixel_deg) << i;
+  }
 }
 
 TEST(BenchMeasures, OursOnRealStills) {

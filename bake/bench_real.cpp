@@ -374,7 +374,11 @@ nlohmann::json run_cavity(const CavityRun& c) {
   const Intrinsics& cam = c.seq.truth.camera;
   const cv::Matx33d K(cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
   const TrueDirection point = pose_truth(c.seq.truth, r.reference, &depth, &instruments);
-  j["direction_error"] = angles_json(direction_error(c.input, r, K, point, 1));
+  std::vector<AngleStats> per;
+  j["direction_error"] = angles_json(direction_error(c.input, r, K, point, 1, true, &per));
+  j["direction_error_median_per_frame_deg"] = nlohmann::json::array();
+  for (const AngleStats& a : per)
+    j["direction_error_median_per_frame_deg"].push_back(a.samples ? nlohmann::json(a.median_deg) : nlohmann::json(nullptr));
   j["direction_error_without_reference"] = angles_json(direction_error(c.input, r, K, point, 1, false));
   j["direction_error_from"] = "each kept frame's valid, non-instrument pixel: its mosaic direction against the seen point's true direction from the reference camera";
   j["direction_error_rotation"] = angles_json(direction_error(c.input, r, K, pose_truth(c.seq.truth, r.reference, nullptr, nullptr), 1));
