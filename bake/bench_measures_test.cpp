@@ -211,7 +211,15 @@ TEST(BenchReal, RunsOnATinyFolderAndPrintsOneJsonLine) {
     EXPECT_TRUE(sc["solid_angle_sr"].is_null());
     EXPECT_TRUE(j["shared_pairs"]["stitcher_scans"].contains("median_ncc_global"));
   }
-  EXPECT_TRUE(j["methods"]["hugin"].contains("status"));
+  // Hugin where installed (else "skipped: ..."): on exact homographies it keeps every frame too.
+  const auto& hu = j["methods"]["hugin"];
+  ASSERT_TRUE(hu.contains("status"));
+  if (hu["status"].get<std::string>().rfind("skipped", 0) != 0) {
+    ASSERT_EQ(hu["status"], "ok") << hu.dump();
+    EXPECT_EQ(hu["frames_kept"], 4);
+    EXPECT_GT(hu["overlap"]["median_ncc"].get<double>(), 0.8);
+    EXPECT_GT(j["shared_pairs"]["hugin"]["pairs"].get<int>(), 0);
+  }
   fs::remove_all(dir);
 }
 

@@ -7,11 +7,13 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/stitching.hpp>
 #include <opencv2/stitching/detail/util.hpp>
@@ -178,11 +180,195 @@ bool on_path(const char* program) {
   return std::system(cmd.c_str()) == 0;
 }
 
-// Hugin (Debian hugin-tools) is a peer only where it is installed: it is not a build dependency.
-nlohmann::json run_hugin() {
-  for (const char* p : {"pto_gen", "cpfind", "autooptimiser", "nona", "enblend"})
-    if (!on_path(p)) return {{"status", std::string("skipped: ") + p + " not installed (Debian hugin-tools, enblend)"}};
-  return {{"status", "skipped: Hugin is installed, but its run is not implemented in this bench yet"}};
+// Removes a scratch folder (extracted frames, Hugin's project) when the bench ends (and only that folder).
+struct Scratch {
+  fs::path dir;
+  ~Scratch() {
+    std::error_code ec;
+    if (!dir.empty()) fs::remove_all(dir, ec);
+  }
+};
+
+std::string file_text(const fs::path& p) {
+  std::ifstream f(p);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+const char* const kHuginTools[] = {"pto_gen", "cpfind", "cpclean", "pto_var", "autooptimiser", "pano_modify", "nona", "enblend", "verdandi"};
+
+std::string hugin_missing() {
+  for (const char* p : kHuginTools)
+    if (!on_path(p)) return p;
+  return "";
+}
+
+// The last non-empty line of a log (why a step failed).
+std::string last_line(const fs::path& log) {
+  std::istringstream text(file_text(log));
+  std::string line, last;
+  while (std::getline(text, line))
+    if (line.find_first_not_of(" \t\r") != std::string::npos) last = line;
+  return last.substr(0, 200);
+}
+
+// Runs one Hugin step in `dir`, its output into `log`; false when it fails.
+bool hugin_step(const fs::path& dir, const std::string& cmd, const std::string& log) {
+  const std::string line = "cd '" + dir.string() + "' && " + cmd + " >>'" + log + "' 2>&1";
+  return std::system(line.c_str()) == 0;
+}
+
+// Hugin's frames kept: the largest set of images its control points (c lines, after cpclean)
+// connect; the rest have nothing that places them.
+std::vector<bool> hugin_connected(const fs::path& pto, int n) {
+  std::vector<int> parent(n);
+  for (int i = 0; i < n; ++i) parent[i] = i;
+  std::function<int(int)> root = [&](int i) { return parent[i] == i ? i : parent[i] = root(parent[i]); };
+  std::istringstream text(file_text(pto));
+  std::string line;
+  while (std::getline(text, line)) {
+    if (line.rfind("c ", 0) != 0) continue;
+    int a = -1, b = -1;
+    std::istringstream ls(line);
+    std::string tok;
+    while (ls >> tok) {
+      if (tok.size() > 1 && tok[0] == 'n') a = std::atoi(tok.c_str() + 1);
+      if (tok.size() > 1 && tok[0] == 'N') b = std::atoi(tok.c_str() + 1);
+    }
+    if (a >= 0 && b >= 0 && a < n && b < n) parent[root(a)] = root(b);
+  }
+  std::vector<int> size(n, 0);
+  for (int i = 0; i < n; ++i) ++size[root(i)];
+  const int best = int(std::max_element(size.begin(), size.end()) - size.begin());
+  std::vector<bool> kept(n);
+  for (int i = 0; i < n; ++i) kept[i] = root(i) == best && size[best] > 1;
+  return kept;
+}
+
+// The p line's canvas: equirect width (px for 360 deg) and the crop's left and top, or false.
+bool hugin_canvas(const fs::path& pto, double& width, cv::Point& crop) {
+  std::istringstream text(file_text(pto));
+  std::string line;
+  while (std::getline(text, line)) {
+    if (line.rfind("p ", 0) != 0) continue;
+    std::istringstream ls(line);
+    std::string tok;
+    bool equirect = false;
+    int l = 0, t = 0, r = 0, bo = 0;
+    while (ls >> tok) {
+      if (tok == "f2") equirect = true;
+      if (tok[0] == 'w') width = std::atof(tok.c_str() + 1);
+      if (tok[0] == 'S' && std::sscanf(tok.c_str() + 1, "%d,%d,%d,%d", &l, &r, &t, &bo) == 4) crop = {l, t};
+    }
+    return equirect && width > 0;
+  }
+  return false;
+}
+
+// Hugin as the issue used it: pto_gen, cpfind --multirow, cpclean, autooptimiser over yaw, pitch,
+// roll and translation, pano_modify (canvas and crop), nona into one layer per frame, enblend.
+// The frames go in as RGBA with our validity masks as alpha (eroded as for the others), so every
+// method sees the same pixels; nona's layers (full canvas, alpha = where the frame landed) are
+// Hugin's own warps. Only where hugin-tools is installed: it is not a build dependency.
+nlohmann::json run_hugin(const MosaicInput& in) {
+  const fs::path dir = fs::temp_directory_path() / ("envmap_bench_hugin_" + std::to_string(getpid()));
+  Scratch scratch{dir};
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const int n = int(in.frames.size());
+  std::string names;
+  for (int i = 0; i < n; ++i) {
+    cv::Mat4b rgba;
+    cv::cvtColor(in.frames[i].image, rgba, cv::COLOR_BGR2BGRA);
+    const cv::Mat1b inner = inner_mask(in.frames[i].mask);
+    cv::insertChannel(inner, rgba, 3);
+    const std::string name = "f" + std::to_string(1000 + i) + ".png";
+    if (!cv::imwrite((dir / name).string(), rgba)) return {{"status", "cannot write " + (dir / name).string()}, {"frames_kept", 0}};
+    names += " " + name;
+  }
+  // Field of view: the camera's when known, else the 70 deg our estimator falls back to.
+  const double hfov = in.camera_known ? 2 * std::atan(in.camera.width / (2 * in.camera.fx)) * 180 / CV_PI : 70.0;
+  const std::string log = (dir / "hugin.log").string();
+  const auto t0 = Clock::now();
+  nlohmann::json j = {{"hfov_deg", hfov}, {"hfov_from", in.camera_known ? "the camera" : "fixed 70 deg (no camera given)"}};
+  const std::vector<std::pair<std::string, std::string>> steps = {
+      {"pto_gen", "pto_gen -o p.pto -f " + std::to_string(hfov) + names},
+      {"cpfind", "cpfind --multirow -o p.pto p.pto"},
+      {"cpclean", "cpclean -o p.pto p.pto"},
+      {"pto_var", "pto_var --opt y,p,r,TrX,TrY,TrZ -o p.pto p.pto"},
+      {"autooptimiser", "autooptimiser -n -o p.pto p.pto"},
+      {"pano_modify", "pano_modify --canvas=AUTO --crop=AUTO -o p.pto p.pto"},
+      // Full-canvas layers (no r:CROP): OpenCV does not read TIFF offsets.
+      {"sed", "sed -i 's/ r:CROP//' p.pto"},
+      {"nona", "nona -m TIFF_m -o layer p.pto"}};
+  for (const auto& [name, cmd] : steps)
+    if (!hugin_step(dir, cmd, log)) {
+      j["status"] = name + " failed: " + last_line(log);
+      j["seconds"] = since(t0);
+      j["frames_kept"] = 0;
+      return j;
+    }
+  j["seconds_to_warps"] = since(t0);
+  std::string layers;
+  const std::vector<bool> kept = hugin_connected(dir / "p.pto", n);
+  for (int i = 0; i < n; ++i)
+    if (kept[i]) layers += " " + cv::format("layer%04d.tif", i);
+  // enblend refuses frames that overlap almost entirely (the lapchole stills): verdandi then, as
+  // Hugin's own assistant falls back to.
+  bool blended = !layers.empty() && hugin_step(dir, "enblend -o pano.tif" + layers, log);
+  j["blender"] = "enblend";
+  if (!blended && !layers.empty()) {
+    j["enblend"] = last_line(log);
+    j["blender"] = "verdandi";
+    blended = hugin_step(dir, "verdandi -o pano.tif" + layers, log);
+  }
+  j["seconds"] = since(t0);
+  j["status"] = blended ? "ok" : j["blender"].get<std::string>() + " failed: " + last_line(log);
+  int count = 0;
+  std::vector<std::string> dropped(n);
+  for (int i = 0; i < n; ++i) {
+    count += kept[i];
+    if (!kept[i]) dropped[i] = "no control points connect it to the other frames (cpfind, cpclean)";
+  }
+  j["frames_kept"] = count;
+  j["dropped"] = dropped_json(in, dropped);
+  const auto t1 = Clock::now();
+  std::vector<WarpedFrame> warped;
+  for (int i = 0; i < n; ++i) {
+    if (!kept[i]) continue;
+    const cv::Mat layer = cv::imread((dir / cv::format("layer%04d.tif", i)).string(), cv::IMREAD_UNCHANGED);
+    if (layer.empty() || layer.channels() != 4 || layer.depth() != CV_8U) {
+      j["status"] = "nona's layer " + std::to_string(i) + " is not 8-bit RGBA";
+      return j;
+    }
+    std::vector<cv::Mat> ch;
+    cv::split(layer, ch);
+    cv::Mat bgr, grey;
+    cv::merge(std::vector<cv::Mat>{ch[0], ch[1], ch[2]}, bgr);
+    cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+    WarpedFrame w;
+    w.frame = i;
+    grey.convertTo(w.grey, CV_32F);
+    w.mask = ch[3] > 127;
+    warped.push_back(std::move(w));
+  }
+  j["overlap"] = pairs_json(overlap_consistency(warped, min_overlap_px(in)));
+  j["coverage_frames"] = coverage_in_frames(warped);
+  double width = 0;
+  cv::Point crop;
+  if (!warped.empty() && hugin_canvas(dir / "p.pto", width, crop)) {
+    cv::Mat1b cover(warped[0].mask.size(), uchar(0));
+    for (const WarpedFrame& w : warped) cover |= w.mask;
+    j["solid_angle_sr"] = spherical_solid_angle(cover, crop, width / (2 * CV_PI));
+    j["solid_angle_from"] = "the union of nona's layers on its equirectangular canvas, under the field of view it was given";
+  } else {
+    j["solid_angle_sr"] = nullptr;
+    j["solid_angle_from"] = "omitted: the panorama is not equirectangular";
+  }
+  j["measure_s"] = since(t1);
+  j["cpu_note"] = "cpu_s and peak_rss_mb are the bench process's own, not Hugin's tools'";
+  return j;
 }
 
 std::vector<std::string> split_list(const std::string& s) {
@@ -243,15 +429,6 @@ void write_summary(const std::string& out_dir, const nlohmann::json& j) {
   if (!fs::is_directory(out_dir)) throw Error(out_dir, "cannot create the output folder");
   write_text_file(fs::path(out_dir) / "summary.json", j.dump(2) + "\n");
 }
-
-// Removes a scratch folder of extracted frames when the bench ends (and only that folder).
-struct Scratch {
-  fs::path dir;
-  ~Scratch() {
-    std::error_code ec;
-    if (!dir.empty()) fs::remove_all(dir, ec);
-  }
-};
 
 }  // namespace
 
@@ -317,7 +494,11 @@ int run_real_bench(Args& args) {
   if (wanted("scans")) runs["stitcher_scans"] = with_input([](const MosaicInput& in) { return run_stitcher(in, cv::Stitcher::SCANS); });
   if (wanted("panorama"))
     runs["stitcher_panorama"] = with_input([](const MosaicInput& in) { return run_stitcher(in, cv::Stitcher::PANORAMA); });
-  if (wanted("hugin")) runs["hugin"] = run_hugin();
+  if (wanted("hugin")) {
+    const std::string missing = hugin_missing();
+    if (!missing.empty()) runs["hugin"] = {{"status", "skipped: " + missing + " not installed (Debian hugin-tools, enblend)"}};
+    else runs["hugin"] = with_input([](const MosaicInput& in) { return run_hugin(in); });
+  }
   out["methods"] = runs;
   out["shared_pairs"] = versus_ours(runs);
   out["min_overlap_fraction"] = kMinOverlapFraction;
