@@ -4,6 +4,7 @@
 #include <iostream>
 #include <system_error>
 
+#include "cavity_placement.h"
 #include "cli.h"
 #include "error.h"
 #include "image.h"
@@ -28,16 +29,44 @@ std::string relative_to(const fs::path& p, const fs::path& to_dir) {
   return fs::relative(fs::weakly_canonical(p), to_dir).generic_string();
 }
 
+nlohmann::json vec_json(const glm::vec3& v) { return {v.x, v.y, v.z}; }
+
+// Places the liver, camera and scope light in a `bake synth --cavity` output (cavity_placement.h),
+// and with `enclosure` adds the cavity as the scene's enclosure.
+void place_in_cavity_json(nlohmann::json& j, const Scene& base, const fs::path& cavity, bool enclosure, const fs::path& to_dir) {
+  MeshDesc rotation_only;
+  rotation_only.rotate_deg = base.mesh.rotate_deg;
+  Mesh liver = load_obj(base.mesh.obj);
+  transform_mesh(liver, rotation_only.transform());
+  const CavityPlacement p = place_in_cavity(cavity, liver, base.camera.fov_y_deg);
+  j["mesh"]["scale"] = p.scale;
+  j["mesh"]["translate"] = vec_json(p.translate);
+  j["camera"]["position"] = vec_json(p.camera.position);
+  j["camera"]["target"] = vec_json(p.camera.target);
+  j["lights"] = nlohmann::json::array(
+      {{{"type", "scope"}, {"intensity", vec_json(p.scope.intensity)}, {"inner_deg", p.scope.inner_deg}, {"outer_deg", p.scope.outer_deg}}});
+  if (enclosure)
+    j["enclosure"] = {{"obj", relative_to(p.enclosure.mesh.obj, to_dir)},
+                      {"base_texture", relative_to(p.enclosure.material.base_texture, to_dir)},
+                      {"roughness", p.enclosure.material.roughness},
+                      {"ior", p.enclosure.material.ior}};
+  std::cerr << "placed the liver at scale " << p.scale << " in " << cavity.string() << ", camera "
+            << glm::length(p.camera.position - p.camera.target) << " m from it\n";
+}
+
 int run_scene(Args& args) {
   if (args.positional().size() != 1) throw Error("bake scene", "expected one BASE.json");
   const fs::path base = args.positional()[0];
   const fs::path out = args.require("--out");
   const std::string cube = args.get("--cube", ""), equirect = args.get("--equirect", "");
   const std::string ibl = args.get("--ibl", ""), ao = args.get("--ao", "");
+  const std::string cavity = args.get("--cavity", "");
+  const bool enclosure = args.flag("--enclosure");
   args.finish();
   if (!cube.empty() && !equirect.empty()) throw Error("--equirect", "give --cube or --equirect, not both");
+  if (enclosure && cavity.empty()) throw Error("--enclosure", "needs --cavity DIR (the enclosure is that cavity)");
 
-  load_scene(base);  // the base must be valid before anything is derived from it
+  const Scene base_scene = load_scene(base);  // the base must be valid before anything is derived from it
   std::error_code ec;
   if (fs::exists(out, ec) && fs::equivalent(out, base, ec)) throw Error(out.string(), "refusing to overwrite the base scene");
   require_writable_parent(fs::absolute(out));
@@ -51,6 +80,10 @@ int run_scene(Args& args) {
   rebase_key(j["mesh"], "obj");
   rebase_key(j["mesh"], "ao");
   rebase_key(j["material"], "base_texture");
+  if (j.contains("enclosure")) {
+    rebase_key(j["enclosure"], "obj");
+    rebase_key(j["enclosure"], "base_texture");
+  }
   for (const char* key : {"cube", "equirect", "ibl"}) rebase_key(j["environment"], key);
 
   nlohmann::json& env = j["environment"];
@@ -64,6 +97,7 @@ int run_scene(Args& args) {
   }
   if (!ibl.empty()) env["ibl"] = relative_to(ibl, to_dir);
   if (!ao.empty()) j["mesh"]["ao"] = relative_to(ao, to_dir);
+  if (!cavity.empty()) place_in_cavity_json(j, base_scene, cavity, enclosure, to_dir);
 
   // Validate what we are about to write, under its final name's folder, before writing it.
   parse_scene(j.dump(), to_dir / out.filename());
@@ -74,10 +108,16 @@ int run_scene(Args& args) {
 
 CommandRegistration reg{{"scene", "derive a scene file with a baked environment, IBL data or AO",
                          "BASE.json --out NEW.json [--cube DIR | --equirect IMAGE] [--ibl DIR] [--ao FILE]\n"
+                         "    [--cavity DIR [--enclosure]]\n"
                          "  Copies BASE.json, replacing the environment (and dropping its old IBL data)\n"
                          "  and/or adding IBL data and per-vertex AO; every path is rewritten relative to\n"
-                         "  NEW.json, and the result is validated before it is written.",
-                         {}, run_scene}};
+                         "  NEW.json, and the result is validated before it is written.\n"
+                         "  --cavity DIR (a `bake synth --cavity` output): the liver scaled to fit and centred\n"
+                         "  at the cavity's environment point, the camera towards the trocar, the scope light\n"
+                         "  alone (the cavity's intensity and cone); --enclosure adds the cavity as the scene's\n"
+                         "  enclosure (the in-cavity truth). Without it, give --cube DIR/truth_lit for the\n"
+                         "  environment-at-infinity approximation of the same view.",
+                         {"--enclosure"}, run_scene}};
 
 }  // namespace
 }  // namespace envmap

@@ -7,11 +7,12 @@
 
 namespace envmap {
 
-RayTracer::RayTracer(const Mesh& mesh) {
+RayTracer::RayTracer(const Mesh& mesh, bool robust) {
   device_ = rtcNewDevice(nullptr);
   if (!device_) throw Error("embree", "cannot create device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
   scene_ = rtcNewScene(device_);
   rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
+  if (robust) rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
   RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
   float* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                           3 * sizeof(float), mesh.positions.size()));

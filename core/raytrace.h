@@ -18,7 +18,10 @@ struct Hit {
 
 class RayTracer {
  public:
-  explicit RayTracer(const Mesh& mesh);
+  // robust: Embree's watertight mode (RTC_SCENE_FLAG_ROBUST). The fast default lets about one path
+  // in a million through the shared edges of a closed mesh (measured: a closed sphere furnace in an
+  // environment of 1e6 read 2.2 instead of 1.0); a closed enclosure needs it, open scenes do not.
+  explicit RayTracer(const Mesh& mesh, bool robust = false);
   ~RayTracer();
   RayTracer(const RayTracer&) = delete;
   RayTracer& operator=(const RayTracer&) = delete;

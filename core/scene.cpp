@@ -113,6 +113,30 @@ LightDesc parse_light(const JsonObject& o) {
   return l;
 }
 
+// The placement keys of a mesh object (the mesh's own, or the enclosure's).
+MeshDesc parse_mesh(const JsonObject& o, const fs::path& base, const fs::path& scene_file) {
+  MeshDesc m;
+  m.obj = resolve(o, "obj", base, scene_file, Expect::kFile);
+  m.translate = o.vec3_or("translate", glm::vec3(0.0f));
+  m.rotate_deg = o.vec3_or("rotate_deg", glm::vec3(0.0f));
+  m.scale = float(o.number_or("scale", 1.0, 0.0, 1e6, true, false));
+  return m;
+}
+
+// The coat keys of a material object (the liver's, or the enclosure's); seed weights are the caller's.
+MaterialDesc parse_material(const JsonObject& o, const fs::path& base, const fs::path& scene_file) {
+  MaterialDesc m;
+  if (o.has("base_texture") && o.has("base_color")) o.fail("base_color", "give base_texture or base_color, not both");
+  if (o.has("base_texture")) m.base_texture = resolve(o, "base_texture", base, scene_file, Expect::kFile);
+  else if (o.has("base_color")) {
+    m.base_color = o.nonnegative_vec3("base_color");
+    if (m.base_color.x > 1 || m.base_color.y > 1 || m.base_color.z > 1) o.fail("base_color", "albedo must lie in [0, 1]");
+  } else o.fail("base_color", "missing (give base_texture or base_color)");
+  m.roughness = float(o.number_or("roughness", 0.15, 0.0, 1.0, true, false));
+  m.ior = float(o.number_or("ior", 1.38, 1.0, 3.0));
+  return m;
+}
+
 }  // namespace
 
 Scene parse_scene(const std::string& text, const fs::path& file) {
@@ -128,23 +152,12 @@ Scene parse_scene(const std::string& text, const fs::path& file) {
   s.camera = parse_camera(root.object("camera"));
 
   JsonObject mesh = root.object("mesh");
-  s.mesh.obj = resolve(mesh, "obj", base, scene_file, Expect::kFile);
-  s.mesh.translate = mesh.vec3_or("translate", glm::vec3(0.0f));
-  s.mesh.rotate_deg = mesh.vec3_or("rotate_deg", glm::vec3(0.0f));
-  s.mesh.scale = float(mesh.number_or("scale", 1.0, 0.0, 1e6, true, false));
+  s.mesh = parse_mesh(mesh, base, scene_file);
   if (mesh.has("ao")) s.mesh.ao = resolve(mesh, "ao", base, scene_file, Expect::kFile);
   mesh.finish();
 
   JsonObject mat = root.object("material");
-  if (mat.has("base_texture") && mat.has("base_color")) mat.fail("base_color", "give base_texture or base_color, not both");
-  if (mat.has("base_texture")) s.material.base_texture = resolve(mat, "base_texture", base, scene_file, Expect::kFile);
-  else if (mat.has("base_color")) {
-    s.material.base_color = mat.nonnegative_vec3("base_color");
-    if (s.material.base_color.x > 1 || s.material.base_color.y > 1 || s.material.base_color.z > 1)
-      mat.fail("base_color", "albedo must lie in [0, 1]");
-  } else mat.fail("base_color", "missing (give base_texture or base_color)");
-  s.material.roughness = float(mat.number_or("roughness", 0.15, 0.0, 1.0, true, false));
-  s.material.ior = float(mat.number_or("ior", 1.38, 1.0, 3.0));
+  s.material = parse_material(mat, base, scene_file);
   if (mat.has("seed")) {
     JsonObject seed = mat.object("seed");
     s.material.seed.ambient = float(seed.number_or("ambient", 0.2, 0, 10));
@@ -154,6 +167,12 @@ Scene parse_scene(const std::string& text, const fs::path& file) {
     seed.finish();
   }
   mat.finish();
+
+  if (root.has("enclosure")) {
+    JsonObject enc = root.object("enclosure");
+    s.enclosure = EnclosureDesc{parse_mesh(enc, base, scene_file), parse_material(enc, base, scene_file)};
+    enc.finish();
+  }
 
   const auto& lights = root.array("lights");
   for (size_t i = 0; i < lights.size(); ++i) {

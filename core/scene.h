@@ -14,6 +14,9 @@
 //   "environment": {"cube": "env/cube", "intensity": 1, "rotation_deg": 0, "ibl": "env/ibl"},
 //   "background": "skybox"
 // }
+// An optional "enclosure" (a cavity around the liver, the global-illumination truth of issue 16)
+// is a second mesh with its own material, in one object: {"obj", "translate", "rotate_deg",
+// "scale", "base_texture" | "base_color", "roughness", "ior"}.
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -48,6 +51,13 @@ struct MaterialDesc {
   SeedWeights seed;
 };
 
+// A second mesh around the first, with its own material (no seed weights, no AO). The path tracer
+// renders it as geometry; the real-time renderer does not draw it.
+struct EnclosureDesc {
+  MeshDesc mesh;
+  MaterialDesc material;
+};
+
 enum class LightType { kPoint, kSpot, kScope };
 
 struct LightDesc {
@@ -77,6 +87,7 @@ struct Scene {
   Camera camera;
   MeshDesc mesh;
   MaterialDesc material;
+  std::optional<EnclosureDesc> enclosure;
   std::vector<LightDesc> lights;
   EnvironmentDesc environment;
   Background background = Background::kSkybox;

@@ -127,6 +127,39 @@ TEST_F(SceneTest, MalformedScenesNameTheKey) {
   expect_error(replace(v, "\"obj\": \"mesh.obj\"", "\"obj\": \"scene.json\""), "mesh.obj");
 }
 
+TEST_F(SceneTest, EnclosureIsOptionalAndParsedWithItsOwnMaterial) {
+  EXPECT_FALSE(parse(valid()).enclosure.has_value());
+  std::ofstream(dir_ / "wall.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+  const std::string enc = R"("enclosure": {"obj": "wall.obj", "translate": [0, 0.5, 0], "scale": 3, "base_color": [0.8, 0.7, 0.6], "roughness": 0.06, "ior": 1.5},
+  "lights")";
+  Scene s = parse(replace(valid(), "\"lights\"", enc));
+  ASSERT_TRUE(s.enclosure.has_value());
+  EXPECT_EQ(s.enclosure->mesh.obj, fs::weakly_canonical(dir_ / "wall.obj"));
+  EXPECT_FLOAT_EQ(s.enclosure->mesh.scale, 3.0f);
+  EXPECT_FLOAT_EQ(s.enclosure->mesh.translate.y, 0.5f);
+  EXPECT_TRUE(s.enclosure->material.base_texture.empty());
+  EXPECT_FLOAT_EQ(s.enclosure->material.base_color.x, 0.8f);
+  EXPECT_FLOAT_EQ(s.enclosure->material.roughness, 0.06f);
+  EXPECT_FLOAT_EQ(s.enclosure->material.ior, 1.5f);
+  EXPECT_FLOAT_EQ(s.material.roughness, 0.2f);  // the liver's own material is untouched
+  Scene t = parse(replace(valid(), "\"lights\"", R"("enclosure": {"obj": "wall.obj", "base_texture": "albedo.png"}, "lights")"));
+  EXPECT_EQ(t.enclosure->material.base_texture, fs::weakly_canonical(dir_ / "albedo.png"));
+  EXPECT_FLOAT_EQ(t.enclosure->material.roughness, 0.15f);  // the material's defaults
+
+  auto bad = [&](const std::string& body, const std::string& expected) {
+    expect_error(replace(valid(), "\"lights\"", "\"enclosure\": " + body + ", \"lights\""), expected);
+  };
+  bad("7", "enclosure: expected an object");
+  bad(R"({"base_color": [1, 1, 1]})", "enclosure.obj: missing");
+  bad(R"({"obj": "none.obj", "base_color": [1, 1, 1]})", "enclosure.obj: no such file");
+  bad(R"({"obj": "wall.obj"})", "enclosure.base_color: missing");
+  bad(R"({"obj": "wall.obj", "base_color": [1, 2, 1]})", "enclosure.base_color: albedo must lie in [0, 1]");
+  bad(R"({"obj": "wall.obj", "base_color": [1, 1, 1], "roughness": 0})", "enclosure.roughness: expected a number in (0, 1]");
+  bad(R"({"obj": "wall.obj", "base_color": [1, 1, 1], "scale": -1})", "enclosure.scale");
+  bad(R"({"obj": "wall.obj", "base_color": [1, 1, 1], "ao": "albedo.png"})", "enclosure.ao: unknown key");
+  bad(R"({"obj": "wall.obj", "base_color": [1, 1, 1], "seed": {}})", "enclosure.seed: unknown key");
+}
+
 TEST_F(SceneTest, PathCyclesAreRejected) {
   // A symbolic link that points at itself.
   fs::create_symlink(dir_ / "loop.obj", dir_ / "loop.obj");

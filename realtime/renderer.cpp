@@ -42,6 +42,9 @@ SceneData load_scene_data(const Scene& scene, bool with_ibl) {
   SceneData d;
   d.scene = scene;
   d.mesh = load_obj(scene.mesh.obj);
+  if (scene.enclosure)
+    std::cerr << "note: " << scene.file.string() << ": the enclosure is not drawn by realtime (the liver is lit by the environment alone); "
+                 "rt-reference renders it\n";
   const bool compute_ao = with_ibl && scene.mesh.ao.empty();
   Mesh obj_mesh;
   if (compute_ao) obj_mesh = d.mesh;  // AO is computed on the OBJ as stored, as `bake ibl --mesh` does

@@ -416,7 +416,8 @@ int run_bench(Args& args) {
   int k = 0;
   for (const RenderSettings& settings : {with_is, bsdf_only, cosine_only, reference}) {
     auto& e = estimators[k++];
-    e = make_render_scene(env_scene, rs->mesh, settings);
+    // An enclosure is reloaded with its own mesh; without one the loaded liver is reused.
+    e = env_scene.enclosure ? load_render_scene(env_scene, settings) : make_render_scene(env_scene, rs->mesh, settings);
     if (!env_file.empty()) {
       EnvironmentDesc d = scene.environment;
       d.kind = fs::is_directory(env_file) ? EnvironmentKind::kCube : EnvironmentKind::kEquirect;

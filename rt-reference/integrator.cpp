@@ -14,16 +14,21 @@ namespace {
 
 struct Surface {
   glm::vec3 p, ng, ns, albedo;
+  const SurfaceMaterial* material;
 };
 
-glm::vec3 base_albedo(const RenderScene& rs, const Hit& hit) {
-  if (rs.texture.empty() || rs.mesh.uvs.empty()) return rs.scene.material.base_color;
+const SurfaceMaterial& material_of(const RenderScene& rs, const Hit& hit) {
+  return rs.materials[hit.triangle < rs.liver_triangles ? 0 : 1];
+}
+
+glm::vec3 base_albedo(const RenderScene& rs, const SurfaceMaterial& m, const Hit& hit) {
+  if (m.texture.empty() || !m.has_uvs) return m.base_color;
   const glm::uvec3& t = rs.mesh.triangles[hit.triangle];
   float w0 = 1.0f - hit.u - hit.v;
   glm::vec2 uv = w0 * rs.mesh.uvs[t[0]] + hit.u * rs.mesh.uvs[t[1]] + hit.v * rs.mesh.uvs[t[2]];
   float u = uv.x - std::floor(uv.x), v = uv.y - std::floor(uv.y);  // repeat
   // OBJ v grows upwards, image rows downwards.
-  return glm::clamp(rs.texture.bilinear_rgb(u * rs.texture.width, (1.0f - v) * rs.texture.height), 0.0f, 1.0f);
+  return glm::clamp(m.texture.bilinear_rgb(u * m.texture.width, (1.0f - v) * m.texture.height), 0.0f, 1.0f);
 }
 
 // False for a hit on a degenerate triangle: the path ends there.
@@ -43,7 +48,8 @@ bool surface_at(const RenderScene& rs, const Hit& hit, const glm::vec3& dir, Sur
   if (glm::dot(s.ns, s.ng) < 0.0f) s.ns = -s.ns;
   // A shading normal that faces away from the viewer would make the BSDF vanish: use the true one.
   if (glm::dot(s.ns, -dir) <= 1e-6f) s.ns = s.ng;
-  s.albedo = base_albedo(rs, hit);
+  s.material = &material_of(rs, hit);
+  s.albedo = base_albedo(rs, *s.material, hit);
   return true;
 }
 
@@ -110,14 +116,54 @@ MisHeuristic parse_mis(const std::string& name) {
 
 const char* to_string(MisHeuristic h) { return h == MisHeuristic::kPower ? "power" : "balance"; }
 
-std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, const RenderSettings& settings) {
+namespace {
+
+SurfaceMaterial prepare_material(const MaterialDesc& desc, bool has_uvs) {
+  SurfaceMaterial m;
+  if (!desc.base_texture.empty()) m.texture = read_image(desc.base_texture, {true, 3});
+  m.base_color = desc.base_color;
+  m.has_uvs = has_uvs;
+  m.alpha = roughness_to_alpha(desc.roughness);
+  m.eta = desc.ior;
+  return m;
+}
+
+// Appends b's vertices and triangles to a; UVs are kept when either has them (zeros for the other,
+// whose material then ignores its texture).
+void append_mesh(Mesh& a, const Mesh& b) {
+  const uint32_t base = uint32_t(a.positions.size());
+  const bool uvs = !a.uvs.empty() || !b.uvs.empty();
+  if (uvs && a.uvs.empty()) a.uvs.assign(a.positions.size(), glm::vec2(0.0f));
+  a.positions.insert(a.positions.end(), b.positions.begin(), b.positions.end());
+  a.normals.insert(a.normals.end(), b.normals.begin(), b.normals.end());
+  if (uvs) {
+    if (b.uvs.empty()) a.uvs.resize(a.positions.size(), glm::vec2(0.0f));
+    else a.uvs.insert(a.uvs.end(), b.uvs.begin(), b.uvs.end());
+  }
+  for (const glm::uvec3& t : b.triangles) a.triangles.push_back(t + glm::uvec3(base));
+}
+
+}  // namespace
+
+std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, const RenderSettings& settings,
+                                               const Mesh* enclosure) {
   // Cosine-only continuation beside environment sampling would weigh the two by different BSDF
   // pdfs (the cosine lobe's at the escape, the mixture's at the light sample): biased.
   if (settings.cosine_only && settings.env_sampling) throw Error("render settings", "cosine_only needs env_sampling off");
+  if (scene.enclosure.has_value() != (enclosure != nullptr))
+    throw Error("render scene", scene.enclosure ? "the scene has an enclosure but no enclosure mesh was given"
+                                                : "an enclosure mesh was given but the scene has no enclosure");
   auto rs = std::make_unique<RenderScene>();
   rs->scene = scene;
   rs->settings = settings;
   rs->mesh = std::move(mesh);
+  rs->liver_triangles = uint32_t(rs->mesh.triangle_count());
+  const bool liver_uvs = !rs->mesh.uvs.empty();
+  rs->materials[0] = prepare_material(scene.material, liver_uvs);
+  if (enclosure) {
+    append_mesh(rs->mesh, *enclosure);
+    rs->materials[1] = prepare_material(scene.enclosure->material, !enclosure->uvs.empty());
+  }
   glm::vec3 lo(kInf), hi(-kInf);
   for (const auto& p : rs->mesh.positions) {
     lo = glm::min(lo, p);
@@ -125,19 +171,20 @@ std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, co
   }
   float extent = std::max(glm::length(hi - lo), glm::length(scene.camera.position - 0.5f * (lo + hi)));
   rs->epsilon = std::max(1e-4f * extent, 1e-7f);
-  rs->tracer = std::make_unique<RayTracer>(rs->mesh);
-  if (!scene.material.base_texture.empty()) rs->texture = read_image(scene.material.base_texture, {true, 3});
+  // Inside a closed enclosure every escape is a leak through an edge: trace watertight there.
+  rs->tracer = std::make_unique<RayTracer>(rs->mesh, enclosure != nullptr);
   rs->env = std::make_unique<EnvironmentLight>(load_environment_map(scene.environment), scene.environment);
   rs->lights = delta_lights(scene);
-  rs->alpha = roughness_to_alpha(scene.material.roughness);
-  rs->eta = scene.material.ior;
   return rs;
 }
 
 std::unique_ptr<RenderScene> load_render_scene(const Scene& scene, const RenderSettings& settings) {
   Mesh mesh = load_obj(scene.mesh.obj);
   transform_mesh(mesh, scene.mesh.transform());
-  return make_render_scene(scene, std::move(mesh), settings);
+  if (!scene.enclosure) return make_render_scene(scene, std::move(mesh), settings);
+  Mesh enclosure = load_obj(scene.enclosure->mesh.obj);
+  transform_mesh(enclosure, scene.enclosure->mesh.transform());
+  return make_render_scene(scene, std::move(mesh), settings, &enclosure);
 }
 
 void intersect_packet(const RenderScene& rs, const glm::vec3& o, const glm::vec3* dirs, int n, FirstHit* out,
@@ -206,7 +253,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
 
     Frame frame(s.ns);
     glm::vec3 wo = frame.to_local(-d);
-    TissueBsdf bsdf(s.albedo, rs.alpha, rs.eta, wo);
+    TissueBsdf bsdf(s.albedo, s.material->alpha, s.material->eta, wo);
     glm::vec3 po = s.p + s.ng * rs.epsilon;
 
     // The shadow rays of this vertex (every delta light, the environment sample) start at one point:

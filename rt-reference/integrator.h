@@ -38,23 +38,36 @@ const char* to_string(SamplerKind kind);
 MisHeuristic parse_mis(const std::string& name);
 const char* to_string(MisHeuristic h);
 
+// One surface's coat and albedo, prepared for shading.
+struct SurfaceMaterial {
+  Image texture;  // linear RGB; empty (or a mesh without UVs): base_color
+  glm::vec3 base_color{0.5f};
+  bool has_uvs = false;
+  float alpha = 0.15f, eta = 1.38f;
+};
+
 // Everything the integrator reads, built once from a scene.
 struct RenderScene {
   Scene scene;
-  Mesh mesh;  // world space
+  // World space: the liver's triangles, then the enclosure's (if any), in one Embree geometry, so
+  // a bounce between them is an ordinary hit. Triangle index >= liver_triangles: the enclosure.
+  Mesh mesh;
+  uint32_t liver_triangles = 0;
   std::unique_ptr<RayTracer> tracer;
-  Image texture;  // linear RGB; empty: material.base_color
+  SurfaceMaterial materials[2];  // the liver's, the enclosure's
   std::unique_ptr<EnvironmentLight> env;
   std::vector<DeltaLight> lights;  // scene.lights, prepared once
-  float alpha = 0.15f, eta = 1.38f;
   float epsilon = 1e-5f;  // ray offset, scaled to the scene
   RenderSettings settings;
 };
 
-// Loads the mesh (with the scene transform), texture and environment. Errors name the file.
+// Loads the mesh and the enclosure's (with their scene transforms), textures and environment.
+// Errors name the file.
 std::unique_ptr<RenderScene> load_render_scene(const Scene& scene, const RenderSettings& settings = {});
-// The same from an in-memory mesh (tests, bench).
-std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh world_mesh, const RenderSettings& settings = {});
+// The same from in-memory meshes (tests, bench): world_enclosure is required when the scene has an
+// enclosure and refused when it has none.
+std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh world_mesh, const RenderSettings& settings = {},
+                                               const Mesh* world_enclosure = nullptr);
 
 struct PathCounters {
   uint64_t rays = 0;    // intersect + occluded queries, all of them

@@ -164,6 +164,10 @@ uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
   h = hash_file(scene.file, h);
   h = hash_file(scene.mesh.obj, h);
   h = hash_file(scene.material.base_texture, h);
+  if (scene.enclosure) {  // its placement and material are in the scene file, hashed above
+    h = hash_file(scene.enclosure->mesh.obj, h);
+    h = hash_file(scene.enclosure->material.base_texture, h);
+  }
   if (scene.environment.kind != EnvironmentKind::kCube) h = hash_file(scene.environment.path, h);
   h = hash_bytes(std::to_string(settings.max_depth) + (settings.env_sampling ? "+env" : "-env") +
                      (settings.cosine_only ? "+cos" : "") +
