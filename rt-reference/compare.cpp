@@ -17,10 +17,12 @@ namespace envmap {
 namespace {
 
 const char* kUsage =
-    "REF TEST [--map OUT.png] [--json F] [--mask] [--hdr|--ldr] [--ppd P]\n"
+    "REF TEST [--map OUT.png] [--json F] [--mask | --mask-from IMAGE] [--hdr|--ldr] [--ppd P]\n"
     "                    [--warn-flip X] [--fail-flip X]\n"
     "  REF, TEST        images of the same size with R, G, B channels (EXR: linear radiance)\n"
     "  --mask           statistics over the object only: REF's depth.Z > 0 (the rt-reference EXR)\n"
+    "  --mask-from IMG  the same with IMAGE's depth.Z > 0: for a REF inside an enclosure, whose\n"
+    "                   every pixel sees a surface (IMG: the liver rendered without it)\n"
     "  --hdr | --ldr    HDR-FLIP over an exposure range (default for .exr/.hdr REF) or LDR-FLIP\n"
     "                   on values clamped to [0, 1] (default for 8-bit files)\n"
     "  --ppd P          FLIP's pixels per degree (default 67)\n"
@@ -45,6 +47,9 @@ int run_compare(Args& args) {
   const fs::path ref = args.positional()[0], test = args.positional()[1];
   CompareOptions options;
   options.mask = args.flag("--mask");
+  options.mask_from = args.get("--mask-from", "");
+  if (options.mask && !options.mask_from.empty()) throw Error("--mask-from", "give --mask or --mask-from, not both");
+  options.mask = options.mask || !options.mask_from.empty();
   const bool hdr = args.flag("--hdr"), ldr = args.flag("--ldr");
   if (hdr && ldr) throw Error("--hdr", "give --hdr or --ldr, not both");
   const std::string ext = ref.extension().string();
@@ -151,7 +156,13 @@ CompareResult compare_images(const Image& ref, const Image& test, const std::str
   r.height = ref.height;
   r.hdr = options.hdr;
   r.masked = options.mask;
-  if (options.mask) r.mask = object_mask(ref, ref_file);
+  if (options.mask && options.mask_from.empty()) r.mask = object_mask(ref, ref_file);
+  if (!options.mask_from.empty()) {
+    const Image m = read_compare_input(options.mask_from);
+    if (m.width != ref.width || m.height != ref.height)
+      throw Error(options.mask_from.string(), "size " + size_text(m) + " differs from the reference's " + size_text(ref), kCompareMismatch);
+    r.mask = object_mask(m, options.mask_from.string());
+  }
   if (!options.hdr)
     for (Image* i : {&a, &b})
       for (float& v : i->pixels) v = std::clamp(v, 0.0f, 1.0f);

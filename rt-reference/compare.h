@@ -16,6 +16,9 @@ constexpr int kCompareWarn = 1, kCompareFail = 2, kCompareMismatch = 3, kCompare
 
 struct CompareOptions {
   bool mask = false;  // only the object's pixels: the reference's depth.Z > 0
+  // With mask: the object's pixels are this image's depth.Z > 0 instead (the reference inside an
+  // enclosure sees a surface at every pixel; the same view without it tells the liver's pixels).
+  std::filesystem::path mask_from;
   bool hdr = true;    // HDR-FLIP (linear renders); false: LDR-FLIP on values clamped to [0, 1]
   double pixels_per_degree = kFlipPixelsPerDegree;
 };
