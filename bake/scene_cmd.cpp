@@ -1,5 +1,7 @@
 // `bake scene`: derives a scene file from another one, with the environment, IBL data or AO that
 // a bake produced. Both renderers then read the same new file.
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <system_error>
@@ -29,7 +31,13 @@ std::string relative_to(const fs::path& p, const fs::path& to_dir) {
   return fs::relative(fs::weakly_canonical(p), to_dir).generic_string();
 }
 
-nlohmann::json vec_json(const glm::vec3& v) { return {v.x, v.y, v.z}; }
+// Floats written with the digits they hold (0.06, not 0.0599999986588955).
+double tidy(float v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.7g", v);
+  return std::strtod(buf, nullptr);
+}
+nlohmann::json vec_json(const glm::vec3& v) { return {tidy(v.x), tidy(v.y), tidy(v.z)}; }
 
 // Places the liver, camera and scope light in a `bake synth --cavity` output (cavity_placement.h),
 // and with `enclosure` adds the cavity as the scene's enclosure.
@@ -39,17 +47,17 @@ void place_in_cavity_json(nlohmann::json& j, const Scene& base, const fs::path& 
   Mesh liver = load_obj(base.mesh.obj);
   transform_mesh(liver, rotation_only.transform());
   const CavityPlacement p = place_in_cavity(cavity, liver, base.camera.fov_y_deg);
-  j["mesh"]["scale"] = p.scale;
+  j["mesh"]["scale"] = tidy(p.scale);
   j["mesh"]["translate"] = vec_json(p.translate);
   j["camera"]["position"] = vec_json(p.camera.position);
   j["camera"]["target"] = vec_json(p.camera.target);
   j["lights"] = nlohmann::json::array(
-      {{{"type", "scope"}, {"intensity", vec_json(p.scope.intensity)}, {"inner_deg", p.scope.inner_deg}, {"outer_deg", p.scope.outer_deg}}});
+      {{{"type", "scope"}, {"intensity", vec_json(p.scope.intensity)}, {"inner_deg", tidy(p.scope.inner_deg)}, {"outer_deg", tidy(p.scope.outer_deg)}}});
   if (enclosure)
     j["enclosure"] = {{"obj", relative_to(p.enclosure.mesh.obj, to_dir)},
                       {"base_texture", relative_to(p.enclosure.material.base_texture, to_dir)},
-                      {"roughness", p.enclosure.material.roughness},
-                      {"ior", p.enclosure.material.ior}};
+                      {"roughness", tidy(p.enclosure.material.roughness)},
+                      {"ior", tidy(p.enclosure.material.ior)}};
   std::cerr << "placed the liver at scale " << p.scale << " in " << cavity.string() << ", camera "
             << glm::length(p.camera.position - p.camera.target) << " m from it\n";
 }

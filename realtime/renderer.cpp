@@ -43,7 +43,7 @@ SceneData load_scene_data(const Scene& scene, bool with_ibl) {
   d.scene = scene;
   d.mesh = load_obj(scene.mesh.obj);
   if (scene.enclosure)
-    std::cerr << "note: " << scene.file.string() << ": the enclosure is not drawn by realtime (the liver is lit by the environment alone); "
+    std::cerr << "note: " << scene.file.string() << ": the enclosure is not drawn by realtime (the liver is lit by the environment and lights alone, as without it); "
                  "rt-reference renders it\n";
   const bool compute_ao = with_ibl && scene.mesh.ao.empty();
   Mesh obj_mesh;

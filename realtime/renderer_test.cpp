@@ -7,6 +7,7 @@
 #include "environment.h"
 #include "error.h"
 #include "gl_context.h"
+#include "json_reader.h"
 #include "renderer.h"
 #include "test_scene.h"
 
@@ -620,6 +621,22 @@ TEST(Render, ObjWithoutNormalsGetsComputedNormals) {
       }
   ASSERT_GT(n, 1000);
   EXPECT_LT(diff / n, 0.01);  // computed normals of a fine sphere are nearly radial
+}
+
+// A scene with an enclosure (issue 16) renders in every mode; realtime does not draw the enclosure,
+// so the pixels are those of the same scene without it.
+TEST(Render, EnclosureIsIgnoredNotFatal) {
+  fs::path dir = fresh_dir("enclosure");
+  fs::path plain = write_scene(dir, SceneSpec(), sphere_mesh(0.05f, 24), 0.8f);
+  write_obj(dir / "room.obj", sphere_mesh(1.0f, 16));
+  nlohmann::json j = read_json_file(plain);
+  j["enclosure"] = {{"obj", "room.obj"}, {"base_color", {0.8, 0.8, 0.8}}, {"roughness", 0.06}};
+  write_text(dir / "enclosed.json", j.dump());
+  for (Mode mode : kModes) {
+    SCOPED_TRACE(to_string(mode));
+    Image a = render(plain, mode), b = render(dir / "enclosed.json", mode);
+    EXPECT_EQ(a.pixels, b.pixels);
+  }
 }
 
 TEST(BadInput, MissingOrMismatchedCubeFaces) {
