@@ -76,6 +76,37 @@ TEST(Compare, MaskCountsOnlyTheObject) {
   EXPECT_GT(u["flip"]["mean"].get<double>(), m["flip"]["mean"].get<double>());
 }
 
+// --mask-from: the object is another image's depth.Z > 0 (a reference inside an enclosure sees a
+// surface everywhere): here REF has depth everywhere, the mask image only in the left half.
+TEST(Compare, MaskFromAnotherImage) {
+  E2E_REQUIRE("rt-reference", "compare");
+  fs::path d = scratch();
+  Image a = render_like(32, 32, 0.5f), b = a, m = a;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x) {
+      a.at(x, y, 3) = 1.0f;
+      if (x >= 16) b.at(x, y, 0) = 5.0f;
+    }
+  envmap::write_image(d / "a.exr", a);
+  envmap::write_image(d / "b.exr", b);
+  envmap::write_image(d / "m.exr", m);
+  e2e::Result r = run(compare(d / "a.exr", d / "b.exr", "--mask-from " + quote((d / "m.exr").string()) + " --json " +
+                                                    quote((d / "j.json").string())));
+  ASSERT_EQ(r.code, 0) << r.output;
+  auto j = envmap::read_json_file(d / "j.json");
+  EXPECT_EQ(j["pixels"].get<int>(), 16 * 32);
+  EXPECT_EQ(j["rmse"].get<double>(), 0.0);
+  // REF's own mask is every pixel, so --mask sees the error.
+  ASSERT_EQ(run(compare(d / "a.exr", d / "b.exr", "--mask --json " + quote((d / "k.json").string()))).code, 0);
+  EXPECT_GT(envmap::read_json_file(d / "k.json")["rmse"].get<double>(), 1.0);
+  // Both options, or a mask image of another size: one line, non-zero.
+  e2e::Result both = run(compare(d / "a.exr", d / "b.exr", "--mask --mask-from " + quote((d / "m.exr").string())));
+  EXPECT_NE(both.code, 0);
+  envmap::write_image(d / "small.exr", render_like(16, 16, 0.5f));
+  e2e::Result size = run(compare(d / "a.exr", d / "b.exr", "--mask-from " + quote((d / "small.exr").string())));
+  EXPECT_EQ(size.code, 3) << size.output;
+}
+
 TEST(Compare, SizeAndChannelMismatchesExit3) {
   E2E_REQUIRE("rt-reference", "compare");
   fs::path d = scratch();
