@@ -86,6 +86,12 @@ TEST(BakeSceneCavity, PlacesTheLiverInsideTheCavityWithTheScopeLight) {
   EXPECT_EQ(a.camera.position, s.camera.position);
   EXPECT_EQ(a.mesh.scale, s.mesh.scale);
 
+  // Derived from the truth scene itself, --cavity without --enclosure drops the enclosure.
+  r = bake_test::run_bake("scene '" + (d / "truth.json").string() + "' --cavity '" + (d / "cav").string() + "' --out '" +
+                              (d / "approx2.json").string() + "'", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(load_scene(d / "approx2.json").enclosure.has_value());
+
   // Bad input: one line naming the problem.
   r = bake_test::run_bake("scene '" + base.string() + "' --enclosure --out '" + (d / "x.json").string() + "'", d);
   EXPECT_NE(r.code, 0);

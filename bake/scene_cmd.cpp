@@ -53,6 +53,7 @@ void place_in_cavity_json(nlohmann::json& j, const Scene& base, const fs::path& 
   j["camera"]["target"] = vec_json(p.camera.target);
   j["lights"] = nlohmann::json::array(
       {{{"type", "scope"}, {"intensity", vec_json(p.scope.intensity)}, {"inner_deg", tidy(p.scope.inner_deg)}, {"outer_deg", tidy(p.scope.outer_deg)}}});
+  j.erase("enclosure");  // the base's, if any, is another cavity's (or this one's: added again below)
   if (enclosure)
     j["enclosure"] = {{"obj", relative_to(p.enclosure.mesh.obj, to_dir)},
                       {"base_texture", relative_to(p.enclosure.material.base_texture, to_dir)},
