@@ -47,6 +47,9 @@ int main(int argc, char** argv) {
   s3["environment"] = {{"equirect", "albedo.png"}, {"ibl", "cube"}};
   s3["mesh"]["ao"] = "mesh.obj";
   put(out / "scene_fuzz/equirect.json", s3.dump());
+  json s4 = s2;
+  s4["enclosure"] = {{"obj", "mesh.obj"}, {"scale", 3}, {"translate", {0, 0.1, 0}}, {"base_texture", "albedo.png"}, {"roughness", 0.06}, {"ior", 1.38}};
+  put(out / "scene_fuzz/enclosure.json", s4.dump());
 
   // OBJs written by core write_obj, plus hand-shaped variants the writer does not produce.
   envmap::Mesh m;

@@ -29,6 +29,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       __builtin_trap();
     if (!finite(c.forward()) || !finite(c.right()) || !finite(c.true_up())) __builtin_trap();
     if (c.width < 1 || c.height < 1 || !(c.fov_y_deg > 0 && c.fov_y_deg < 180)) __builtin_trap();
+    if (s.enclosure && (!finite(s.enclosure->mesh.translate) || !finite(s.enclosure->mesh.rotate_deg) ||
+                        !std::isfinite(s.enclosure->mesh.scale) || !(s.enclosure->material.roughness > 0)))
+      __builtin_trap();
     for (const auto& l : s.lights)
       if (!finite(l.intensity) || !finite(l.position) || !finite(l.direction)) __builtin_trap();
   } catch (const envmap::Error&) {
