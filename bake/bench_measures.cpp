@@ -133,8 +133,7 @@ static cv::Rect canvas_bounds(const MosaicResult& r, int i, cv::Size size) {
   for (double x = 0; x < W; x += 8) { add(x, 0); add(x, H); }
   for (double y = 0; y < H; y += 8) { add(0, y); add(W, y); }
   add(W, H);
-  const cv::Rect b(cv::Point(int(std::floor(x0)) - 1, int(std::floor(y0)) - 1), cv::Point(int(std::ceil(x1)) + 2, int(std::ceil(y1)) + 2));
-  return b & cv::Rect(0, 0, r.raw.cols, r.raw.rows);
+  return clipped_rect(x0 - 1, y0 - 1, x1 + 2, y1 + 2, r.raw.size());
 }
 
 // local_warp_maps' tables for a frame without a field (its map alone), as warpPerspective samples.

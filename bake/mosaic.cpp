@@ -446,9 +446,16 @@ cv::Rect warped_bounds(const cv::Matx33d& H, cv::Size size, cv::Size canvas) {
     x0 = std::min(x0, p[0] / p[2]); x1 = std::max(x1, p[0] / p[2]);
     y0 = std::min(y0, p[1] / p[2]); y1 = std::max(y1, p[1] / p[2]);
   }
-  const cv::Rect r(int(std::floor(x0)) - 1, int(std::floor(y0)) - 1, int(std::ceil(x1 - std::floor(x0))) + 3,
-                   int(std::ceil(y1 - std::floor(y0))) + 3);
-  return r & cv::Rect(0, 0, canvas.width, canvas.height);
+  return clipped_rect(x0 - 1, y0 - 1, x1 + 2, y1 + 2, canvas);
+}
+
+cv::Rect clipped_rect(double x0, double y0, double x1, double y1, cv::Size canvas) {
+  // Clamped as doubles first: a frame whose edge nears the horizon line maps tens of thousands of
+  // pixels out, and int arithmetic on such a box overflowed into a rectangle outside the canvas.
+  auto clamp = [](double v, int hi) { return std::isfinite(v) ? int(std::clamp(v, 0.0, double(hi))) : (v > 0 ? hi : 0); };
+  const int a = clamp(std::floor(x0), canvas.width), b = clamp(std::floor(y0), canvas.height);
+  const int c = clamp(std::ceil(x1), canvas.width), d = clamp(std::ceil(y1), canvas.height);
+  return c > a && d > b ? cv::Rect(a, b, c - a, d - b) : cv::Rect();
 }
 
 PointPairs match_frames(const Features& fi, const Features& fj, const FeatureOptions& options) {

@@ -164,6 +164,8 @@ PointPairs match_frames_guided(const Features& fi, const Features& fj, const cv:
 
 // Bounds (in canvas pixels, clipped to the canvas) of a frame of `size` under canvas_from_frame.
 cv::Rect warped_bounds(const cv::Matx33d& canvas_from_frame, cv::Size size, cv::Size canvas);
+// The pixels of [x0, x1) x [y0, y1) inside the canvas (empty if none); safe for any doubles.
+cv::Rect clipped_rect(double x0, double y0, double x1, double y1, cv::Size canvas);
 cv::Matx33d translation(double dx, double dy);
 // The four corners of a frame, homogeneous, clockwise from the top left.
 std::array<cv::Vec3d, 4> frame_corners(cv::Size size);

@@ -534,8 +534,7 @@ static cv::Rect2d reference_bounds(const cv::Matx33d& to_ref, const LocalWarp& w
 // warped_bounds for a frame with a field: the canvas pixels it can reach, clipped to the canvas.
 static cv::Rect local_bounds(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Size size, cv::Size canvas) {
   const cv::Rect2d b = reference_bounds(canvas_from_frame, w, size);
-  const cv::Rect roi(int(std::floor(b.x)) - 1, int(std::floor(b.y)) - 1, int(std::ceil(b.width)) + 3, int(std::ceil(b.height)) + 3);
-  return roi & cv::Rect(0, 0, canvas.width, canvas.height);
+  return clipped_rect(b.x - 1, b.y - 1, b.x + b.width + 2, b.y + b.height + 2, canvas);
 }
 
 // The reference becomes the registered frame nearest the middle of the chain's layout. The mosaic
@@ -594,18 +593,22 @@ static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx3
   return {worst, buf};
 }
 
-// One frame warped into its canvas rectangle: colours and feather weights.
-struct WarpedFrame {
+// One frame warped into its canvas rectangle: colours and feather weights. In an anonymous
+// namespace: bench_measures.h has an envmap::WarpedFrame of its own, and two definitions of one
+// name broke std::vector's shared instantiations (an ODR violation that scrambled the rectangles).
+namespace {
+struct CanvasFrame {
   cv::Rect roi;
   cv::Mat3b img;
   cv::Mat1f w;
 };
+}  // namespace
 
 // Adds a warped frame's feather-weighted colours to the canvas sums. With `mean` (earlier sums
 // and their weights), each pixel's weight is multiplied by the Cauchy weight of its distance from
 // that fused value (sigma 10 levels of 255, the largest channel difference), and instrument-like
 // pixels count a fifth.
-static void accumulate(const WarpedFrame& f, cv::Mat3f& sum, cv::Mat1f& wsum, const cv::Mat3f* mean, float inside,
+static void accumulate(const CanvasFrame& f, cv::Mat3f& sum, cv::Mat1f& wsum, const cv::Mat3f* mean, float inside,
                        const cv::Mat1f* mean_w = nullptr) {
   constexpr float kSigma = 10.0f;
   cv::Mat3f s = sum(f.roi);
@@ -890,7 +893,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     mb = cv::makePtr<cv::detail::MultiBandBlender>(false, 5);
     mb->prepare(cv::Rect(0, 0, canvas.width, canvas.height));
   }
-  std::vector<WarpedFrame> warped;  // kept for the robust fusion's re-weighting
+  std::vector<CanvasFrame> warped;  // kept for the robust fusion's re-weighting
   constexpr float kInside = 2.0f;   // feather weight (px from the mask's edge) below which a pixel is left out
   cv::Mat1b dist_mask;  // the mask `dist` was made from
   cv::Mat1f dist;
@@ -937,7 +940,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
       mb->feed(s16, wm, roi.tl());
       continue;
     }
-    WarpedFrame wf{roi, wimg, wdist};
+    CanvasFrame wf{roi, wimg, wdist};
     accumulate(wf, sum, wsum, nullptr, kInside);
     if (o.robust_fusion) warped.push_back(std::move(wf));
   }
@@ -951,7 +954,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     cv::Mat1f mean_w = wsum.clone();
     sum.setTo(cv::Scalar::all(0));
     wsum.setTo(0);
-    for (const WarpedFrame& wf : warped) accumulate(wf, sum, wsum, &mean, kInside, &mean_w);
+    for (const CanvasFrame& wf : warped) accumulate(wf, sum, wsum, &mean, kInside, &mean_w);
   }
   r.raw = zeroed_canvas<cv::Vec3b>(canvas);
   r.coverage = zeroed_canvas<uchar>(canvas);
