@@ -72,20 +72,6 @@ void frame(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
   b = {c, s + n.y * n.y * a, -n.y};
 }
 
-// Box-filtered 2x2 downsample; an odd last row/column is dropped.
-CubeMap half_size(const CubeMap& c) {
-  CubeMap out;
-  out.size = c.size / 2;
-  for (int f = 0; f < 6; ++f) {
-    out.faces[f] = Image(out.size, out.size, 3);
-    for (int y = 0; y < out.size; ++y)
-      for (int x = 0; x < out.size; ++x)
-        out.faces[f].set_rgb(x, y, 0.25f * (c.texel(f, 2 * x, 2 * y) + c.texel(f, 2 * x + 1, 2 * y) +
-                                            c.texel(f, 2 * x, 2 * y + 1) + c.texel(f, 2 * x + 1, 2 * y + 1)));
-  }
-  return out;
-}
-
 }  // namespace
 
 std::array<double, 9> sh9_basis(const glm::dvec3& n) {
@@ -141,6 +127,46 @@ double prefilter_alpha(int level, int levels) {
   return t * t;
 }
 
+// Box-filtered 2x2 downsample; an odd last row/column is dropped.
+CubeMap half_size(const CubeMap& c) {
+  CubeMap out;
+  out.size = c.size / 2;
+  for (int f = 0; f < 6; ++f) {
+    out.faces[f] = Image(out.size, out.size, 3);
+    for (int y = 0; y < out.size; ++y)
+      for (int x = 0; x < out.size; ++x)
+        out.faces[f].set_rgb(x, y, 0.25f * (c.texel(f, 2 * x, 2 * y) + c.texel(f, 2 * x + 1, 2 * y) +
+                                            c.texel(f, 2 * x, 2 * y + 1) + c.texel(f, 2 * x + 1, 2 * y + 1)));
+  }
+  return out;
+}
+
+std::vector<CubeMap> box_mip_chain(const CubeMap& cube) {
+  std::vector<CubeMap> src{cube};
+  while (src.back().size > 1) src.push_back(half_size(src.back()));
+  return src;
+}
+
+std::vector<PrefilterSample> prefilter_samples(int level, int levels, int count, int face_size, int max_lod) {
+  const float alpha = float(prefilter_alpha(level, levels));
+  const double texel_sr = 4.0 * M_PI / (6.0 * face_size * face_size);
+  std::vector<PrefilterSample> samples;
+  for (int k = 0; k < count; ++k) {
+    float u1, u2;
+    hammersley(k, count, u1, u2);
+    glm::vec3 h = sample_ggx_half(u1, u2, alpha);
+    glm::vec3 l(2.0f * h.z * h.x, 2.0f * h.z * h.y, 2.0f * h.z * h.z - 1.0f);
+    if (l.z <= 0.0f) continue;
+    double pdf = ggx_d(h.z, alpha) / 4.0;  // pdf of l = D (n.h) / (4 v.h), and v.h = n.h here
+    double sample_sr = 1.0 / (count * pdf);
+    // No +1 bias: against brute force it blurs 3x more error in than the noise it removes.
+    samples.push_back({l, std::clamp(float(std::max(0.0, 0.5 * std::log2(sample_sr / texel_sr))), 0.0f, float(max_lod))});
+  }
+  // Too few samples can all fall below the horizon: keep at least the mirror direction.
+  if (samples.empty()) samples.push_back({glm::vec3(0.0f, 0.0f, 1.0f), 0.0f});
+  return samples;
+}
+
 CubeMap resample_cubemap(const CubeMap& cube, int n) {
   if (n == cube.size) return cube;
   // Supersample enough to cover every source texel when shrinking.
@@ -165,10 +191,8 @@ std::vector<CubeMap> prefilter_ggx(const CubeMap& cube, const PrefilterOptions& 
   const int levels = prefilter_level_count(cube.size);
   // Source mip chain for filtered importance sampling (Colbert & Krivanek 2007): each sample reads
   // the mip whose texel matches the solid angle the sample stands for, which removes fireflies.
-  std::vector<CubeMap> src{cube};
-  while (src.back().size > 1) src.push_back(half_size(src.back()));
+  const std::vector<CubeMap> src = box_mip_chain(cube);
   const int max_lod = int(src.size()) - 1;
-  const double texel_sr = 4.0 * M_PI / (6.0 * cube.size * cube.size);
 
   // CubeMap::sample on two adjacent mips at once: the face and (u, v) are found once per direction,
   // then each mip is read bilinearly in place (the same arithmetic, without the per-call overhead
@@ -202,26 +226,14 @@ std::vector<CubeMap> prefilter_ggx(const CubeMap& cube, const PrefilterOptions& 
 
   std::vector<CubeMap> out{cube};
   for (int level = 1; level < levels; ++level) {
-    const float alpha = float(prefilter_alpha(level, levels));
     const int n = cube.size >> level;
     // With n = v = r the samples are the same in every texel's frame: precompute them.
     struct Sample { glm::vec3 l; float weight; int l0; float t; };
     std::vector<Sample> samples;
-    for (int k = 0; k < options.samples; ++k) {
-      float u1, u2;
-      hammersley(k, options.samples, u1, u2);
-      glm::vec3 h = sample_ggx_half(u1, u2, alpha);
-      glm::vec3 l(2.0f * h.z * h.x, 2.0f * h.z * h.y, 2.0f * h.z * h.z - 1.0f);
-      if (l.z <= 0.0f) continue;
-      double pdf = ggx_d(h.z, alpha) / 4.0;  // pdf of l = D (n.h) / (4 v.h), and v.h = n.h here
-      double sample_sr = 1.0 / (options.samples * pdf);
-      // No +1 bias: against brute force it blurs 3x more error in than the noise it removes.
-      float lod = std::clamp(float(std::max(0.0, 0.5 * std::log2(sample_sr / texel_sr))), 0.0f, float(max_lod));
-      const int l0 = std::min(int(lod), max_lod);
-      samples.push_back({l, l.z, l0, l0 < max_lod ? lod - l0 : 0.0f});
+    for (const PrefilterSample& p : prefilter_samples(level, levels, options.samples, cube.size, max_lod)) {
+      const int l0 = std::min(int(p.lod), max_lod);
+      samples.push_back({p.l, p.l.z, l0, l0 < max_lod ? p.lod - l0 : 0.0f});
     }
-    // Too few samples can all fall below the horizon: keep at least the mirror direction.
-    if (samples.empty()) samples.push_back({glm::vec3(0.0f, 0.0f, 1.0f), 1.0f, 0, 0.0f});
     double total = 0.0;
     for (const auto& s : samples) total += s.weight;
     CubeMap dst;
@@ -423,7 +435,7 @@ void write_face(const fs::path& path, Image img, bool full_float) {
 
 }  // namespace
 
-IblData compute_ibl(const CubeMap& input, const IblSettings& settings, IblTimings* timings) {
+IblData compute_ibl(const CubeMap& input, const IblSettings& settings, IblTimings* timings, const PrefilterFn& prefilter) {
   if (settings.face < 16) throw Error("environment", "IBL faces must be at least 16 px, got " + std::to_string(settings.face));
   const CubeMap cube = resample_cubemap(input, settings.face);
   IblTimings t;
@@ -433,7 +445,8 @@ IblData compute_ibl(const CubeMap& input, const IblSettings& settings, IblTiming
   for (int i = 0; i < 9; ++i) ibl.sh9[i] = glm::vec3(sh[i]);
   t.sh9 = seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
-  ibl.prefiltered = prefilter_ggx(cube, {settings.samples, settings.threads});
+  const PrefilterOptions options{settings.samples, settings.threads};
+  ibl.prefiltered = prefilter ? prefilter(cube, options) : prefilter_ggx(cube, options);
   t.prefilter = seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
   ibl.dfg = settings.dfg_samples > 0 ? dfg_lut_reference(settings.dfg_size, settings.dfg_samples, settings.threads)

@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <vector>
 
 #include <glm/vec2.hpp>
@@ -41,6 +42,21 @@ struct PrefilterOptions {
 // Level 0 is `cube` itself (the mirror); level i has face size cube.size >> i and GGX alpha
 // prefilter_alpha(i), assuming n = v = r, with filtered importance sampling from a box mip chain.
 std::vector<CubeMap> prefilter_ggx(const CubeMap& cube, const PrefilterOptions& options);
+// The two halves of prefilter_ggx that a GPU prefilter (realtime/gpu_prefilter.h) shares, so both
+// compute the same estimator. box_mip_chain: `cube` and its 2x2 box-filtered halvings down to 1 px
+// (an odd last row or column dropped), the source of the filtered importance sampling.
+std::vector<CubeMap> box_mip_chain(const CubeMap& cube);
+// The GGX samples of one level in the texel's frame (n = v = r: the same for every texel): reflected
+// direction l (its weight is l.z) and the source mip level to read it from, lod in [0, max_lod]
+// (trilinear between floor(lod) and the next level). Never empty (the mirror direction when every
+// sample falls below the horizon).
+struct PrefilterSample {
+  glm::vec3 l;
+  float lod;
+};
+std::vector<PrefilterSample> prefilter_samples(int level, int levels, int samples, int face_size, int max_lod);
+// Another way to compute prefilter_ggx's result (compute_ibl's `prefilter`).
+using PrefilterFn = std::function<std::vector<CubeMap>(const CubeMap&, const PrefilterOptions&)>;
 // Resamples to face size n (box-filtered when shrinking).
 CubeMap resample_cubemap(const CubeMap& cube, int n);
 
@@ -84,8 +100,10 @@ struct IblSettings {
 struct IblTimings {
   double sh9 = 0.0, prefilter = 0.0, dfg = 0.0;  // seconds
 };
-// `cube` at intensity 1. Throws Error("environment", ...) for a face below 16 px.
-IblData compute_ibl(const CubeMap& cube, const IblSettings& settings, IblTimings* timings = nullptr);
+// `cube` at intensity 1. Throws Error("environment", ...) for a face below 16 px. `prefilter`, when
+// given, computes the mip chain instead of prefilter_ggx (the realtime renderer's GPU path).
+IblData compute_ibl(const CubeMap& cube, const IblSettings& settings, IblTimings* timings = nullptr,
+                    const PrefilterFn& prefilter = {});
 
 // The `bake ibl` folder: ibl.json (sh9, levels, face_size, alpha, prefiltered, dfg, plus `extra`'s
 // keys) and prefiltered_{level}_{face}.exr (half floats unless full_float) and dfg.exr. ibl.json is

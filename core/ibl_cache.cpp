@@ -109,17 +109,20 @@ fs::path ibl_cache_dir(const Scene& scene) {
   return (scene.file.empty() ? fs::current_path() : scene.file.parent_path()) / ".envmap-cache";
 }
 
-std::string ibl_cache_key(const CubeMap& cube, const IblSettings& s) {
+std::string ibl_cache_key(const CubeMap& cube, const IblSettings& s, const std::string& prefilter_path) {
   uint64_t h = hash_string(kIblFormat, 0xcbf29ce484222325ull);
+  // The CPU path hashes as before this option existed, so its entries stay valid.
+  if (!prefilter_path.empty()) h = hash_string("prefilter=" + prefilter_path, h);
   const int settings[5] = {cube.size, s.face, s.samples, s.dfg_size, s.dfg_samples};
   h = hash_bytes(settings, sizeof settings, h);
   for (const Image& face : cube.faces) h = hash_image(face, h);
   return hex(h);
 }
 
-IblData scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& log) {
+IblData scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& log, const PrefilterPath* path) {
   const IblSettings settings = on_load_ibl_settings(environment.size);
-  const std::string key = ibl_cache_key(environment, settings);
+  const std::string path_name = path ? path->name : "";
+  const std::string key = ibl_cache_key(environment, settings, path_name);
   const fs::path dir = ibl_cache_dir(scene), entry = dir / ("ibl-" + key);
   std::error_code ec;
   if (fs::exists(entry / "ibl.json", ec)) {
@@ -135,15 +138,15 @@ IblData scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& 
   }
   const auto t0 = std::chrono::steady_clock::now();
   IblTimings t;
-  IblData ibl = compute_ibl(environment, settings, &t);
+  IblData ibl = compute_ibl(environment, settings, &t, path ? path->run : PrefilterFn());
   const double seconds = seconds_since(t0);
   std::ostringstream what;
-  what << "computed SH9, " << ibl.prefiltered.size() << " prefiltered levels (" << settings.face << " px) and the DFG table in "
+  what << "computed SH9, " << ibl.prefiltered.size() << " prefiltered levels (" << settings.face << " px, " << (path ? path->name : "cpu") << ") and the DFG table in "
        << seconds << " s (prefilter " << t.prefilter << " s, DFG " << t.dfg << " s)";
   try {
     make_cache_dir(dir);
     nlohmann::json meta = {{"cache_key", key}, {"data_hash", hex(hash_ibl_data(ibl))}, {"format", kIblFormat},
-                           {"samples", settings.samples}, {"dfg_size", settings.dfg_size}, {"dfg_samples", settings.dfg_samples}};
+                           {"samples", settings.samples}, {"prefilter", path ? path->name : "cpu"}, {"dfg_size", settings.dfg_size}, {"dfg_samples", settings.dfg_samples}};
     store_ibl(entry, ibl, meta);
     log << "ibl cache: environment has no ibl: " << what.str() << " -> " << entry.string() << "\n";
   } catch (const std::exception& e) {

@@ -257,9 +257,9 @@ Texture Texture::from_image(const Image& image, bool mipmaps, bool full_float) {
   return t;
 }
 
-static void upload_cube_level(const CubeMap& cube, int level) {
+static void upload_cube_level(const CubeMap& cube, int level, bool full_float = false) {
   GLenum internal, format;
-  channel_formats(3, false, internal, format);
+  channel_formats(3, full_float, internal, format);
   for (int f = 0; f < 6; ++f) {
     const Image& img = cube.faces[f];
     if (img.channels != 3 || img.width != cube.size || img.height != cube.size)
@@ -306,12 +306,12 @@ Texture Texture::from_cube_faces(const CubeMap& cube, bool mipmaps) {
   return t;
 }
 
-Texture Texture::from_cube_levels(const std::vector<CubeMap>& levels) {
+Texture Texture::from_cube_levels(const std::vector<CubeMap>& levels, bool full_float) {
   Texture t;
   t.target_ = GL_TEXTURE_CUBE_MAP;
   glGenTextures(1, &t.id_);
   glBindTexture(GL_TEXTURE_CUBE_MAP, t.id_);
-  for (size_t i = 0; i < levels.size(); ++i) upload_cube_level(levels[i], int(i));
+  for (size_t i = 0; i < levels.size(); ++i) upload_cube_level(levels[i], int(i), full_float);
   glTexParameteri(GL_TEXTURE_CUBE_MAP, GL_TEXTURE_BASE_LEVEL, 0);
   glTexParameteri(GL_TEXTURE_CUBE_MAP, GL_TEXTURE_MAX_LEVEL, GLint(levels.size()) - 1);
   glTexParameteri(GL_TEXTURE_CUBE_MAP, GL_TEXTURE_MIN_FILTER, GL_LINEAR_MIPMAP_LINEAR);

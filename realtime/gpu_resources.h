@@ -68,8 +68,9 @@ class Texture {
   // The six faces as the layers of a 2D array texture (core/cubemap.h order), each filtered on its
   // own and clamped at its edges: for drawing the faces themselves (the skybox).
   static Texture from_cube_faces(const CubeMap& cube, bool mipmaps);
-  // An explicit mip chain: levels[i] has face size levels[0].size >> i.
-  static Texture from_cube_levels(const std::vector<CubeMap>& levels);
+  // An explicit mip chain: levels[i] has face size levels[0].size >> i. Half floats unless
+  // `full_float` (the GPU prefilter's source, read as the CPU reads its float copy).
+  static Texture from_cube_levels(const std::vector<CubeMap>& levels, bool full_float = false);
 
  private:
   GLuint id_ = 0;

@@ -38,7 +38,7 @@ Mode parse_mode(const std::string& name) {
 // ---------------------------------------------------------------------------------------------
 // CPU-side data
 
-SceneData load_scene_data(const Scene& scene, bool with_ibl) {
+SceneData load_scene_data(const Scene& scene, bool with_ibl, PrefilterDevice prefilter) {
   SceneData d;
   d.scene = scene;
   d.mesh = load_obj(scene.mesh.obj);
@@ -56,7 +56,7 @@ SceneData load_scene_data(const Scene& scene, bool with_ibl) {
   unit.intensity = 1.0f;
   d.environment = load_environment(unit);
   if (!scene.environment.ibl.empty()) d.ibl = load_ibl(scene.environment.ibl);
-  else if (with_ibl) d.ibl = scene_ibl(scene, d.environment, std::cerr);
+  else if (with_ibl) d.ibl = scene_ibl_on(scene, d.environment, prefilter, std::cerr);
   if (scene.environment.intensity != 1.0f)
     for (auto& f : d.environment.faces)
       for (float& v : f.pixels) v *= scene.environment.intensity;

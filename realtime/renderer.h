@@ -12,6 +12,7 @@
 #include <glm/vec3.hpp>
 
 #include "cubemap.h"
+#include "gpu_prefilter.h"
 #include "gpu_resources.h"
 #include "ibl_bake.h"
 #include "image.h"
@@ -46,7 +47,8 @@ int closed_winding(const Mesh& mesh);
 // Loads everything the scene names. The IBL folder and AO file are read when the scene has them;
 // with_ibl computes (or takes from the cache beside the scene, core/ibl_cache.h) what it lacks, so
 // every mode works on any environment. Without with_ibl the ibl modes need the scene's own.
-SceneData load_scene_data(const Scene& scene, bool with_ibl = false);
+// `prefilter` is where a computed prefiltered chain is computed (SH9 and DFG are the CPU's).
+SceneData load_scene_data(const Scene& scene, bool with_ibl = false, PrefilterDevice prefilter = kDefaultPrefilter);
 // The one-line error for ibl modes without their data (nullptr-free: returns "" when all is there).
 std::string missing_ibl_data(const SceneData& data, Mode mode);
 
