@@ -6,6 +6,8 @@
 #include <iostream>
 #include <memory>
 
+#include <time.h>
+
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
@@ -19,10 +21,20 @@
 namespace envmap {
 namespace {
 
+double process_cpu_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + double(t.tv_nsec) * 1e-9;
+}
+
+// Wall seconds of f; `cpu` (when given) receives the process's CPU seconds over it, llvmpipe's
+// threads included: on a shared machine the work itself, where wall time includes others' turns.
 template <class F>
-double seconds(F&& f) {
+double seconds(F&& f, double* cpu = nullptr) {
+  const double c0 = process_cpu_seconds();
   const auto t0 = std::chrono::steady_clock::now();
   f();
+  if (cpu) *cpu = process_cpu_seconds() - c0;
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
@@ -43,7 +55,8 @@ int run_bench_prefilter(Args& args) {
   std::vector<CubeMap> cpu, gpu;
   const double sh9_s = seconds([&] { sh9_irradiance(cube); });
   const double dfg_s = seconds([&] { dfg_lut(s.dfg_size, s.threads); });
-  const double cpu_s = seconds([&] { cpu = prefilter_ggx(cube, options); });
+  double cpu_work = 0.0, gpu_work = 0.0;
+  const double cpu_s = seconds([&] { cpu = prefilter_ggx(cube, options); }, &cpu_work);
   // What a load pays: a headless context of its own, then upload, draws and read-back.
   double context_s = 0.0, gpu_s = 0.0;
   std::string renderer;
@@ -51,7 +64,7 @@ int run_bench_prefilter(Args& args) {
     std::unique_ptr<HeadlessContext> context;
     context_s = seconds([&] { context = std::make_unique<HeadlessContext>(); });
     renderer = context->info().renderer;
-    gpu_s = seconds([&] { gpu = gpu_prefilter_ggx(cube, options); });
+    gpu_s = seconds([&] { gpu = gpu_prefilter_ggx(cube, options); }, &gpu_work);
   }
   // Relative RMSE of each GPU level against the CPU's: sqrt(mean (g - c)^2 / mean c^2).
   nlohmann::json rel_rmse = nlohmann::json::array();
@@ -67,6 +80,7 @@ int run_bench_prefilter(Args& args) {
   }
   nlohmann::json j = {{"face", s.face}, {"levels", cpu.size()}, {"samples", s.samples}, {"threads", s.threads},
                       {"cpu_prefilter_s", cpu_s}, {"gpu_prefilter_s", gpu_s}, {"gpu_context_s", context_s},
+                      {"cpu_prefilter_cpu_s", cpu_work}, {"gpu_prefilter_cpu_s", gpu_work},
                       {"sh9_s", sh9_s}, {"dfg_s", dfg_s}, {"level_rel_rmse", rel_rmse}, {"gl_renderer", renderer}};
   std::cout << j.dump() << std::endl;
   return 0;
@@ -78,6 +92,7 @@ CommandRegistration reg{{"bench-prefilter", "on-load IBL cost: SH9, prefilter on
                          "  at most 256), prefiltered once on the CPU (all threads) and once by the GPU path (after\n"
                          "  making its own headless context, timed apart), and prints\n"
                          "  {\"face\",\"levels\",\"samples\",\"threads\",\"cpu_prefilter_s\",\"gpu_prefilter_s\",\"gpu_context_s\",\n"
+                         "   \"cpu_prefilter_cpu_s\",\"gpu_prefilter_cpu_s\" (process CPU seconds, llvmpipe's threads included),\n"
                          "   \"sh9_s\",\"dfg_s\",\"level_rel_rmse\",\"gl_renderer\"}; level_rel_rmse[i] is level i's\n"
                          "  sqrt(mean (gpu - cpu)^2 / mean cpu^2).",
                          {}, run_bench_prefilter}};
