@@ -119,23 +119,28 @@ std::string ibl_cache_key(const CubeMap& cube, const IblSettings& s, const std::
   return hex(h);
 }
 
-IblData scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& log, const PrefilterPath* path) {
-  const IblSettings settings = on_load_ibl_settings(environment.size);
-  const std::string path_name = path ? path->name : "";
-  const std::string key = ibl_cache_key(environment, settings, path_name);
-  const fs::path dir = ibl_cache_dir(scene), entry = dir / ("ibl-" + key);
+std::optional<IblData> cached_scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& log, const PrefilterPath* path) {
+  const std::string key = ibl_cache_key(environment, on_load_ibl_settings(environment.size), path ? path->name : "");
+  const fs::path entry = ibl_cache_dir(scene) / ("ibl-" + key);
   std::error_code ec;
-  if (fs::exists(entry / "ibl.json", ec)) {
-    try {
-      nlohmann::json meta;
-      IblData cached = load_ibl(entry, &meta);
-      if (meta.value("cache_key", "") != key) throw Error(entry.string(), "was written for another key");
-      if (meta.value("data_hash", "") != hex(hash_ibl_data(cached))) throw Error(entry.string(), "its files do not hash to the recorded value");
-      return cached;
-    } catch (const std::exception& e) {
-      log << "ibl cache: ignoring a broken entry (" << e.what() << "); computing it again\n";
-    }
+  if (!fs::exists(entry / "ibl.json", ec)) return std::nullopt;
+  try {
+    nlohmann::json meta;
+    IblData cached = load_ibl(entry, &meta);
+    if (meta.value("cache_key", "") != key) throw Error(entry.string(), "was written for another key");
+    if (meta.value("data_hash", "") != hex(hash_ibl_data(cached))) throw Error(entry.string(), "its files do not hash to the recorded value");
+    return cached;
+  } catch (const std::exception& e) {
+    log << "ibl cache: ignoring a broken entry (" << e.what() << "); computing it again\n";
   }
+  return std::nullopt;
+}
+
+IblData scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& log, const PrefilterPath* path) {
+  if (auto cached = cached_scene_ibl(scene, environment, log, path)) return std::move(*cached);
+  const IblSettings settings = on_load_ibl_settings(environment.size);
+  const std::string key = ibl_cache_key(environment, settings, path ? path->name : "");
+  const fs::path dir = ibl_cache_dir(scene), entry = dir / ("ibl-" + key);
   const auto t0 = std::chrono::steady_clock::now();
   IblTimings t;
   IblData ibl = compute_ibl(environment, settings, &t, path ? path->run : PrefilterFn());

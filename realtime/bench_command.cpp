@@ -29,6 +29,7 @@ int run_bench(Args& args) {
   const std::string part = args.get("--part", "frame");
   const std::string path = args.get("--ibl-path", "deferred");
   const std::string culling = args.get("--culling", "on");
+  const PrefilterDevice prefilter = parse_prefilter_device(args.get("--prefilter", to_string(kDefaultPrefilter)));
   args.finish();
   int parts = Renderer::kFrame;
   if (part == "mesh") parts = Renderer::kMesh;
@@ -39,7 +40,7 @@ int run_bench(Args& args) {
   if (culling != "on" && culling != "off") throw Error("--culling", "expected on or off, got '" + culling + "'");
   if (format != "rgba16f" && format != "rgba32f") throw Error("--format", "expected rgba16f or rgba32f, got '" + format + "'");
 
-  SceneData data = load_scene_data(load_scene(scene_file), mode == Mode::kIbl || mode == Mode::kIblNoAo);
+  SceneData data = load_scene_data(load_scene(scene_file), mode == Mode::kIbl || mode == Mode::kIblNoAo, prefilter);
   std::string missing = missing_ibl_data(data, mode);
   if (!missing.empty()) throw Error(scene_file, missing);
   HeadlessContext context;
@@ -97,6 +98,7 @@ CommandRegistration reg{{"bench", "frame time of one mode at 1280x720, headless:
                          "           [--format rgba16f|rgba32f]   (the colour target; render writes rgba32f)\n"
                          "           [--part frame|mesh|background|clear]   (cost split: default the whole frame)\n"
                          "           [--ibl-path deferred|forward]   (ibl modes: visibility buffer then shading, the default, or one pass)\n"
+                         "           [--prefilter cpu|gpu|auto]   (where IBL computed on load is prefiltered; see render)\n"
                          "           [--culling on|off]   (on: a closed mesh's back faces culled from outside its bounding sphere, see culled)\n"
                          "  Draws N frames (default 200) after 5 warm-up frames, glFinish after each, and prints\n"
                          "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"part\",\"ibl_path\",\"culled\",\"mesh_coverage\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",

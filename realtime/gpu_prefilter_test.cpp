@@ -50,26 +50,32 @@ double relative_rmse(const CubeMap& got, const CubeMap& want) {
   return std::sqrt(d2 / c2);
 }
 
-// Tolerance per level: relative RMSE 2e-3. Measured on llvmpipe: at most 9.3e-4 (the 8 px level,
-// alpha 1, which reads the coarsest mips, where one filtering difference is a large share of the
-// texels), 1e-4 or less on the sharp levels; the same at 64, 128 and 256 px faces (realtime
-// bench-prefilter on scenes/small). 2e-3 leaves room for hardware with 8-bit filter weights, and is
-// far below what a wrong estimator gives (WrongSampleCountIsCaught).
+// Tolerance per level: relative RMSE 2e-3. Measured on llvmpipe: at most 9.3e-4 on the golden
+// scene's cube, at the 8 px level (alpha 1: every sample at lod 2.79 at a 64 px face, 3.79 at 128,
+// 4.79 at 256, so the same 9.3e-4 at each face size in realtime bench-prefilter: GL keeps the lod
+// fraction to 8 bits, which moves the blend of two coarse mips), 1.5e-5 on the synthetic cube. 2e-3 leaves room for hardware with 8-bit filter
+// weights, and is below what a wrong estimator gives: 64 samples instead of 512
+// (WrongSampleCountIsCaught), or seamless filtering, which blends across the face edges that the
+// CPU clamps (1.9e-3 at 128 px level 1, 7e-3 at the 8 px level).
 constexpr double kLevelTolerance = 2e-3;
 
 TEST(GpuPrefilter, LevelsAgreeWithTheCpuEstimator) {
-  const CubeMap env = test_environment(64);
-  const std::vector<CubeMap> cpu = prefilter_ggx(env, {512, 2});
+  const fs::path golden_cube = fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small" / "cube";
   HeadlessContext context;
-  const std::vector<CubeMap> gpu = gpu_prefilter_ggx(env, {512, 1});
-  ASSERT_EQ(gpu.size(), cpu.size());
-  ASSERT_EQ(cpu.size(), 4u);
-  for (size_t l = 0; l < cpu.size(); ++l) {
-    ASSERT_EQ(gpu[l].size, cpu[l].size) << "level " << l;
-    const double e = relative_rmse(gpu[l], cpu[l]);
-    if (l == 0) EXPECT_EQ(e, 0.0);  // the mirror level is the input itself
-    EXPECT_LT(e, kLevelTolerance) << "level " << l << " (" << context.info().renderer << ")";
-    std::cerr << "level " << l << " relative RMSE " << e << "\n";
+  for (const CubeMap& env : {test_environment(64), resample_cubemap(load_cubemap(golden_cube), 64)}) {
+    const std::vector<CubeMap> cpu = prefilter_ggx(env, {512, 2});
+    const std::vector<CubeMap> gpu = gpu_prefilter_ggx(env, {512, 1});
+    ASSERT_EQ(gpu.size(), cpu.size());
+    ASSERT_EQ(cpu.size(), 4u);
+    for (size_t l = 0; l < cpu.size(); ++l) {
+      ASSERT_EQ(gpu[l].size, cpu[l].size) << "level " << l;
+      const double e = relative_rmse(gpu[l], cpu[l]);
+      if (l == 0) {
+        EXPECT_EQ(e, 0.0);  // the mirror level is the input itself
+      }
+      EXPECT_LT(e, kLevelTolerance) << "level " << l << " (" << context.info().renderer << ")";
+      std::cerr << "level " << l << " relative RMSE " << e << "\n";
+    }
   }
 }
 
@@ -135,9 +141,40 @@ TEST(GpuPrefilter, OnLoadCachesTheGpuChainApart) {
   fs::remove_all(dir);
 }
 
+// auto: a cache entry of either path is served as it is; on a miss the GL decides (the CPU on
+// llvmpipe, the GPU on hardware).
+TEST(GpuPrefilter, AutoTakesEitherEntryElseAsksTheGl) {
+  const fs::path dir = fresh_dir("gpu_prefilter_auto");
+  const fs::path src = fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small";
+  fs::copy(src / "cube", dir / "cube");
+  Scene scene = load_scene(src / "scene.json");
+  scene.file = dir / "scene.json";
+  scene.environment.path = dir / "cube";
+  scene.environment.ibl.clear();
+  const CubeMap env = load_cubemap(dir / "cube");
+  std::ostringstream first, second;
+  std::string renderer;
+  {
+    HeadlessContext context;
+    renderer = context.info().renderer;
+  }
+  const IblData a = scene_ibl_on(scene, env, PrefilterDevice::kAuto, first);
+  const std::string expect = is_software_renderer(renderer) ? "px, cpu)" : "px, gpu)";
+  EXPECT_NE(first.str().find(expect), std::string::npos) << renderer << ": " << first.str();
+  // The other path's entry, made now, is not preferred over the first one, nor recomputed.
+  std::ostringstream other;
+  const IblData b = scene_ibl_on(scene, env, is_software_renderer(renderer) ? PrefilterDevice::kGpu : PrefilterDevice::kCpu, other);
+  EXPECT_NE(other.str().find("computed"), std::string::npos) << other.str();
+  const IblData c = scene_ibl_on(scene, env, PrefilterDevice::kAuto, second);
+  EXPECT_EQ(second.str().find("computed"), std::string::npos) << second.str();
+  EXPECT_TRUE(hash_ibl_data(c) == hash_ibl_data(a) || hash_ibl_data(c) == hash_ibl_data(b));
+  fs::remove_all(dir);
+}
+
 TEST(GpuPrefilter, ParsesTheDevice) {
   EXPECT_EQ(parse_prefilter_device("cpu"), PrefilterDevice::kCpu);
   EXPECT_EQ(parse_prefilter_device("gpu"), PrefilterDevice::kGpu);
+  EXPECT_EQ(parse_prefilter_device("auto"), PrefilterDevice::kAuto);
   EXPECT_THROW(parse_prefilter_device("tpu"), Error);
 }
 

@@ -35,13 +35,14 @@ int run_render(Args& args) {
   const std::string png = args.get("--png", "");
   const int msaa = int(args.get_int("--msaa", 4, 0, 16));
   const bool multiscatter = args.flag("--multiscatter");
+  const PrefilterDevice prefilter = parse_prefilter_device(args.get("--prefilter", to_string(kDefaultPrefilter)));
   args.finish();
   if (out.extension() != ".exr") throw Error(out.string(), "--out must be a .exr file (linear radiance)");
   if (!png.empty() && fs::path(png).extension() != ".png") throw Error(png, "--png must be a .png file");
   require_writable_parent(out);
   if (!png.empty()) require_writable_parent(png);
 
-  SceneData data = load_scene_data(load_scene(scene_file), mode == Mode::kIbl || mode == Mode::kIblNoAo);
+  SceneData data = load_scene_data(load_scene(scene_file), mode == Mode::kIbl || mode == Mode::kIblNoAo, prefilter);
   refuse_overwriting_inputs(out, data.scene);
   if (!png.empty()) refuse_overwriting_inputs(png, data.scene);
   std::string missing = missing_ibl_data(data, mode);
@@ -67,6 +68,8 @@ CommandRegistration reg{{"render", "headless render of the scene's view (EGL): l
                          "             (off by default: the path-traced reference's BSDF is single-scattering)\n"
                          "  ibl and ibl-noao read environment.ibl (and ibl mesh.ao) from `bake ibl`; a scene without them\n"
                          "  gets them computed on load with bake ibl's defaults, cached in SCENE_DIR/.envmap-cache/.\n"
+                         "  --prefilter cpu|gpu|auto  where that computes the prefiltered levels (default auto: the GPU\n"
+                         "             unless GL is a software rasteriser such as llvmpipe, where the CPU is as fast)\n"
                          "  The shaders are built in; ENVMAP_SHADER_DIR=DIR reads DIR/*.vert|frag|glsl instead.",
                          {"--multiscatter"}, run_render}};
 
