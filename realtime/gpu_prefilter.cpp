@@ -1,7 +1,8 @@
 #include "gpu_prefilter.h"
 
-#include <ostream>
 #include <memory>
+#include <ostream>
+#include <utility>
 
 #include <EGL/egl.h>
 
@@ -73,39 +74,47 @@ CubeMap draw_level(Program& program, const std::vector<PrefilterSample>& samples
   return level;
 }
 
+// The GL state the prefilter changes, put back when it ends (by return or by an error), so a
+// caller's context draws as before.
+struct StateGuard {
+  GLboolean seamless = glIsEnabled(GL_TEXTURE_CUBE_MAP_SEAMLESS), depth = glIsEnabled(GL_DEPTH_TEST), blend = glIsEnabled(GL_BLEND);
+  GLint fbo = 0, viewport[4] = {0, 0, 0, 0};
+  GLuint vao = 0;
+  StateGuard() {
+    glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &fbo);
+    glGetIntegerv(GL_VIEWPORT, viewport);
+    glGenVertexArrays(1, &vao);
+  }
+  ~StateGuard() {
+    glBindVertexArray(0);
+    glDeleteVertexArrays(1, &vao);
+    glUseProgram(0);
+    glBindFramebuffer(GL_FRAMEBUFFER, GLuint(fbo));
+    glViewport(viewport[0], viewport[1], viewport[2], viewport[3]);
+    for (auto [cap, on] : {std::pair{GL_TEXTURE_CUBE_MAP_SEAMLESS, seamless}, {GL_DEPTH_TEST, depth}, {GL_BLEND, blend}})
+      on ? glEnable(cap) : glDisable(cap);
+  }
+};
+
 std::vector<CubeMap> prefilter_in_current_context(const CubeMap& cube, const PrefilterOptions& options) {
   const int levels = prefilter_level_count(cube.size);
   const std::vector<CubeMap> chain = box_mip_chain(cube);
   const int max_lod = int(chain.size()) - 1;
+  StateGuard guard;
   Texture source = Texture::from_cube_levels(chain, true);
   // The CPU clamps each face at its edges; seamless filtering would blend across them instead.
-  const GLboolean seamless = glIsEnabled(GL_TEXTURE_CUBE_MAP_SEAMLESS);
   glDisable(GL_TEXTURE_CUBE_MAP_SEAMLESS);
   glDisable(GL_DEPTH_TEST);
   glDisable(GL_BLEND);
-  GLint previous_fbo = 0;
-  glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &previous_fbo);
   Program program("fullscreen.vert", "prefilter.frag");
   program.use();
   program.set("u_source", 0);
   program.set("u_samples", 1);
   source.bind(0);
-  GLuint vao = 0;
-  glGenVertexArrays(1, &vao);
-  glBindVertexArray(vao);
+  glBindVertexArray(guard.vao);
   std::vector<CubeMap> out{cube};
-  try {
-    for (int level = 1; level < levels; ++level)
-      out.push_back(draw_level(program, prefilter_samples(level, levels, options.samples, cube.size, max_lod), cube.size >> level));
-  } catch (...) {
-    glDeleteVertexArrays(1, &vao);
-    throw;
-  }
-  glBindVertexArray(0);
-  glDeleteVertexArrays(1, &vao);
-  glBindFramebuffer(GL_FRAMEBUFFER, GLuint(previous_fbo));
-  if (seamless) glEnable(GL_TEXTURE_CUBE_MAP_SEAMLESS);
-  glUseProgram(0);
+  for (int level = 1; level < levels; ++level)
+    out.push_back(draw_level(program, prefilter_samples(level, levels, options.samples, cube.size, max_lod), cube.size >> level));
   return out;
 }
 
