@@ -178,5 +178,31 @@ TEST(GpuPrefilter, ParsesTheDevice) {
   EXPECT_THROW(parse_prefilter_device("tpu"), Error);
 }
 
+TEST(GpuPrefilter, CommandsRefuseAnUnknownDevice) {
+  std::string out, err;
+  const fs::path scene = fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small" / "scene.json";
+  const fs::path exr = fresh_dir("gpu_prefilter_cli") / "x.exr";
+  EXPECT_NE(run_realtime("render " + scene.string() + " --mode ibl --prefilter tpu --out " + exr.string(), out, err), 0);
+  EXPECT_NE(err.find("--prefilter: expected cpu, gpu or auto, got 'tpu'"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(exr));
+}
+
+// bench-prefilter's line: both paths on the same cube, their levels' distance within the tolerance.
+TEST(GpuPrefilter, BenchPrintsOneLine) {
+  std::string out, err;
+  const fs::path scene = fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small" / "scene.json";
+  ASSERT_EQ(run_realtime("bench-prefilter " + scene.string() + " --face 32", out, err), 0) << err;
+  const nlohmann::json j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["face"], 32);
+  EXPECT_EQ(j["levels"], 3);
+  EXPECT_EQ(j["samples"], 512);
+  ASSERT_EQ(j["level_rel_rmse"].size(), 3u);
+  EXPECT_EQ(j["level_rel_rmse"][0].get<double>(), 0.0);
+  for (int l = 1; l < 3; ++l) EXPECT_LT(j["level_rel_rmse"][l].get<double>(), kLevelTolerance) << l;
+  for (const char* k : {"cpu_prefilter_s", "gpu_prefilter_s", "gpu_context_s", "cpu_prefilter_cpu_s", "gpu_prefilter_cpu_s", "sh9_s", "dfg_s"})
+    EXPECT_GT(j[k].get<double>(), 0.0) << k;
+  EXPECT_FALSE(j["gl_renderer"].get<std::string>().empty());
+}
+
 }  // namespace
 }  // namespace envmap
