@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <ostream>
 #include <sstream>
 #include <system_error>
@@ -119,7 +120,8 @@ std::string ibl_cache_key(const CubeMap& cube, const IblSettings& s, const std::
   return hex(h);
 }
 
-std::optional<IblData> cached_scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& log, const PrefilterPath* path) {
+// The cache half of scene_ibl: the entry for this path, or nothing (a broken entry is logged).
+static std::optional<IblData> cached_scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& log, const PrefilterPath* path) {
   const std::string key = ibl_cache_key(environment, on_load_ibl_settings(environment.size), path ? path->name : "");
   const fs::path entry = ibl_cache_dir(scene) / ("ibl-" + key);
   std::error_code ec;

@@ -15,7 +15,6 @@
 #include <cstdint>
 #include <filesystem>
 #include <iosfwd>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,9 +44,7 @@ struct PrefilterPath {
 // environment at intensity 1. Messages (computed, cache unusable) go to `log`, one line each.
 // `path` (when given) computes the prefiltered chain; the SH9 and DFG are the CPU's either way.
 IblData scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& log, const PrefilterPath* path = nullptr);
-// Only the cache half of it: the entry for this path, or nothing (a broken entry is logged).
-std::optional<IblData> cached_scene_ibl(const Scene& scene, const CubeMap& environment, std::ostream& log,
-                                        const PrefilterPath* path = nullptr);
+
 // Per-vertex AO of the scene's OBJ (untransformed, in load_obj order) with bake ibl's defaults
 // (128 rays, seed 0, any hit), cached the same way, keyed by the OBJ file's bytes.
 std::vector<float> scene_vertex_ao(const Scene& scene, const Mesh& obj_mesh, std::ostream& log);

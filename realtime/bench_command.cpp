@@ -98,7 +98,7 @@ CommandRegistration reg{{"bench", "frame time of one mode at 1280x720, headless:
                          "           [--format rgba16f|rgba32f]   (the colour target; render writes rgba32f)\n"
                          "           [--part frame|mesh|background|clear]   (cost split: default the whole frame)\n"
                          "           [--ibl-path deferred|forward]   (ibl modes: visibility buffer then shading, the default, or one pass)\n"
-                         "           [--prefilter cpu|gpu|auto]   (where IBL computed on load is prefiltered; see render)\n"
+                         "           [--prefilter cpu|gpu]   (where IBL computed on load is prefiltered; see render)\n"
                          "           [--culling on|off]   (on: a closed mesh's back faces culled from outside its bounding sphere, see culled)\n"
                          "  Draws N frames (default 200) after 5 warm-up frames, glFinish after each, and prints\n"
                          "  {\"mode\",\"width\",\"height\",\"frames\",\"mean_ms\",\"p95_ms\",\"cpu_ms\",\"msaa\",\"format\",\"part\",\"ibl_path\",\"culled\",\"mesh_coverage\",\"gl_renderer\",\"gl_version\",\"triangles\"}.",

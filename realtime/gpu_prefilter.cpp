@@ -130,21 +130,10 @@ std::vector<CubeMap> gpu_prefilter_ggx(const CubeMap& cube, const PrefilterOptio
 PrefilterDevice parse_prefilter_device(const std::string& name) {
   if (name == "cpu") return PrefilterDevice::kCpu;
   if (name == "gpu") return PrefilterDevice::kGpu;
-  if (name == "auto") return PrefilterDevice::kAuto;
-  throw Error("--prefilter", "expected cpu, gpu or auto, got '" + name + "'");
+  throw Error("--prefilter", "expected cpu or gpu, got '" + name + "'");
 }
 
-const char* to_string(PrefilterDevice d) {
-  switch (d) {
-    case PrefilterDevice::kCpu: return "cpu";
-    case PrefilterDevice::kGpu: return "gpu";
-    default: return "auto";
-  }
-}
-
-bool is_software_renderer(const std::string& r) {
-  return r.find("llvmpipe") != std::string::npos || r.find("softpipe") != std::string::npos;
-}
+const char* to_string(PrefilterDevice d) { return d == PrefilterDevice::kCpu ? "cpu" : "gpu"; }
 
 const PrefilterPath* prefilter_path(PrefilterDevice d) {
   if (d == PrefilterDevice::kCpu) return nullptr;
@@ -152,38 +141,16 @@ const PrefilterPath* prefilter_path(PrefilterDevice d) {
   return &gpu;
 }
 
-namespace {
-
-IblData gpu_or_cpu(const Scene& scene, const CubeMap& environment, std::ostream& log) {
+IblData scene_ibl_on(const Scene& scene, const CubeMap& environment, PrefilterDevice device, std::ostream& log) {
+  if (device == PrefilterDevice::kCpu) return scene_ibl(scene, environment, log);
   try {
-    return scene_ibl(scene, environment, log, prefilter_path(PrefilterDevice::kGpu));
+    return scene_ibl(scene, environment, log, prefilter_path(device));
   } catch (const Error& e) {
     // Only a missing or failing GL falls back; nothing was cached for the failed try.
     if (e.where() != "OpenGL" && e.where() != "EGL") throw;
     log << "ibl: GPU prefilter unavailable (" << e.what() << "); prefiltering on the CPU\n";
     return scene_ibl(scene, environment, log);
   }
-}
-
-}  // namespace
-
-IblData scene_ibl_on(const Scene& scene, const CubeMap& environment, PrefilterDevice device, std::ostream& log) {
-  if (device == PrefilterDevice::kCpu) return scene_ibl(scene, environment, log);
-  if (device == PrefilterDevice::kGpu) return gpu_or_cpu(scene, environment, log);
-  if (auto cached = cached_scene_ibl(scene, environment, log)) return std::move(*cached);
-  if (auto cached = cached_scene_ibl(scene, environment, log, prefilter_path(PrefilterDevice::kGpu))) return std::move(*cached);
-  // A miss: which GL is there? The context made to ask is the one the GPU path then draws with.
-  std::unique_ptr<HeadlessContext> context;
-  try {
-    if (eglGetCurrentContext() == EGL_NO_CONTEXT) context = std::make_unique<HeadlessContext>();
-  } catch (const Error&) {
-    return scene_ibl(scene, environment, log);  // no GL: the CPU, as a software GL would get
-  }
-  if (is_software_renderer(current_gl_info().renderer)) {
-    context.reset();
-    return scene_ibl(scene, environment, log);
-  }
-  return gpu_or_cpu(scene, environment, log);
 }
 
 }  // namespace envmap

@@ -19,21 +19,19 @@ namespace envmap {
 // or "EGL", ...) when there is no context or a GL step fails. options.threads is unused.
 std::vector<CubeMap> gpu_prefilter_ggx(const CubeMap& cube, const PrefilterOptions& options);
 
-// Which prefilter the realtime renderer runs when it computes IBL on load. kAuto: the GPU where GL
-// is hardware, the CPU on a software rasteriser: on llvmpipe the shader costs as much CPU time as
-// core's loop (both about 1 s of work at 128 px faces, 4 s at 256 px on this 2-core machine), and
-// the CPU path needs no context and shares its cache entries with bake ibl's data.
-enum class PrefilterDevice { kCpu, kGpu, kAuto };
-PrefilterDevice parse_prefilter_device(const std::string& name);  // cpu | gpu | auto, else Error("--prefilter", ...)
+// Which prefilter the realtime renderer runs when it computes IBL on load. The GPU by default: even
+// on llvmpipe, this machine's software GL, the shader does 10-20% less work than core's loop (CPU
+// seconds at 256 px faces: 4.3 against 4.9-5.0; at 128 px: 1.04 against 1.28; realtime
+// bench-prefilter), which pays for the 0.1-0.2 s headless context it makes when none is current;
+// on a hardware GL it is a few draws.
+enum class PrefilterDevice { kCpu, kGpu };
+PrefilterDevice parse_prefilter_device(const std::string& name);  // cpu | gpu, else Error("--prefilter", ...)
 const char* to_string(PrefilterDevice d);
-constexpr PrefilterDevice kDefaultPrefilter = PrefilterDevice::kAuto;
-// Mesa's CPU rasterisers (llvmpipe, softpipe), by GL_RENDERER.
-bool is_software_renderer(const std::string& gl_renderer);
+constexpr PrefilterDevice kDefaultPrefilter = PrefilterDevice::kGpu;
 // For scene_ibl: nullptr for the CPU (its cache entries are bake ibl's data), else the GPU path.
 const PrefilterPath* prefilter_path(PrefilterDevice d);
 // scene_ibl with that prefilter; the GPU path falls back to the CPU (and says so on `log`) where no
-// GL context can be made or a GL step fails. kAuto first takes either path's cache entry, and only
-// on a miss makes a context to see which GL it has.
+// GL context can be made or a GL step fails.
 IblData scene_ibl_on(const Scene& scene, const CubeMap& environment, PrefilterDevice device, std::ostream& log);
 
 }  // namespace envmap

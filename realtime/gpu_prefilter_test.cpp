@@ -141,40 +141,9 @@ TEST(GpuPrefilter, OnLoadCachesTheGpuChainApart) {
   fs::remove_all(dir);
 }
 
-// auto: a cache entry of either path is served as it is; on a miss the GL decides (the CPU on
-// llvmpipe, the GPU on hardware).
-TEST(GpuPrefilter, AutoTakesEitherEntryElseAsksTheGl) {
-  const fs::path dir = fresh_dir("gpu_prefilter_auto");
-  const fs::path src = fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small";
-  fs::copy(src / "cube", dir / "cube");
-  Scene scene = load_scene(src / "scene.json");
-  scene.file = dir / "scene.json";
-  scene.environment.path = dir / "cube";
-  scene.environment.ibl.clear();
-  const CubeMap env = load_cubemap(dir / "cube");
-  std::ostringstream first, second;
-  std::string renderer;
-  {
-    HeadlessContext context;
-    renderer = context.info().renderer;
-  }
-  const IblData a = scene_ibl_on(scene, env, PrefilterDevice::kAuto, first);
-  const std::string expect = is_software_renderer(renderer) ? "px, cpu)" : "px, gpu)";
-  EXPECT_NE(first.str().find(expect), std::string::npos) << renderer << ": " << first.str();
-  // The other path's entry, made now, is not preferred over the first one, nor recomputed.
-  std::ostringstream other;
-  const IblData b = scene_ibl_on(scene, env, is_software_renderer(renderer) ? PrefilterDevice::kGpu : PrefilterDevice::kCpu, other);
-  EXPECT_NE(other.str().find("computed"), std::string::npos) << other.str();
-  const IblData c = scene_ibl_on(scene, env, PrefilterDevice::kAuto, second);
-  EXPECT_EQ(second.str().find("computed"), std::string::npos) << second.str();
-  EXPECT_TRUE(hash_ibl_data(c) == hash_ibl_data(a) || hash_ibl_data(c) == hash_ibl_data(b));
-  fs::remove_all(dir);
-}
-
 TEST(GpuPrefilter, ParsesTheDevice) {
   EXPECT_EQ(parse_prefilter_device("cpu"), PrefilterDevice::kCpu);
   EXPECT_EQ(parse_prefilter_device("gpu"), PrefilterDevice::kGpu);
-  EXPECT_EQ(parse_prefilter_device("auto"), PrefilterDevice::kAuto);
   EXPECT_THROW(parse_prefilter_device("tpu"), Error);
 }
 
@@ -183,7 +152,7 @@ TEST(GpuPrefilter, CommandsRefuseAnUnknownDevice) {
   const fs::path scene = fs::path(ENVMAP_SOURCE_DIR) / "scenes" / "small" / "scene.json";
   const fs::path exr = fresh_dir("gpu_prefilter_cli") / "x.exr";
   EXPECT_NE(run_realtime("render " + scene.string() + " --mode ibl --prefilter tpu --out " + exr.string(), out, err), 0);
-  EXPECT_NE(err.find("--prefilter: expected cpu, gpu or auto, got 'tpu'"), std::string::npos) << err;
+  EXPECT_NE(err.find("--prefilter: expected cpu or gpu, got 'tpu'"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(exr));
 }
 

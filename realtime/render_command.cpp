@@ -68,8 +68,8 @@ CommandRegistration reg{{"render", "headless render of the scene's view (EGL): l
                          "             (off by default: the path-traced reference's BSDF is single-scattering)\n"
                          "  ibl and ibl-noao read environment.ibl (and ibl mesh.ao) from `bake ibl`; a scene without them\n"
                          "  gets them computed on load with bake ibl's defaults, cached in SCENE_DIR/.envmap-cache/.\n"
-                         "  --prefilter cpu|gpu|auto  where that computes the prefiltered levels (default auto: the GPU\n"
-                         "             unless GL is a software rasteriser such as llvmpipe, where the CPU is as fast)\n"
+                         "  --prefilter cpu|gpu  where that computes the prefiltered levels (default gpu: a fragment\n"
+                         "             shader, faster than the CPU loop even on llvmpipe; cached apart from cpu's)\n"
                          "  The shaders are built in; ENVMAP_SHADER_DIR=DIR reads DIR/*.vert|frag|glsl instead.",
                          {"--multiscatter"}, run_render}};
 
