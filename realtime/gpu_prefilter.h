@@ -20,10 +20,11 @@ namespace envmap {
 std::vector<CubeMap> gpu_prefilter_ggx(const CubeMap& cube, const PrefilterOptions& options);
 
 // Which prefilter the realtime renderer runs when it computes IBL on load. The GPU by default: even
-// on llvmpipe, this machine's software GL, the shader does 10-20% less work than core's loop (CPU
-// seconds at 256 px faces: 4.3 against 4.9-5.0; at 128 px: 1.04 against 1.28; realtime
-// bench-prefilter), which pays for the 0.1-0.2 s headless context it makes when none is current;
-// on a hardware GL it is a few draws.
+// on llvmpipe, this machine's software GL, the shader does a fifth to a quarter less work than core's
+// loop (process CPU seconds, realtime bench-prefilter on 2 shared cores: 256 px faces 4.0-4.4
+// against 5.5-6.8, 128 px 1.04-1.14 against 1.21-1.46), which pays for the 0.1-0.2 s headless
+// context it makes when none is current; both spread over the free cores. On a hardware GL it is a
+// few draws.
 enum class PrefilterDevice { kCpu, kGpu };
 PrefilterDevice parse_prefilter_device(const std::string& name);  // cpu | gpu, else Error("--prefilter", ...)
 const char* to_string(PrefilterDevice d);
