@@ -362,12 +362,14 @@ static PointPairs track_corners(int i, int j, const DetectedFeatures& d, const c
   }
   std::vector<uchar> ok, ok_back;
   std::vector<float> err;
-  // 15 px windows, 20 iterations: twice that cost 0.3 s a pair at 0.35 MP for no frame more kept.
+  // 21 px windows, 20 iterations, 500 corners: 30 iterations and 1000 corners cost 0.3 s a pair
+  // at 0.35 MP; 15 px windows left an endo.mp4 frame just over the bound.
   const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03);
   const cv::Size window(21, 21);
   cv::calcOpticalFlowPyrLK(d.work_gray[i], d.work_gray[j], from, to, ok, err, window, 4, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
-  back = from;
-  cv::calcOpticalFlowPyrLK(d.work_gray[j], d.work_gray[i], to, back, ok_back, err, window, 4, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
+  // The way back starts where the track ended, not at its answer: started at `from`, a corner in
+  // flat or glossy tissue stays where it starts both ways and confirms whatever the prior said.
+  cv::calcOpticalFlowPyrLK(d.work_gray[j], d.work_gray[i], to, back, ok_back, err, window, 4, stop);
   auto inside = [](const cv::Mat1b& m, const cv::Point2f& x) {
     const int u = int(std::lround(x.x)), v = int(std::lround(x.y));
     return u >= 0 && v >= 0 && u < m.cols && v < m.rows && m(v, u) != 0;
@@ -549,6 +551,7 @@ static void rebase_on_central_frame(MosaicResult& r, cv::Size size) {
   for (size_t i = 0; i < r.to_ref.size(); ++i) {
     if (!r.dropped[i].empty()) continue;
     const cv::Vec3d p = r.to_ref[i] * centre;
+    if (!(p[2] > 0)) continue;  // folded behind the old reference: no place in its plane
     at[i] = {p[0] / p[2], p[1] / p[2]};
     mean += at[i];
     ++count;
@@ -557,7 +560,7 @@ static void rebase_on_central_frame(MosaicResult& r, cv::Size size) {
   mean *= 1.0 / count;
   int best = r.reference;
   for (size_t i = 0; i < r.to_ref.size(); ++i)
-    if (r.dropped[i].empty() && cv::norm(at[i] - mean) < cv::norm(at[best] - mean)) best = int(i);
+    if (r.dropped[i].empty() && (r.to_ref[i] * centre)[2] > 0 && cv::norm(at[i] - mean) < cv::norm(at[best] - mean)) best = int(i);
   const cv::Matx33d to_new = r.to_ref[best].inv();
   for (auto& h : r.to_ref) h = to_new * h;
   r.reference = best;

@@ -20,6 +20,7 @@ struct Footprint {
 Footprint footprint(const LocalWarp& g, double x, double y) {
   const double fx = std::clamp(x / std::max(g.frame.width - 1, 1) * (g.nx - 1), 0.0, double(g.nx - 1));
   const double fy = std::clamp(y / std::max(g.frame.height - 1, 1) * (g.ny - 1), 0.0, double(g.ny - 1));
+  if (!std::isfinite(fx) || !std::isfinite(fy)) return {{0, 0, 0, 0}, {1, 0, 0, 0}};  // no int of NaN
   const int a = std::min(int(fx), g.nx - 2), b = std::min(int(fy), g.ny - 2);
   const double u = fx - a, v = fy - b;
   return {{b * g.nx + a, b * g.nx + a + 1, (b + 1) * g.nx + a, (b + 1) * g.nx + a + 1},
@@ -276,7 +277,12 @@ void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, c
   cv::parallel_for_(cv::Range(0, gh), [&](const cv::Range& rows) {
     for (int gy = rows.start; gy < rows.end; ++gy)
       for (int gx = 0; gx < gw; ++gx) {
-        const cv::Point2d u = project(inv, {double(roi.x + gx * kStep), double(roi.y + gy * kStep)});
+        const cv::Vec3d h = inv * cv::Vec3d(roi.x + gx * kStep, roi.y + gy * kStep, 1);
+        if (!(h[2] > 0)) {  // beyond the frame's horizon line: nothing of it lands here
+          lattice(gy, gx) = cv::Vec2d(NAN, NAN);
+          continue;
+        }
+        const cv::Point2d u(h[0] / h[2], h[1] / h[2]);
         cv::Point2d p = u;
         for (int k = 0; k < 6; ++k) {
           const cv::Vec2d d = w.at(p.x, p.y);

@@ -76,16 +76,16 @@ TEST(LocalRefine, FieldsTakeUpParallaxTheGlobalMapsLeave) {
   std::printf("rms %.3f px under the global maps, %.3f px with fields\n", r.rms_before, r.rms);
   EXPECT_GT(r.rms_before, 1.5);  // the case really has parallax
   EXPECT_LT(r.rms, 0.1);
-  for (int i : {1, 2}) {
-    EXPECT_LT(r.frame_rms[i], 0.1) << "frame " << i;
-    // The fields found are the true ones, up to what bilinear nodes can represent, where matched.
+  for (int i : {1, 2}) EXPECT_LT(r.frame_rms[i], 0.1) << "frame " << i;
+  // The maps found are the true ones, up to what bilinear nodes can represent, where matched:
+  // frame 1 at its matches with frame 0 (obs[0] is the pair (0, 1)), frame 2 at those with frame 1.
+  for (auto [frame, pair] : {std::pair{1, 0}, {2, 1}}) {
     double worst = 0;
-    for (size_t k = 0; k < c.obs[0].p.size(); k += 7) {
-      if (i != 1) break;
-      const cv::Point2d q(c.obs[0].q[k]);
-      worst = std::max(worst, cv::norm(map_to_reference(c.global[1], r.warps[1], q) - c.frames[1].to_ref(q)));
+    for (size_t k = 0; k < c.obs[pair].q.size(); k += 7) {
+      const cv::Point2d q(c.obs[pair].q[k]);
+      worst = std::max(worst, cv::norm(map_to_reference(c.global[frame], r.warps[frame], q) - c.frames[frame].to_ref(q)));
     }
-    EXPECT_LT(worst, 0.5);
+    EXPECT_LT(worst, 0.5) << "frame " << frame;
   }
   EXPECT_TRUE(r.warps[0].empty());  // the reference fixes the gauge
 }
