@@ -387,7 +387,8 @@ TEST(MosaicReal, LapcholeFramesGiveAPlausibleMosaic) {
     const MosaicResult r = build_mosaic(in, o);
     std::cout << "[ figures ] lapchole " << (m == MosaicMethod::kSeed ? "seed" : "global") << ": " << r.used_count()
               << " of " << files.size() << " frames, residual " << r.residual_px << " px\n";
-    expect_plausible(r, in.frames[0].image.size(), int(files.size()), m == MosaicMethod::kSeed ? 2 : int(files.size()) - 2);
+    // Global: every frame (issue 15's goal on real footage: a dropped frame is a failure too).
+    expect_plausible(r, in.frames[0].image.size(), int(files.size()), m == MosaicMethod::kSeed ? 2 : int(files.size()));
     EXPECT_TRUE(r.focal_estimated);
   }
 }
@@ -403,7 +404,8 @@ TEST(MosaicReal, VideoThroughBakeFramesGivesAPlausibleMosaic) {
   o.method = MosaicMethod::kGlobal;
   const MosaicResult r = build_mosaic(in, o);
   std::cout << "[ figures ] endo.mp4 global: " << r.used_count() << " of " << in.frames.size() << " frames\n";
-  expect_plausible(r, in.frames[0].image.size(), int(in.frames.size()), int(in.frames.size()) / 2);
+  // Issue 15's goal: at least 7 of 8 (the global method without tracks and fields kept 4).
+  expect_plausible(r, in.frames[0].image.size(), int(in.frames.size()), int(in.frames.size()) - 1);
   fs::remove_all(d);
 }
 
