@@ -591,15 +591,11 @@ static int run_mosaic(Args& args) {
   o.max_residual_px = args.get_double("--max-residual", o.max_residual_px, 0.01, 1000);
   o.work_megapixels = args.get_double("--work-mp", o.work_megapixels, 0.01, 100);
   o.refine_matches = parse_refine(args.get("--refine", "none"), "--refine");
-  const std::string track = args.get("--track", "on");
-  if (track != "on" && track != "off") throw Error("--track", "expected on or off, got '" + track + "'");
-  o.track_corners = track == "on";
+  o.track_corners = args.get_on_off("--track", true);
   const std::string fusion = args.get("--fusion", "robust");
   if (fusion != "robust" && fusion != "mean") throw Error("--fusion", "expected robust or mean, got '" + fusion + "'");
   o.robust_fusion = fusion == "robust";
-  const std::string local = args.get("--local", "on");
-  if (local != "on" && local != "off") throw Error("--local", "expected on or off, got '" + local + "'");
-  o.local_refine = local == "on";
+  o.local_refine = args.get_on_off("--local", true);
   o.max_placement_px = args.get_double("--max-placement", o.max_placement_px, 0.01, 1000);
   const int count = int(args.get_int("--count", 10, 2, 200));
   const fs::path out = args.require("--out");

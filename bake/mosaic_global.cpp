@@ -291,6 +291,22 @@ static bool coarse_homography(const Features& fi, const Features& fj, const Mosa
   return true;
 }
 
+// Full -> work pixels of the detected features: x_w = (x + 0.5) s - 0.5 per axis.
+static cv::Matx33d full_to_work(const DetectedFeatures& d) {
+  return {d.sx, 0, 0.5 * d.sx - 0.5, 0, d.sy, 0.5 * d.sy - 0.5, 0, 0, 1};
+}
+
+static cv::Point2f apply(const cv::Matx33d& M, const cv::Point2f& x) {
+  const cv::Vec3d v = M * cv::Vec3d(x.x, x.y, 1);
+  return cv::Point2f(float(v[0] / v[2]), float(v[1] / v[2]));
+}
+
+// Whether the mask is set at x's nearest pixel (false outside the mask).
+static bool inside(const cv::Mat1b& m, const cv::Point2f& x) {
+  const int u = int(std::lround(x.x)), v = int(std::lround(x.y));
+  return u >= 0 && v >= 0 && u < m.cols && v < m.rows && m(v, u) != 0;
+}
+
 // Keypoints sit where their detector found them: on whole pixels of a pyramid level for ORB, and
 // each frame's own detection of a corner carries its own error. Lucas-Kanade moves each match's
 // point in frame j onto where frame i's patch around its point really lands, to a fraction of a
@@ -299,14 +315,9 @@ static bool coarse_homography(const Features& fi, const Features& fj, const Mosa
 // translation patch fails); a match the tracking cannot confirm both ways is dropped.
 static void refine_matches(PairObservations& obs, const cv::Matx33d& j_to_i, const DetectedFeatures& d) {
   if (obs.p.empty()) return;
-  // Full -> work pixels: x_w = (x + 0.5) s - 0.5 per axis.
-  const cv::Matx33d A(d.sx, 0, 0.5 * d.sx - 0.5, 0, d.sy, 0.5 * d.sy - 0.5, 0, 0, 1);
+  const cv::Matx33d A = full_to_work(d);
   const cv::Matx33d A_inv = A.inv(), full_j_to_work_i = A * j_to_i;
   const cv::Matx33d H = full_j_to_work_i * A_inv, Hinv = H.inv();
-  auto apply = [](const cv::Matx33d& M, const cv::Point2f& x) {
-    const cv::Vec3d v = M * cv::Vec3d(x.x, x.y, 1);
-    return cv::Point2f(float(v[0] / v[2]), float(v[1] / v[2]));
-  };
   const cv::Mat1b& gi = d.work_gray[obs.i];
   cv::Mat1b warped;
   cv::warpPerspective(d.work_gray[obs.j], warped, H, gi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
@@ -325,10 +336,6 @@ static void refine_matches(PairObservations& obs, const cv::Matx33d& j_to_i, con
   const cv::Size window(2 * r + 1, 2 * r + 1);
   cv::calcOpticalFlowPyrLK(gi, warped, p, tracked, ok, err, window, 0, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
   cv::calcOpticalFlowPyrLK(warped, gi, tracked, back, ok_back, err, window, 0, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
-  auto inside = [](const cv::Mat1b& m, const cv::Point2f& x) {
-    const int u = int(std::lround(x.x)), v = int(std::lround(x.y));
-    return u >= 0 && v >= 0 && u < m.cols && v < m.rows && m(v, u) != 0;
-  };
   PairObservations kept;
   kept.i = obs.i;
   kept.j = obs.j;
@@ -350,11 +357,7 @@ static PointPairs track_corners(int i, int j, const DetectedFeatures& d, const c
   PointPairs out;
   const std::vector<cv::Point2f>& from = d.corners[i];
   if (from.empty()) return out;
-  const cv::Matx33d A(d.sx, 0, 0.5 * d.sx - 0.5, 0, d.sy, 0.5 * d.sy - 0.5, 0, 0, 1), A_inv = A.inv();
-  auto apply = [](const cv::Matx33d& M, const cv::Point2f& x) {
-    const cv::Vec3d v = M * cv::Vec3d(x.x, x.y, 1);
-    return cv::Point2f(float(v[0] / v[2]), float(v[1] / v[2]));
-  };
+  const cv::Matx33d A = full_to_work(d), A_inv = A.inv();
   std::vector<cv::Point2f> to = from, back;
   if (j_to_i) {
     const cv::Matx33d i_to_j_work = A * j_to_i->inv() * A_inv;
@@ -370,10 +373,6 @@ static PointPairs track_corners(int i, int j, const DetectedFeatures& d, const c
   // The way back starts where the track ended, not at its answer: started at `from`, a corner in
   // flat or glossy tissue stays where it starts both ways and confirms whatever the prior said.
   cv::calcOpticalFlowPyrLK(d.work_gray[j], d.work_gray[i], to, back, ok_back, err, window, 4, stop);
-  auto inside = [](const cv::Mat1b& m, const cv::Point2f& x) {
-    const int u = int(std::lround(x.x)), v = int(std::lround(x.y));
-    return u >= 0 && v >= 0 && u < m.cols && v < m.rows && m(v, u) != 0;
-  };
   for (size_t k = 0; k < from.size(); ++k) {
     if (!ok[k] || !ok_back[k] || cv::norm(back[k] - from[k]) > 0.5 || !inside(d.refine_mask[j], to[k])) continue;
     out.a.push_back(apply(A_inv, from[k]));

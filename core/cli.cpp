@@ -56,6 +56,12 @@ std::string Args::get(const std::string& name, const std::string& fallback) cons
   return it == options_.end() ? fallback : it->second;
 }
 
+bool Args::get_on_off(const std::string& name, bool fallback) const {
+  const std::string v = get(name, fallback ? "on" : "off");
+  if (v != "on" && v != "off") throw Error(name, "expected on or off, got '" + v + "'");
+  return v == "on";
+}
+
 std::string Args::require(const std::string& name) const {
   used_.insert(name);
   auto it = options_.find(name);

@@ -24,6 +24,8 @@ class Args {
   std::string require(const std::string& name) const;
   double get_double(const std::string& name, double fallback, double lo, double hi) const;
   long long get_int(const std::string& name, long long fallback, long long lo, long long hi) const;
+  // An on|off switch; anything else throws an Error naming the option.
+  bool get_on_off(const std::string& name, bool fallback) const;
   // Throws on options nobody asked for: call after reading every option.
   void finish() const;
   const std::string& command() const { return command_; }

@@ -28,7 +28,7 @@ int run_bench(Args& args) {
   const std::string format = args.get("--format", "rgba16f");
   const std::string part = args.get("--part", "frame");
   const std::string path = args.get("--ibl-path", "deferred");
-  const std::string culling = args.get("--culling", "on");
+  const bool culling = args.get_on_off("--culling", true);
   const PrefilterDevice prefilter = parse_prefilter_device(args.get("--prefilter", to_string(kDefaultPrefilter)));
   args.finish();
   int parts = Renderer::kFrame;
@@ -37,7 +37,6 @@ int run_bench(Args& args) {
   else if (part == "clear") parts = Renderer::kClearOnly;
   else if (part != "frame") throw Error("--part", "expected frame, mesh, background or clear, got '" + part + "'");
   if (path != "deferred" && path != "forward") throw Error("--ibl-path", "expected deferred or forward, got '" + path + "'");
-  if (culling != "on" && culling != "off") throw Error("--culling", "expected on or off, got '" + culling + "'");
   if (format != "rgba16f" && format != "rgba32f") throw Error("--format", "expected rgba16f or rgba32f, got '" + format + "'");
 
   SceneData data = load_scene_data(load_scene(scene_file), mode == Mode::kIbl || mode == Mode::kIblNoAo, prefilter);
@@ -47,7 +46,7 @@ int run_bench(Args& args) {
   Renderer renderer(data);
   renderer.prepare(mode);
   renderer.set_deferred(path == "deferred");
-  renderer.set_culling(culling == "on");
+  renderer.set_culling(culling);
   Framebuffer fb(width, height, msaa, format == "rgba16f" ? GL_RGBA16F : GL_RGBA32F);
   Camera camera = data.scene.camera;  // same view, bench resolution (the vertical field of view is kept)
   camera.width = width;
