@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <vector>
 
 #include <opencv2/imgproc.hpp>
 
@@ -129,19 +130,25 @@ struct MirrorPyramid {
 
 }  // namespace
 
-CubeMap sphere_cubemap(const Image& mosaic, const MosaicCamera& cam, int n) {
-  const MirrorPyramid pyr(to_mat(mosaic));
-  const int w = mosaic.width, h = mosaic.height;
-  const cv::Matx33d ref_to_mosaic = cam.mosaic_to_ref.inv();
-  const cv::Matx33d Kinv = cam.K.inv();
+cv::Matx33d sphere_camera_from_cube(const MosaicCamera& cam, int w, int h) {
   // Turn the mosaic's centre to the environment's -z (the equirect centre), keeping the camera's
   // "up" (-y) as close to world up as it goes.
-  cv::Vec3d c = Kinv * (cam.mosaic_to_ref * cv::Vec3d(w / 2.0, h / 2.0, 1));
+  cv::Vec3d c = cam.K.inv() * (cam.mosaic_to_ref * cv::Vec3d(w / 2.0, h / 2.0, 1));
   c = cv::normalize(c);
   cv::Vec3d right = cv::normalize(cv::Vec3d(0, 1, 0).cross(c));  // camera y is down
   if (!std::isfinite(right[0])) right = {1, 0, 0};
   const cv::Vec3d down = c.cross(right);
-  // World (x right, y up, -z forward) -> camera: x_cam = right * x - down * y - c * z.
+  // Cube (x right, y up, -z forward) -> camera: x_cam = right * x - down * y - c * z.
+  return cv::Matx33d(right[0], -down[0], -c[0], right[1], -down[1], -c[1], right[2], -down[2], -c[2]);
+}
+
+CubeMap sphere_cubemap(const Image& mosaic, const MosaicCamera& cam, int n) {
+  const MirrorPyramid pyr(to_mat(mosaic));
+  const int w = mosaic.width, h = mosaic.height;
+  const cv::Matx33d ref_to_mosaic = cam.mosaic_to_ref.inv();
+  const cv::Matx33d axes = sphere_camera_from_cube(cam, w, h);
+  const cv::Vec3d right(axes(0, 0), axes(1, 0), axes(2, 0)), down(-axes(0, 1), -axes(1, 1), -axes(2, 1));
+  const cv::Vec3d c(-axes(0, 2), -axes(1, 2), -axes(2, 2));
   const double shallow = 8.0;  // mosaic pixels of distance per blur doubling
   const double back_offset = 4.0 * std::max(w, h);
   CubeMap cube;
@@ -200,6 +207,7 @@ static MosaicCamera mosaic_camera(const fs::path& mosaic_file, const Image& mosa
     const double fx = ref.number("fx", 0, 1e7, true), fy = ref.number("fy", 0, 1e7, true);
     const double cx = ref.number("cx", -1e7, 1e7), cy = ref.number("cy", -1e7, 1e7);
     cam.K = cv::Matx33d(fx, 0, cx, 0, fy, cy, 0, 0, 1);
+    if (ref.has("frame")) cam.frame = ref.string("frame");
     const auto& size = ref.raw("image_size");
     if (camera_file) {
       if (!size.is_array() || size.size() != 2 || size[0] != k.width || size[1] != k.height)
@@ -239,6 +247,7 @@ static int run_cubemap(Args& args) {
   if (mosaic.width < 8 || mosaic.height < 8) throw Error(mosaic_file.string(), "mosaic too small (at least 8x8)");
   CubeMap cube;
   std::string how;
+  nlohmann::json orientation;  // the sphere mapping's only: seed-crop has no geometry
   if (mapping == "seed-crop") {
     if (has_camera) read_intrinsics(camera);  // validated, not needed: the crop has no geometry
     const SeedCropLayout layout = seed_crop_layout(mosaic.width, mosaic.height, face);
@@ -249,6 +258,9 @@ static int run_cubemap(Args& args) {
     const MosaicCamera cam = mosaic_camera(mosaic_file, mosaic, has_camera ? &camera : nullptr);
     const int n = face ? face : sphere_face_size(cam);
     cube = sphere_cubemap(mosaic, cam, n);
+    const cv::Matx33d axes = sphere_camera_from_cube(cam, mosaic.width, mosaic.height);
+    orientation = {{"camera_from_cube", std::vector<double>(axes.val, axes.val + 9)}, {"reference_frame", cam.frame},
+                   {"what", "the cube's axes (columns) in the reference frame's camera (OpenCV axes), row-major"}};
     how = "sphere: faces of " + std::to_string(n) + " (f = " + std::to_string(int(std::lround(cam.K(0, 0)))) + " px)";
   }
   std::error_code ec;
@@ -259,6 +271,8 @@ static int run_cubemap(Args& args) {
   save_cubemap(out, cube, true);
   write_image(out / "equirect.exr", equirect);
   write_image(out / "cross.png", cross);
+  if (orientation.is_null()) fs::remove(out / "orientation.json", ec);  // a stale one would mislead
+  else write_json_file(out / "orientation.json", orientation);
   std::cout << "bake cubemap: " << how << " -> " << out.string() << "\n";
   return 0;
 }
@@ -273,7 +287,8 @@ static CommandRegistration reg{{"cubemap", "mosaic -> cube faces, equirect and c
     "                       where it does not divide evenly), faces of 2^ceil(log2 side).\n"
     "  --face N             face size (default: sphere: about the mosaic's resolution, 64..512;\n"
     "                       seed-crop: the power of two above the square's side)\n"
-    "Writes DIR/px.exr nx py ny pz nz (linear, half float), DIR/equirect.exr, DIR/cross.png.",
+    "Writes DIR/px.exr nx py ny pz nz (linear, half float), DIR/equirect.exr, DIR/cross.png, and for\n"
+    "the sphere mapping DIR/orientation.json (the cube's axes in the reference camera).",
     {}, run_cubemap}};
 
 }  // namespace envmap

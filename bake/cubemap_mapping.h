@@ -9,6 +9,7 @@
 //    mean towards 90 degrees, and mirrored again (blurred further) on the back hemisphere: a
 //    continuous function of direction, so no face edge shows a seam.
 #include <array>
+#include <string>
 
 #include <opencv2/core.hpp>
 
@@ -32,10 +33,16 @@ CubeMap seed_crop_cubemap(const Image& mosaic, const SeedCropLayout& layout);
 struct MosaicCamera {
   cv::Matx33d K;              // the reference frame's camera
   cv::Matx33d mosaic_to_ref;  // mosaic pixel (x, y, 1) -> reference-frame pixel
+  std::string frame;          // the reference frame's file name (empty without a summary)
 };
 // The face size the sphere mapping picks: about the mosaic's angular resolution (f pi / 2 texels
 // per 90 degrees), as a power of two in [64, 512].
 int sphere_face_size(const MosaicCamera& cam);
 CubeMap sphere_cubemap(const Image& mosaic, const MosaicCamera& cam, int face);
+// The sphere mapping's cube axes in the reference camera's frame (OpenCV axes): columns are the
+// cube's +x, +y, +z. -z looks at the centre of the w x h mosaic, +y as near the camera's up (-y)
+// as it goes. `bake cubemap` writes it as orientation.json, from which `bake scene --cavity` puts
+// the cube in the world.
+cv::Matx33d sphere_camera_from_cube(const MosaicCamera& cam, int w, int h);
 
 }  // namespace envmap

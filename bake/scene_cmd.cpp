@@ -1,5 +1,6 @@
 // `bake scene`: derives a scene file from another one, with the environment, IBL data or AO that
 // a bake produced. Both renderers then read the same new file.
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -9,9 +10,14 @@
 #include "cavity_placement.h"
 #include "cli.h"
 #include "error.h"
+#include "footage_frame.h"
+#include "cubemap.h"
 #include "image.h"
 #include "json_reader.h"
+#include "relight.h"
 #include "scene.h"
+
+#include <glm/geometric.hpp>
 
 namespace fs = std::filesystem;
 
@@ -63,6 +69,46 @@ void place_in_cavity_json(nlohmann::json& j, const Scene& base, const fs::path& 
             << glm::length(p.camera.position - p.camera.target) << " m from it\n";
 }
 
+// A cube baked from the cavity's own frames sits in its mosaic's reference camera: turn it into the
+// world, and with `proxy` keep it at the distance that camera saw the tissue.
+// proxy: "camera" (a sphere about the reference camera), "liver" (about the liver's centre), or
+// empty (at infinity); either radius is the median distance from its centre to what the frames saw.
+void place_footage_cube(nlohmann::json& j, const fs::path& cube, const fs::path& cavity, const std::string& proxy) {
+  const FootageFrame f = footage_frame(cube, cavity);
+  nlohmann::json& env = j["environment"];
+  nlohmann::json o = nlohmann::json::array();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) o.push_back(tidy(f.orientation[c][r]));
+  env["orientation"] = o;
+  env.erase("rotation_deg");
+  env.erase("proxy");
+  std::string how;
+  if (!proxy.empty()) {
+    const nlohmann::json& target = j["camera"]["target"];  // place_in_cavity aims it at the liver's centre
+    const glm::vec3 center = proxy == "camera" ? f.capture : glm::vec3(target[0].get<float>(), target[1].get<float>(), target[2].get<float>());
+    float radius = median_distance(f.seen, center);
+    // The capture point must lie inside: a sphere about the liver reaches at least past the camera.
+    radius = std::max(radius, 1.05f * glm::length(f.capture - center));
+    env["proxy"] = {{"center", vec_json(center)}, {"radius", tidy(radius)}, {"capture", vec_json(f.capture)}};
+    j["background"] = "skydome";  // the realtime skybox draws the faces at infinity; the dome looks the proxy up
+    how = ", proxy sphere of radius " + std::to_string(radius) + " m about the " + proxy;
+  }
+  std::cerr << "the cube from " << cube.string() << " turned into the cavity's world" << how << "\n";
+}
+
+// The cube relit for the scene's lights (relight.h), written beside the new scene as
+// NEW.relit/, which the scene then names.
+void relight_json(nlohmann::json& j, const fs::path& cube, const fs::path& out, const fs::path& to_dir) {
+  const Scene s = parse_scene(j.dump(), to_dir / out.filename());
+  const fs::path dir = to_dir / (out.stem().string() + ".relit");
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (!fs::is_directory(dir)) throw Error(dir.string(), "cannot create the relit cube's folder");
+  save_cubemap(dir, relight_for_scene(load_cubemap(cube), s), false);
+  j["environment"]["cube"] = relative_to(dir, to_dir);
+  std::cerr << "relit the cube for the scene's lights -> " << dir.string() << "\n";
+}
+
 int run_scene(Args& args) {
   if (args.positional().size() != 1) throw Error("bake scene", "expected one BASE.json");
   const fs::path base = args.positional()[0];
@@ -71,7 +117,12 @@ int run_scene(Args& args) {
   const std::string ibl = args.get("--ibl", ""), ao = args.get("--ao", "");
   const std::string cavity = args.get("--cavity", "");
   const bool enclosure = args.flag("--enclosure");
+  const std::string proxy = args.get("--proxy", "");
+  const bool relight = args.flag("--relight");
   args.finish();
+  if (!proxy.empty() && proxy != "camera" && proxy != "liver") throw Error("--proxy", "expected camera or liver, got '" + proxy + "'");
+  if (relight && proxy.empty()) throw Error("--relight", "needs --proxy camera|liver (the texels' positions)");
+  if (!proxy.empty() && (cavity.empty() || cube.empty())) throw Error("--proxy", "needs --cavity DIR and --cube CUBE (a cube baked from DIR's frames)");
   if (!cube.empty() && !equirect.empty()) throw Error("--equirect", "give --cube or --equirect, not both");
   if (enclosure && cavity.empty()) throw Error("--enclosure", "needs --cavity DIR (the enclosure is that cavity)");
 
@@ -107,7 +158,10 @@ int run_scene(Args& args) {
   if (!ibl.empty()) env["ibl"] = relative_to(ibl, to_dir);
   if (!ao.empty()) j["mesh"]["ao"] = relative_to(ao, to_dir);
   if (!cavity.empty()) place_in_cavity_json(j, base_scene, cavity, enclosure, to_dir);
+  if (!cavity.empty() && !cube.empty() && fs::exists(fs::path(cube) / "orientation.json")) place_footage_cube(j, cube, cavity, proxy);
+  else if (!proxy.empty()) throw Error(cube, "has no orientation.json: --proxy needs a cube that `bake cubemap --mapping sphere` baked from the cavity's frames");
 
+  if (relight) relight_json(j, cube, out, to_dir);
   // Validate what we are about to write, under its final name's folder, before writing it.
   parse_scene(j.dump(), to_dir / out.filename());
   write_json_file(out, j);
@@ -117,7 +171,7 @@ int run_scene(Args& args) {
 
 CommandRegistration reg{{"scene", "derive a scene file with a baked environment, IBL data or AO",
                          "BASE.json --out NEW.json [--cube DIR | --equirect IMAGE] [--ibl DIR] [--ao FILE]\n"
-                         "    [--cavity DIR [--enclosure]]\n"
+                         "    [--cavity DIR [--enclosure] [--proxy camera|liver [--relight]]]\n"
                          "  Copies BASE.json, replacing the environment (and dropping its old IBL data)\n"
                          "  and/or adding IBL data and per-vertex AO; every path is rewritten relative to\n"
                          "  NEW.json, and the result is validated before it is written.\n"
@@ -125,8 +179,14 @@ CommandRegistration reg{{"scene", "derive a scene file with a baked environment,
                          "  at the cavity's environment point, the camera towards the trocar, the scope light\n"
                          "  alone (the cavity's intensity and cone); --enclosure adds the cavity as the scene's\n"
                          "  enclosure (the in-cavity truth). Without it, give --cube DIR/truth_lit for the\n"
-                         "  environment-at-infinity approximation of the same view.",
-                         {"--enclosure"}, run_scene}};
+                         "  environment-at-infinity approximation of the same view. A --cube that `bake cubemap\n"
+                         "  --mapping sphere` baked from DIR's frames (it has orientation.json) is turned into\n"
+                         "  the cavity's world by its reference frame's pose; --proxy keeps it on a sphere about\n"
+                         "  that camera or the liver's centre (environment.proxy), of the median distance from\n"
+                         "  there to what the frames' depth maps see, instead of at infinity. --relight writes\n"
+                         "  NEW.relit/, the cube relit for the scene's lights instead of the filming scope's\n"
+                         "  (bake/relight.h), and names it.",
+                         {"--enclosure", "--relight"}, run_scene}};
 
 }  // namespace
 }  // namespace envmap

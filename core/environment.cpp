@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include <glm/geometric.hpp>
+#include <glm/matrix.hpp>
 #include <glm/trigonometric.hpp>
 
 namespace envmap {
@@ -22,10 +24,31 @@ CubeMap load_environment(const EnvironmentDesc& env, int equirect_face, int cons
   return cube;
 }
 
-glm::vec3 environment_lookup_direction(const EnvironmentDesc& env, const glm::vec3& d) {
-  if (env.rotation_deg == 0.0f) return d;
-  float a = glm::radians(-env.rotation_deg), c = std::cos(a), s = std::sin(a);
-  return {c * d.x + s * d.z, d.y, -s * d.x + c * d.z};
+glm::vec3 environment_lookup_direction(const EnvironmentDesc& env, const glm::vec3& world_dir) {
+  glm::vec3 d = world_dir;
+  if (env.rotation_deg != 0.0f) {
+    float a = glm::radians(-env.rotation_deg), c = std::cos(a), s = std::sin(a);
+    d = {c * d.x + s * d.z, d.y, -s * d.x + c * d.z};
+  }
+  return glm::transpose(env.orientation) * d;
+}
+
+glm::mat3 environment_to_map(const EnvironmentDesc& env) {
+  return glm::mat3(environment_lookup_direction(env, {1, 0, 0}), environment_lookup_direction(env, {0, 1, 0}),
+                   environment_lookup_direction(env, {0, 0, 1}));
+}
+
+glm::vec3 proxy_direction(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir) {
+  if (!(env.proxy_radius > 0.0f)) return dir;
+  const glm::vec3 o = origin - env.proxy_center;
+  const float b = glm::dot(o, dir), c = glm::dot(o, o) - env.proxy_radius * env.proxy_radius;
+  const float disc = b * b - c;
+  if (disc < 0.0f) return dir;
+  const float t = -b + std::sqrt(disc);  // the far root: where the ray leaves the sphere
+  if (!(t > 0.0f)) return dir;
+  const glm::vec3 q = o + t * dir + (env.proxy_center - env.proxy_capture);
+  const float len = glm::length(q);
+  return len > 0.0f ? q / len : dir;
 }
 
 }  // namespace envmap

@@ -2,6 +2,7 @@
 // The scene's environment as a cube map, whatever the file holds: both renderers light with the
 // same texels. Intensity is applied here; rotation is applied by the renderers at lookup time
 // (world direction -> environment direction).
+#include <glm/mat3x3.hpp>
 #include <glm/vec3.hpp>
 
 #include "cubemap.h"
@@ -12,7 +13,16 @@ namespace envmap {
 // Equirect files are resampled to a cube of face size `equirect_face` (0: width / 4).
 CubeMap load_environment(const EnvironmentDesc& env, int equirect_face = 0, int constant_face = 8);
 
-// World direction -> direction in the environment's own frame (undoes rotation_deg about +y).
+// World direction -> direction in the environment's own frame (undoes rotation_deg about +y, then
+// the orientation).
 glm::vec3 environment_lookup_direction(const EnvironmentDesc& env, const glm::vec3& world_dir);
+// The same as a matrix (world -> map); its transpose takes map directions to the world.
+glm::mat3 environment_to_map(const EnvironmentDesc& env);
+
+// The world direction to look the map up by, for a ray from `origin` along unit `dir`: `dir`
+// itself at infinity; with a proxy sphere, the direction from its capture point to where the ray
+// leaves it (for an origin inside; outside, where it leaves after crossing it, or `dir` when it
+// misses).
+glm::vec3 proxy_direction(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir);
 
 }  // namespace envmap

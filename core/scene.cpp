@@ -6,6 +6,7 @@
 #include <system_error>
 
 #include <glm/gtc/matrix_transform.hpp>
+#include <glm/matrix.hpp>
 
 #include "error.h"
 #include "json_reader.h"
@@ -114,6 +115,23 @@ LightDesc parse_light(const JsonObject& o) {
 }
 
 // The placement keys of a mesh object (the mesh's own, or the enclosure's).
+// 9 numbers, row-major, that make a rotation (orthonormal to 1e-4, determinant +1).
+glm::mat3 parse_rotation(const JsonObject& o, const std::string& key) {
+  const auto& a = o.array(key);
+  if (a.size() != 9) o.fail(key, "expected 9 numbers (a row-major 3x3 rotation)");
+  glm::mat3 m;
+  for (int i = 0; i < 9; ++i) {
+    if (!a[i].is_number() || !std::isfinite(a[i].get<double>())) o.fail(key, "expected 9 finite numbers");
+    m[i % 3][i / 3] = a[i].get<float>();  // glm is column-major: m[column][row]
+  }
+  const glm::mat3 e = glm::transpose(m) * m - glm::mat3(1.0f);
+  float worst = 0.0f;
+  for (int c = 0; c < 3; ++c)
+    for (int r = 0; r < 3; ++r) worst = std::max(worst, std::abs(e[c][r]));
+  if (worst > 1e-4f || glm::determinant(m) < 0.0f) o.fail(key, "not a rotation (orthonormal, determinant +1)");
+  return m;
+}
+
 MeshDesc parse_mesh(const JsonObject& o, const fs::path& base, const fs::path& scene_file) {
   MeshDesc m;
   m.obj = resolve(o, "obj", base, scene_file, Expect::kFile);
@@ -197,6 +215,16 @@ Scene parse_scene(const std::string& text, const fs::path& file) {
   s.environment.intensity = float(env.number_or("intensity", 1.0, 0.0, 1e6));
   s.environment.rotation_deg = float(env.number_or("rotation_deg", 0.0, -360.0, 360.0));
   if (env.has("ibl")) s.environment.ibl = resolve(env, "ibl", base, scene_file, Expect::kDir);
+  if (env.has("orientation")) s.environment.orientation = parse_rotation(env, "orientation");
+  if (env.has("proxy")) {
+    JsonObject proxy = env.object("proxy");
+    s.environment.proxy_center = proxy.vec3("center");
+    s.environment.proxy_radius = float(proxy.number("radius", 0.0, 1e6, true));
+    s.environment.proxy_capture = proxy.vec3_or("capture", s.environment.proxy_center);
+    if (glm::length(s.environment.proxy_capture - s.environment.proxy_center) >= s.environment.proxy_radius)
+      proxy.fail("capture", "must lie inside the proxy sphere");
+    proxy.finish();
+  }
   env.finish();
 
   std::string bg = root.string_or("background", "skybox");

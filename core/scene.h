@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include <glm/mat3x3.hpp>
 #include <glm/mat4x4.hpp>
 #include <glm/vec3.hpp>
 
@@ -77,7 +78,19 @@ struct EnvironmentDesc {
   glm::vec3 constant{0.0f};    // radiance for kConstant
   float intensity = 1.0f;
   float rotation_deg = 0.0f;   // about +y
+  // Optional "orientation": 9 numbers, row-major, a rotation: the map's axes in the world
+  // (world = Ry(rotation_deg) * orientation * map direction). A map baked from footage is in its
+  // reference camera's frame; this puts it in the scene's.
+  glm::mat3 orientation{1.0f};
   std::filesystem::path ibl;   // optional `bake ibl` output folder
+  // Optional "proxy": {"center": [x, y, z], "radius": r, "capture": [x, y, z]}: the map is what
+  // the point `capture` (default: the centre) sees of a sphere of radius r (metres) about
+  // `center`, not a view at infinity. Both renderers then look a ray up by the direction from the
+  // capture point to where the ray leaves the sphere (a local reflection probe's parallax
+  // correction). radius 0: at infinity.
+  glm::vec3 proxy_center{0.0f};
+  glm::vec3 proxy_capture{0.0f};
+  float proxy_radius = 0.0f;
 };
 
 enum class Background { kSkybox, kSkydome };

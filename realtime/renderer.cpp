@@ -288,9 +288,13 @@ void Renderer::prepare(Mode mode) {
   }
 }
 
-static glm::mat3 environment_rotation(const EnvironmentDesc& env) {
-  return glm::mat3(environment_lookup_direction(env, {1, 0, 0}), environment_lookup_direction(env, {0, 1, 0}),
-                   environment_lookup_direction(env, {0, 0, 1}));
+// How the shaders' env_lookup (brdf.glsl) turns a world ray into a map direction: the rotation and
+// the proxy sphere.
+static void set_environment_frame(Program& p, const EnvironmentDesc& env) {
+  p.set("u_env_rotation", environment_to_map(env));
+  p.set("u_env_proxy_center", env.proxy_center);
+  p.set("u_env_proxy_capture", env.proxy_capture);
+  p.set("u_env_proxy_radius", env.proxy_radius);
 }
 
 void Renderer::set_lights(Program& p, const Camera& camera) {
@@ -316,7 +320,7 @@ void Renderer::set_lights(Program& p, const Camera& camera) {
 
 void Renderer::set_surface(Program& p, const Camera& camera) {
   p.set("u_camera_position", camera.position);
-  p.set("u_env_rotation", environment_rotation(data_.scene.environment));
+  set_environment_frame(p, data_.scene.environment);
   p.set("u_has_texture", base_texture_.id() != 0 ? 1 : 0);
   p.set("u_base_color", data_.scene.material.base_color);
   p.set("u_base_texture", 1);
@@ -457,7 +461,6 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, const glm::mat
 void Renderer::draw(Mode mode, const Camera& camera, Background background, int parts) {
   prepare(mode);
   const Scene& scene = data_.scene;
-  const glm::mat3 env_rotation = environment_rotation(scene.environment);
   glViewport(0, 0, camera.width, camera.height);
   glClearColor(0, 0, 0, 0);
   glClearDepth(1.0);
@@ -541,7 +544,8 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   // to tan(fov_y / 2) sqrt(1 + aspect^2) = 990 (a 0.05 plane left the corners of views past 20
   // uncovered). Depth precision does not matter here: the depth range puts it all at 1.
   bg.set("u_view_rotation_projection", camera.projection_matrix(1e-3f, 10.0f) * rot_view);
-  bg.set("u_env_rotation", env_rotation);
+  set_environment_frame(bg, scene.environment);
+  bg.set("u_camera_position", camera.position);  // where the background's rays start (the proxy)
   // The skybox draws each face from its own image (unit 6), the skydome looks the cube up (unit 0).
   const bool skybox = background == Background::kSkybox;
   const int unit = skybox ? 6 : 0;

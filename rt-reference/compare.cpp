@@ -17,12 +17,14 @@ namespace envmap {
 namespace {
 
 const char* kUsage =
-    "REF TEST [--map OUT.png] [--json F] [--mask | --mask-from IMAGE] [--hdr|--ldr] [--ppd P]\n"
-    "                    [--warn-flip X] [--fail-flip X]\n"
+    "REF TEST [--map OUT.png] [--json F] [--mask | --mask-from IMAGE] [--object-only] [--hdr|--ldr]\n"
+    "                    [--ppd P] [--warn-flip X] [--fail-flip X]\n"
     "  REF, TEST        images of the same size with R, G, B channels (EXR: linear radiance)\n"
     "  --mask           statistics over the object only: REF's depth.Z > 0 (the rt-reference EXR)\n"
     "  --mask-from IMG  the same with IMAGE's depth.Z > 0: for a REF inside an enclosure, whose\n"
     "                   every pixel sees a surface (IMG: the liver rendered without it)\n"
+    "  --object-only    with a mask: TEST takes REF's pixels outside it first, so that FLIP's and\n"
+    "                   SSIM's filters measure the object's own error, not its background's\n"
     "  --hdr | --ldr    HDR-FLIP over an exposure range (default for .exr/.hdr REF) or LDR-FLIP\n"
     "                   on values clamped to [0, 1] (default for 8-bit files)\n"
     "  --ppd P          FLIP's pixels per degree (default 67)\n"
@@ -50,6 +52,7 @@ int run_compare(Args& args) {
   options.mask_from = args.get("--mask-from", "");
   if (options.mask && !options.mask_from.empty()) throw Error("--mask-from", "give --mask or --mask-from, not both");
   options.mask = options.mask || !options.mask_from.empty();
+  options.object_only = args.flag("--object-only");
   const bool hdr = args.flag("--hdr"), ldr = args.flag("--ldr");
   if (hdr && ldr) throw Error("--hdr", "give --hdr or --ldr, not both");
   const std::string ext = ref.extension().string();
@@ -99,7 +102,7 @@ int run_compare(Args& args) {
 }
 
 CommandRegistration reg{{"compare", "error of TEST against REF: RMSE, PSNR, SSIM, FLIP (exit codes as idiff)", kUsage,
-                         {"--mask", "--hdr", "--ldr"}, run_compare}};
+                         {"--mask", "--object-only", "--hdr", "--ldr"}, run_compare}};
 
 }  // namespace
 
@@ -162,6 +165,12 @@ CompareResult compare_images(const Image& ref, const Image& test, const std::str
     if (m.width != ref.width || m.height != ref.height)
       throw Error(options.mask_from.string(), "size " + size_text(m) + " differs from the reference's " + size_text(ref), kCompareMismatch);
     r.mask = object_mask(m, options.mask_from.string());
+  }
+  if (options.object_only) {
+    if (r.mask.empty()) throw Error("--object-only", "needs --mask or --mask-from");
+    for (size_t i = 0; i < r.mask.size(); ++i)
+      if (!r.mask[i])
+        for (int c = 0; c < 3; ++c) b.pixels[3 * i + c] = a.pixels[3 * i + c];
   }
   if (!options.hdr)
     for (Image* i : {&a, &b})

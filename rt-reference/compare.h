@@ -19,6 +19,10 @@ struct CompareOptions {
   // With mask: the object's pixels are this image's depth.Z > 0 instead (the reference inside an
   // enclosure sees a surface at every pixel; the same view without it tells the liver's pixels).
   std::filesystem::path mask_from;
+  // With mask: outside it, TEST takes REF's pixels before any figure is computed. FLIP's and SSIM's
+  // filters reach several pixels, so a background that differs (an environment against the cavity
+  // it stands for) would otherwise bleed into the object's figures near its outline.
+  bool object_only = false;
   bool hdr = true;    // HDR-FLIP (linear renders); false: LDR-FLIP on values clamped to [0, 1]
   double pixels_per_degree = kFlipPixelsPerDegree;
 };

@@ -244,7 +244,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     }
     if (!found) {
       float w = (depth == 0 || !env_nee) ? 1.0f : mis_weight(rs.settings.mis, prev_pdf, env.pdf(prev_normal, d));
-      L += beta * env.radiance(d) * w;
+      L += beta * env.radiance(o, d) * w;
       break;
     }
     Surface s;
@@ -270,7 +270,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
           L += r.value;
         } else {
           float w = mis_weight(rs.settings.mis, r.pdf, bsdf.pdf(r.local));
-          L += r.value * env.radiance(r.dir) * (r.local.z * w / r.pdf);
+          L += r.value * env.radiance(po, r.dir) * (r.local.z * w / r.pdf);
         }
       }
       pending = 0;

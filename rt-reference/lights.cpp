@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <glm/matrix.hpp>
 #include <glm/trigonometric.hpp>
 
 #include "color.h"
@@ -53,8 +54,11 @@ EnvironmentMap load_environment_map(const EnvironmentDesc& desc) {
 EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : EnvironmentLight(EnvironmentMap{std::move(cube), {}}, desc) {}
 
 EnvironmentLight::EnvironmentLight(EnvironmentMap map, const EnvironmentDesc& desc) : map_(std::move(map)) {
-  to_env_.rotation_deg = desc.rotation_deg;
-  to_world_.rotation_deg = -desc.rotation_deg;
+  to_map_ = environment_to_map(desc);
+  to_world_ = glm::transpose(to_map_);
+  proxy_.proxy_center = desc.proxy_center;
+  proxy_.proxy_radius = desc.proxy_radius;
+  proxy_.proxy_capture = desc.proxy_capture;
   for (auto& f : map_.cube.faces) clamp_negative(f);
   clamp_negative(map_.equirect);
   // The tables of an equirect map are built over a cube resampled from it (the resolution the
@@ -112,13 +116,17 @@ void EnvironmentLight::build_tables(const CubeMap& cube) {
 }
 
 glm::vec3 EnvironmentLight::radiance(const glm::vec3& world_dir) const {
-  return map_.lookup(environment_lookup_direction(to_env_, world_dir));
+  return map_.lookup(to_map_ * world_dir);
+}
+
+glm::vec3 EnvironmentLight::radiance(const glm::vec3& origin, const glm::vec3& world_dir) const {
+  return radiance(proxy_direction(proxy_, origin, world_dir));
 }
 
 int EnvironmentLight::bin_of(const glm::vec3& world_normal) const {
   int f;
   float u, v;
-  cube_face_uv(environment_lookup_direction(to_env_, world_normal), f, u, v);
+  cube_face_uv(to_map_ * world_normal, f, u, v);
   const int b = kNormalBins;
   int x = std::clamp(int((u + 1.0f) * 0.5f * b), 0, b - 1), y = std::clamp(int((v + 1.0f) * 0.5f * b), 0, b - 1);
   return (f * b + y) * b + x;
@@ -147,7 +155,7 @@ bool EnvironmentLight::sample(const glm::vec3& normal, uint32_t u_cell, uint32_t
   // Uniform in the block's (u, v) square, in double: x + u1 in float would keep only 24 bits in all,
   // and rounded up to the next texel's edge once in 2^16 draws on a 512 px face.
   float u = float(2.0 * (x + u1) / n - 1.0), v = float(2.0 * (y + u2) / n - 1.0);
-  world_dir = environment_lookup_direction(to_world_, glm::normalize(cube_direction(cell.face, u, v)));
+  world_dir = to_world_ * glm::normalize(cube_direction(cell.face, u, v));
   // The density of this very sample, from its texel and (u, v): pdf()'s formula without projecting
   // the direction back onto the cube.
   pdf_out = texel_pdf(bin.probability(ci) * cell.blocks.probability(t), u, v);
@@ -160,7 +168,7 @@ float EnvironmentLight::pdf(const glm::vec3& normal, const glm::vec3& world_dir)
   const int n = grid_, c = cells_per_edge_;
   int f;
   float u, v;
-  cube_face_uv(environment_lookup_direction(to_env_, world_dir), f, u, v);
+  cube_face_uv(to_map_ * world_dir, f, u, v);
   int x = std::clamp(int((u + 1.0f) * 0.5f * n), 0, n - 1), y = std::clamp(int((v + 1.0f) * 0.5f * n), 0, n - 1);
   const size_t ci = (size_t(f) * c + cell_of_column_[y]) * c + cell_of_column_[x];
   const double p_cell = bin.probability(ci);

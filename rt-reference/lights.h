@@ -3,6 +3,7 @@
 // normal, and the delta lights (point, spot, scope) of the scene.
 #include <vector>
 
+#include <glm/mat3x3.hpp>
 #include <glm/vec3.hpp>
 
 #include "cubemap.h"
@@ -51,6 +52,10 @@ class EnvironmentLight {
 
   // The map's own bilinear lookup in the world direction (rotated into the map's frame).
   glm::vec3 radiance(const glm::vec3& world_dir) const;
+  // The radiance arriving at `origin` along -world_dir: with the scene's proxy sphere, the map at
+  // the direction from the proxy's centre to where the ray leaves it (core proxy_direction); the
+  // sampling tables stay those of the view from the centre, which MIS keeps unbiased.
+  glm::vec3 radiance(const glm::vec3& origin, const glm::vec3& world_dir) const;
   // A world direction for the (unit, world) shading normal, with its solid-angle pdf given that
   // normal. False when no lit cell lies above the horizon of the normal's bin centre (cells the
   // bin leaves out are BSDF sampling's alone under MIS).
@@ -76,7 +81,8 @@ class EnvironmentLight {
 
   EnvironmentMap map_;
   CubeMap sampling_cube_;  // an equirect map only
-  EnvironmentDesc to_env_, to_world_;  // rotations: world -> environment frame, and back
+  glm::mat3 to_map_{1.0f}, to_world_{1.0f};  // rotations: world -> environment frame, and back
+  EnvironmentDesc proxy_;                     // the proxy sphere alone
   int grid_ = 0;                       // blocks of the sampling grid to a face edge
   int cells_per_edge_ = 0;             // min(kCells, grid_)
   std::vector<int> cell_of_column_;    // block column (or row) -> cell column (or row)

@@ -7,4 +7,4 @@ in vec3 v_direction;
 uniform samplerCube u_environment;
 out vec4 out_color;
 
-void main() { out_color = vec4(texture(u_environment, u_env_rotation * normalize(v_direction)).rgb, 0.0); }
+void main() { out_color = vec4(texture(u_environment, env_lookup(u_camera_position, normalize(v_direction))).rgb, 0.0); }

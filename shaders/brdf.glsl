@@ -125,6 +125,22 @@ vec3 light_arriving(int i, vec3 p, out vec3 l) {
 
 // World direction -> environment frame (undoes rotation_deg, core environment_lookup_direction).
 uniform mat3 u_env_rotation;
+// The environment's proxy sphere (scene.json environment.proxy; radius 0: at infinity).
+uniform vec3 u_env_proxy_center;
+uniform vec3 u_env_proxy_capture;  // where the map was seen from
+uniform float u_env_proxy_radius;
+
+// The environment-frame direction to look the map up by, for a ray from p along unit d: with a
+// proxy, the direction from its capture point to where the ray leaves it (a local reflection
+// probe's parallax correction, core proxy_direction), else d; then the map's rotation.
+vec3 env_lookup(vec3 p, vec3 d) {
+  if (u_env_proxy_radius > 0.0) {
+    vec3 o = p - u_env_proxy_center;
+    float b = dot(o, d), disc = b * b - (dot(o, o) - u_env_proxy_radius * u_env_proxy_radius);
+    if (disc >= 0.0 && sqrt(disc) > b) d = p + (sqrt(disc) - b) * d - u_env_proxy_capture;  // the far root t > 0
+  }
+  return u_env_rotation * d;
+}
 
 // The material's surface inputs, shared by the mesh modes.
 uniform vec3 u_camera_position;

@@ -38,7 +38,7 @@ vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
   vec3 irradiance = max(sh9_irradiance(u_env_rotation * n), vec3(0.0));
   vec3 diffuse = irradiance * albedo * ((view_transmission * u_coat_transmission) * (1.0 / PI));
 
-  vec3 r = u_env_rotation * reflect(-v, n);
+  vec3 r = env_lookup(p, reflect(-v, n));
   vec3 prefiltered = textureLod(u_prefiltered, r, u_prefiltered_lod).rgb * u_env_intensity;
   vec2 dfg = texture(u_dfg, vec2(n_dot_v, u_dfg_v)).rg;
   vec3 specular = prefiltered * (u_f0 * dfg.x + u_f90 * dfg.y);

@@ -7,7 +7,8 @@
 // The thesis's ambient colour is white. Its specular colour reads (0, 0, 1), which is clearly a typo
 // (a blue highlight on tissue): we use white instead.
 // Like the thesis's shader, the light only gives a direction (one light: the scene's first), with
-// no intensity or falloff; the environment is looked up with the scene's intensity and rotation.
+// no intensity or falloff; the environment is looked up with the scene's intensity and rotation
+// (and its proxy sphere, when the scene has one: not in the thesis).
 #include "brdf.glsl"
 
 in vec3 v_position;
@@ -26,7 +27,7 @@ out vec4 out_color;
 void main() {
   vec3 n = shading_normal(v_normal, v_position);
   vec3 v = normalize(u_camera_position - v_position);
-  vec3 c = texture(u_environment, u_env_rotation * reflect(-v, n)).rgb;
+  vec3 c = texture(u_environment, env_lookup(v_position, reflect(-v, n))).rgb;
   vec3 o = base_albedo(v_uv);
   vec3 co = c + o;
   const vec3 ambient_colour = vec3(1.0), specular_colour = vec3(1.0);  // thesis: (0, 0, 1), a typo

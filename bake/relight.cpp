@@ -1,0 +1,66 @@
+#include "relight.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <glm/geometric.hpp>
+#include <glm/matrix.hpp>
+
+#include "environment.h"
+#include "error.h"
+
+namespace envmap {
+namespace {
+
+// Irradiance per unit intensity at surface point q (unit normal n) from a light at l: the cosine
+// and inverse-square falloff, without the cone.
+float point_irradiance(const glm::vec3& q, const glm::vec3& n, const glm::vec3& l) {
+  const glm::vec3 d = l - q;
+  const float d2 = std::max(glm::dot(d, d), 1e-8f);
+  return std::max(0.0f, glm::dot(n, d) / std::sqrt(d2)) / d2;
+}
+
+// The gain of one texel seen along world direction w from the capture point.
+float texel_gain(const Scene& s, const glm::vec3& w) {
+  const EnvironmentDesc& e = s.environment;
+  const glm::vec3 o = e.proxy_capture - e.proxy_center;
+  const float b = glm::dot(o, w), c = glm::dot(o, o) - e.proxy_radius * e.proxy_radius;
+  const float t = -b + std::sqrt(std::max(0.0f, b * b - c));  // the capture point lies inside
+  const glm::vec3 q = e.proxy_capture + t * w, n = -glm::normalize(q - e.proxy_center);
+  // As filmed: the scope at the capturing camera. Its cone and vignetting are in the footage
+  // already; a floor on the cosine keeps grazing texels from blowing up.
+  const float filmed = std::max(point_irradiance(q, n, e.proxy_capture), 0.2f / std::max(t * t, 1e-8f));
+  float lit = 0.0f;
+  for (const LightDesc& l : s.lights) {
+    const glm::vec3 p = s.light_position(l);
+    const glm::vec3 to_q = glm::normalize(q - p);
+    const float cone = cone_falloff(l, glm::dot(glm::normalize(s.light_direction(l)), to_q));
+    const float luminance = (l.intensity.x + l.intensity.y + l.intensity.z) / 3.0f;
+    lit += luminance * cone * point_irradiance(q, n, p);
+  }
+  return lit / filmed;
+}
+
+}  // namespace
+
+CubeMap relight_for_scene(const CubeMap& cube, const Scene& scene) {
+  if (!(scene.environment.proxy_radius > 0.0f)) throw Error(scene.file.string(), "environment: relighting needs a proxy sphere");
+  // The footage's scope: the scene's scope light, whose intensity therefore cancels per channel.
+  const auto scope = std::find_if(scene.lights.begin(), scene.lights.end(), [](const LightDesc& l) { return l.type == LightType::kScope; });
+  if (scope == scene.lights.end()) throw Error(scene.file.string(), "lights: relighting needs the scope light (the footage's own)");
+  const float filmed_intensity = (scope->intensity.x + scope->intensity.y + scope->intensity.z) / 3.0f;
+  const glm::mat3 to_world = glm::transpose(environment_to_map(scene.environment));
+  CubeMap out = cube;
+  const int n = cube.size;
+  for (int f = 0; f < 6; ++f)
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) {
+        const glm::vec3 w = glm::normalize(to_world * cube_texel_direction(f, x, y, n));
+        const float g = texel_gain(scene, w) / filmed_intensity;
+        glm::vec3 v = cube.faces[f].rgb(x, y);
+        out.faces[f].set_rgb(x, y, v * g);
+      }
+  return out;
+}
+
+}  // namespace envmap

@@ -1,0 +1,133 @@
+#!/usr/bin/env bash
+# The environment from footage, several ways, against the liver inside the cavity (issue 16 §2).
+#
+#   rt-reference/fidelity.sh BIN_DIR OUT_DIR [--size N] [--truth-spp N] [--spp N] [--frames N]
+#                            [--modes "local seed ibl ibl-noao"]
+#
+# A `bake synth --cavity` sequence is the footage and its cavity is the truth: the liver placed in
+# it and path traced with the cavity as geometry (all bounces, the scope light). From the footage
+# the environment is baked each way below, the liver is rendered in it by the reference and every
+# realtime mode, and each image is compared with the truth over the liver's pixels alone
+# (`rt-reference compare --mask-from --object-only`). Writes OUT_DIR/fidelity.csv (environment,
+# renderer, mode, flip_mean, rmse, seconds: the reference's render time, a realtime mode's mean
+# frame time from `realtime bench`), fidelity.json, fidelity.svg/png (error against time) and
+# every scene and image it measured.
+#
+# The ways (each is one more modelling step than the one before it):
+#   seed-crop       the thesis's: six squares cut from the mosaic, no geometry, at infinity
+#   sphere          each mosaic pixel at its direction through the reference camera, the unseen
+#                   sphere mirrored and blurred (bake cubemap's default), at infinity
+#   sphere-complete the same with the unseen sphere synthesised (when bake cubemap has --fill)
+#   distance        the sphere on a proxy sphere about the liver (environment.proxy): a
+#                   parallax-corrected lookup, radius from the footage's depth
+#   relit           the proxy's texels relit for the scene's lights instead of the filming scope
+#                   (bake scene --relight)
+set -euo pipefail
+BIN="$(cd "$1" && pwd)"; OUT="$2"; shift 2
+SIZE=256 TRUTH_SPP=256 SPP=64 FRAMES=8 MODES="local seed ibl ibl-noao"
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --size) SIZE="$2"; shift 2 ;;
+    --truth-spp) TRUTH_SPP="$2"; shift 2 ;;
+    --spp) SPP="$2"; shift 2 ;;
+    --frames) FRAMES="$2"; shift 2 ;;
+    --modes) MODES="$2"; shift 2 ;;
+    *) echo "fidelity.sh: unknown option '$1'" >&2; exit 2 ;;
+  esac
+done
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+mkdir -p "$OUT"
+cd "$OUT"
+log() { printf '== fidelity: %s\n' "$*" >&2; }
+now() { date +%s.%N; }
+field() { python3 -c "import json,sys; j=json.load(open(sys.argv[1])); print(eval(sys.argv[2]))" "$@"; }
+
+# The base scene: the liver at the requested size, every path absolute (bake scene rewrites them).
+python3 - "$ROOT/scenes/liver" "$SIZE" > base.json <<'PY'
+import json, sys
+d, n = sys.argv[1], int(sys.argv[2])
+j = json.load(open(d + '/scene.json'))
+j['camera']['resolution'] = [n, n]
+j['mesh']['obj'] = d + '/' + j['mesh']['obj']
+j['material']['base_texture'] = d + '/' + j['material']['base_texture']
+j['environment'] = {'constant': [0, 0, 0]}
+print(json.dumps(j))
+PY
+
+log "footage: bake synth --cavity ($FRAMES frames), mosaic"
+"$BIN/bake" synth --cavity --frames "$FRAMES" --out cavity >/dev/null
+mkdir -p frames && cp cavity/frame_*.png frames/
+"$BIN/bake" mosaic --camera cavity/camera.json --out mosaic frames >/dev/null
+
+log "truth: the liver inside the cavity, $TRUTH_SPP spp"
+"$BIN/bake" scene base.json --cavity cavity --enclosure --cube cavity/truth_lit --out truth.json 2>/dev/null >/dev/null
+"$BIN/rt-reference" render truth.json --out truth.exr --spp "$TRUTH_SPP" --seed 1 >/dev/null 2>&1
+
+log "environments"
+"$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping seed-crop --out cube_seed-crop >/dev/null
+"$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping sphere --out cube_sphere >/dev/null
+WAYS=(seed-crop sphere)
+declare -A SCENE_ARGS=([seed-crop]="--cube cube_seed-crop" [sphere]="--cube cube_sphere"
+  [distance]="--cube cube_sphere --proxy liver" [relit]="--cube cube_sphere --proxy liver --relight")
+if "$BIN/bake" cubemap --help 2>&1 | grep -q -- "--fill"; then
+  "$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping sphere --fill complete --out cube_sphere-complete >/dev/null
+  SCENE_ARGS[sphere-complete]="--cube cube_sphere-complete"
+  WAYS+=(sphere-complete)
+fi
+WAYS+=(distance relit)
+
+echo "environment,renderer,mode,flip_mean,rmse,seconds" > fidelity.csv.tmp
+row() {  # row WAY RENDERER MODE IMAGE SECONDS
+  "$BIN/rt-reference" compare truth.exr "$4" --mask-from "$1.reference.exr" --object-only --json "$4.json" >/dev/null || true
+  echo "$1,$2,$3,$(field "$4.json" "round(j['flip']['mean'],5)"),$(field "$4.json" "'%.6g' % j['rmse']"),$5" >> fidelity.csv.tmp
+}
+for way in "${WAYS[@]}"; do
+  log "$way"
+  # shellcheck disable=SC2086  # the arguments are words
+  "$BIN/bake" scene base.json --cavity cavity ${SCENE_ARGS[$way]} --out "$way.json" 2>/dev/null >/dev/null
+  s=$(now); "$BIN/rt-reference" render "$way.json" --out "$way.reference.exr" --spp "$SPP" --seed 1 >/dev/null 2>&1; e=$(now)
+  row "$way" reference path-traced "$way.reference.exr" "$(printf '%.3f' "$(echo "$e - $s" | bc)")"
+  for m in $MODES; do
+    "$BIN/realtime" render "$way.json" --mode "$m" --out "$way.$m.exr" >/dev/null 2>&1
+    "$BIN/realtime" bench "$way.json" --mode "$m" --frames 30 > "$way.$m.bench.json" 2>/dev/null
+    row "$way" realtime "$m" "$way.$m.exr" "$(field "$way.$m.bench.json" "j['mean_ms'] / 1000")"
+  done
+done
+mv fidelity.csv.tmp fidelity.csv
+
+# The chart: error against time, one point per environment and renderer/mode.
+cat > fidelity.gp <<'GP'
+set datafile separator ','
+set key outside right
+set logscale x
+set xlabel 'seconds (reference: render; realtime: frame)'
+set ylabel 'mean FLIP over the liver, against the in-cavity truth'
+set grid
+GP
+{
+  printf "plot "
+  sep=""
+  for way in "${WAYS[@]}"; do
+    printf "%s'fidelity.csv' using (strcol(1) eq '%s' ? \$6 : 1/0):4 with points pointsize 1.5 title '%s'" "$sep" "$way" "$way"
+    sep=", "
+  done
+  printf "\n"
+} > fidelity.plot
+if command -v gnuplot >/dev/null; then
+  { cat fidelity.gp; echo "set terminal svg size 900,560 dynamic"; echo "set output 'fidelity.svg'"; cat fidelity.plot;
+    echo "set terminal pngcairo size 900,560"; echo "set output 'fidelity.png'"; cat fidelity.plot; } > fidelity.full.gp
+  gnuplot fidelity.full.gp 2>/dev/null || gnuplot <(sed '/pngcairo/,$d' fidelity.full.gp)
+fi
+python3 - > fidelity.json <<'PY'
+import csv, json
+rows = list(csv.DictReader(open('fidelity.csv')))
+for r in rows:
+    for k in ('flip_mean', 'rmse', 'seconds'): r[k] = float(r[k])
+best = min((r for r in rows if r['renderer'] == 'realtime'), key=lambda r: r['flip_mean'])
+seed = {r['environment']: r for r in rows if r['mode'] == 'seed'}
+out = {'rows': rows, 'best_realtime': best}
+if best['environment'] in seed:
+    out['best_realtime_frame_time_over_seed'] = best['seconds'] / seed[best['environment']]['seconds']
+print(json.dumps(out))
+PY
+log "wrote $OUT/fidelity.csv"
