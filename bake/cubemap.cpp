@@ -1,11 +1,14 @@
 // `bake cubemap`: mosaic -> cube faces, equirect, cross preview (see cubemap_mapping.h).
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <iostream>
 
 #include <opencv2/imgproc.hpp>
 
 #include "cli.h"
+#include "complete.h"
 #include "cubemap_mapping.h"
 #include "error.h"
 #include "intrinsics.h"
@@ -129,18 +132,22 @@ struct MirrorPyramid {
 
 }  // namespace
 
+SphereFrame sphere_frame(const MosaicCamera& cam, int w, int h) {
+  // Turn the mosaic's centre to the environment's -z (the equirect centre), keeping the camera's
+  // "up" (-y) as close to world up as it goes.
+  SphereFrame s;
+  s.c = cv::normalize(cam.K.inv() * (cam.mosaic_to_ref * cv::Vec3d(w / 2.0, h / 2.0, 1)));
+  s.right = cv::normalize(cv::Vec3d(0, 1, 0).cross(s.c));  // camera y is down
+  if (!std::isfinite(s.right[0])) s.right = {1, 0, 0};
+  s.down = s.c.cross(s.right);
+  return s;
+}
+
 CubeMap sphere_cubemap(const Image& mosaic, const MosaicCamera& cam, int n) {
   const MirrorPyramid pyr(to_mat(mosaic));
   const int w = mosaic.width, h = mosaic.height;
   const cv::Matx33d ref_to_mosaic = cam.mosaic_to_ref.inv();
-  const cv::Matx33d Kinv = cam.K.inv();
-  // Turn the mosaic's centre to the environment's -z (the equirect centre), keeping the camera's
-  // "up" (-y) as close to world up as it goes.
-  cv::Vec3d c = Kinv * (cam.mosaic_to_ref * cv::Vec3d(w / 2.0, h / 2.0, 1));
-  c = cv::normalize(c);
-  cv::Vec3d right = cv::normalize(cv::Vec3d(0, 1, 0).cross(c));  // camera y is down
-  if (!std::isfinite(right[0])) right = {1, 0, 0};
-  const cv::Vec3d down = c.cross(right);
+  const auto [right, down, c] = sphere_frame(cam, w, h);
   // World (x right, y up, -z forward) -> camera: x_cam = right * x - down * y - c * z.
   const double shallow = 8.0;  // mosaic pixels of distance per blur doubling
   const double back_offset = 4.0 * std::max(w, h);
@@ -176,6 +183,28 @@ CubeMap sphere_cubemap(const Image& mosaic, const MosaicCamera& cam, int n) {
       }
   }
   return cube;
+}
+
+CubeMask sphere_seen(const cv::Mat1b& valid, const MosaicCamera& cam, int n) {
+  const int w = valid.cols, h = valid.rows;
+  const cv::Matx33d ref_to_mosaic = cam.mosaic_to_ref.inv();
+  const auto [right, down, c] = sphere_frame(cam, w, h);
+  CubeMask seen;
+  for (int f = 0; f < 6; ++f) {
+    seen[f] = cv::Mat1b(n, n, uchar(0));
+    for (int y = 0; y < n; ++y)
+      for (int x = 0; x < n; ++x) {
+        const glm::vec3 d = cube_texel_direction(f, x, y, n);
+        const cv::Vec3d cd = right * d.x - down * d.y - c * d.z;
+        if (cd.dot(c) <= 1e-6) continue;  // behind the reference camera: never seen
+        const cv::Vec3d q = ref_to_mosaic * (cam.K * cd);
+        if (!(q[2] > 0)) continue;
+        const double mx = q[0] / q[2], my = q[1] / q[2];
+        if (!(mx >= 0 && my >= 0 && mx < w && my < h)) continue;
+        seen[f](y, x) = valid(int(my), int(mx)) ? 255 : 0;
+      }
+  }
+  return seen;
 }
 
 // ---- the subcommand ----
@@ -221,6 +250,51 @@ static MosaicCamera mosaic_camera(const fs::path& mosaic_file, const Image& mosa
   return cam;
 }
 
+// What the frames covered of MOSAIC: `bake mosaic`'s mosaic_coverage.png beside it; for a mosaic
+// made before that file existed, the non-black pixels of mosaic_cropped.png (black is where no frame
+// landed); else every pixel, with a note.
+static cv::Mat1b mosaic_validity(const fs::path& mosaic_file, const Image& mosaic) {
+  const fs::path dir = mosaic_file.parent_path();
+  ReadOptions ro;
+  ro.decode_srgb = false;
+  for (const char* name : {"mosaic_coverage.png", "mosaic_cropped.png"}) {
+    const fs::path p = dir / name;
+    if (!fs::exists(p)) continue;
+    const Image m = read_image(p, ro);
+    if (m.width != mosaic.width || m.height != mosaic.height)
+      throw Error(p.string(), "is " + std::to_string(m.width) + "x" + std::to_string(m.height) + ", not the mosaic's " +
+                                  std::to_string(mosaic.width) + "x" + std::to_string(mosaic.height));
+    cv::Mat1b valid(m.height, m.width, uchar(0));
+    for (int y = 0; y < m.height; ++y)
+      for (int x = 0; x < m.width; ++x)
+        for (int c = 0; c < m.channels; ++c)
+          if (m.at(x, y, c) > 0) valid(y, x) = 255;
+    return valid;
+  }
+  std::cerr << "bake cubemap: note: no mosaic_coverage.png or mosaic_cropped.png beside " << mosaic_file.string()
+            << "; every mosaic pixel counts as seen\n";
+  return cv::Mat1b(mosaic.height, mosaic.width, uchar(255));
+}
+
+// --fill complete: the unseen sphere synthesized from the seen texels (complete.h), with the
+// measures of the fill it replaces and of its own.
+static std::string complete_sphere(CubeMap& cube, const fs::path& mosaic_file, const Image& mosaic, const MosaicCamera& cam) {
+  const CubeMask seen = sphere_seen(mosaic_validity(mosaic_file, mosaic), cam, cube.size);
+  const auto t0 = std::chrono::steady_clock::now();
+  const CubeMap done = complete_cubemap(cube, seen);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const FlatReport flat_before = flat_report(cube, seen), flat_after = flat_report(done, seen);
+  const double seam_before = seam_report(cube).worst, seam_after = seam_report(done).worst;
+  char line[320];
+  std::snprintf(line, sizeof line,
+                "; %.1f %% of the sphere seen, completed in %.1f s: flat %.3f -> %.3f of the sphere (largest flat region "
+                "%.3f -> %.3f), worst seam ratio %.2f -> %.2f",
+                100 * seen_fraction(seen), seconds, flat_before.fraction, flat_after.fraction, flat_before.largest,
+                flat_after.largest, seam_before, seam_after);
+  cube = done;
+  return line;
+}
+
 static int run_cubemap(Args& args) {
   if (args.positional().size() != 1) throw Error("MOSAIC", "expected exactly one mosaic image");
   const fs::path mosaic_file = args.positional()[0];
@@ -231,6 +305,9 @@ static int run_cubemap(Args& args) {
   if (face != 0 && face < 8) throw Error("--face", "face size must be at least 8");
   const bool has_camera = args.has("--camera");
   const fs::path camera = args.get("--camera", "");
+  const std::string fill = args.get("--fill", "mirror");
+  if (fill != "mirror" && fill != "complete") throw Error("--fill", "expected mirror or complete, got '" + fill + "'");
+  if (fill != "mirror" && mapping != "sphere") throw Error("--fill", "only the sphere mapping has an unseen part to fill");
   args.finish();
 
   ReadOptions ro;
@@ -250,6 +327,7 @@ static int run_cubemap(Args& args) {
     const int n = face ? face : sphere_face_size(cam);
     cube = sphere_cubemap(mosaic, cam, n);
     how = "sphere: faces of " + std::to_string(n) + " (f = " + std::to_string(int(std::lround(cam.K(0, 0)))) + " px)";
+    if (fill == "complete") how += complete_sphere(cube, mosaic_file, mosaic, cam);
   }
   std::error_code ec;
   fs::create_directories(out, ec);
@@ -264,11 +342,15 @@ static int run_cubemap(Args& args) {
 }
 
 static CommandRegistration reg{{"cubemap", "mosaic -> cube faces, equirect and cross preview",
-    "MOSAIC --out DIR [--mapping seed-crop|sphere] [--camera camera.json] [--face N]\n"
+    "MOSAIC --out DIR [--mapping seed-crop|sphere] [--fill mirror|complete] [--camera camera.json] [--face N]\n"
     "  --mapping sphere     (default) each mosaic pixel at its true direction through the reference\n"
     "                       camera (K and the mosaic->reference map from the summary.json beside MOSAIC,\n"
     "                       K from --camera if given); the unseen sphere mirrored and blurred from the\n"
     "                       mosaic, continuous across face edges.\n"
+    "  --fill complete      (sphere) the unseen sphere synthesized from the texels the frames saw\n"
+    "                       (mosaic_coverage.png beside MOSAIC): patch-based texture across face edges,\n"
+    "                       the mirror fill only as its coarsest start; the seen texels unchanged.\n"
+    "                       Default: mirror.\n"
     "  --mapping seed-crop  the thesis's: six squares of one size cut from the mosaic (overlapping\n"
     "                       where it does not divide evenly), faces of 2^ceil(log2 side).\n"
     "  --face N             face size (default: sphere: about the mosaic's resolution, 64..512;\n"

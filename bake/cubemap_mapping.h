@@ -37,5 +37,17 @@ struct MosaicCamera {
 // per 90 degrees), as a power of two in [64, 512].
 int sphere_face_size(const MosaicCamera& cam);
 CubeMap sphere_cubemap(const Image& mosaic, const MosaicCamera& cam, int face);
+// The reference camera's axes in the environment (camera x right, y down, z along the mosaic's
+// centre): world (x right, y up, -z forward) -> camera is right * x - down * y - c * z.
+struct SphereFrame {
+  cv::Vec3d right, down, c;
+};
+SphereFrame sphere_frame(const MosaicCamera& cam, int mosaic_width, int mosaic_height);
+
+// One 8-bit mask per face (px nx py ny pz nz), 255 where a texel holds seen content.
+using CubeMask = std::array<cv::Mat1b, 6>;
+// The texels of sphere_cubemap(mosaic, cam, face) whose centre lands on a mosaic pixel that is
+// non-zero in `valid` (the mosaic's size: what the frames covered, before any inpainting).
+CubeMask sphere_seen(const cv::Mat1b& valid, const MosaicCamera& cam, int face);
 
 }  // namespace envmap

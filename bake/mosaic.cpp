@@ -617,13 +617,21 @@ static int run_mosaic(Args& args) {
   r.times["load"] = t_load;
   if (!r.ok) {
     // A mosaic left from an earlier run must not pass for this run's result.
-    for (const char* name : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png"}) fs::remove(out / name, ec);
+    for (const char* name : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png", "mosaic_coverage.png"})
+      fs::remove(out / name, ec);
     write_text_file(out / "summary.json", r.summary(input, o).dump(2) + "\n");
     throw Error(out.string(), "registration failed: " + r.failure + " (nothing but summary.json written)", 3);
   }
   write_image(out / "mosaic_raw.png", to_image(r.raw));
   write_image(out / "mosaic_cropped.png", to_image(r.cropped));
   write_image(out / "mosaic_inpainted.png", to_image(r.inpainted));
+  // What the frames covered, on the inpainted mosaic's pixels: `bake cubemap --fill complete`
+  // synthesizes from these pixels only, not from the inpainting.
+  const cv::Mat1b covered = r.coverage(r.crop);
+  Image coverage(covered.cols, covered.rows, 1);
+  for (int y = 0; y < covered.rows; ++y)
+    for (int x = 0; x < covered.cols; ++x) coverage.at(x, y) = covered(y, x) ? 1.0f : 0.0f;
+  write_image(out / "mosaic_coverage.png", coverage);
   r.times["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   write_text_file(out / "summary.json", r.summary(input, o).dump(2) + "\n");
   for (const auto& n : r.notes) std::cerr << "bake mosaic: note: " << n.get<std::string>() << "\n";
@@ -682,7 +690,8 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (global = bundle-adj
     "                    with --local off, the RMS under the global maps; seed: 90th pct <= 2x\n"
     "  --work-mp MP      features are detected at this many megapixels at most (0.35)\n"
     "  --count N         frames sampled from a video (10)\n"
-    "Writes DIR/mosaic_raw.png, mosaic_cropped.png, mosaic_inpainted.png and summary.json. An\n"
+    "Writes DIR/mosaic_raw.png, mosaic_cropped.png, mosaic_inpainted.png, mosaic_coverage.png (255\n"
+    "where the frames covered the inpainted mosaic) and summary.json. An\n"
     "implausible registration exits with status 3, a named reason, and only summary.json.",
     {}, run_mosaic}};
 
