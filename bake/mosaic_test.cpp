@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/core/utility.hpp>
 
+#include "cubemap.h"
 #include "error.h"
 #include "image.h"
 #include "json_reader.h"
@@ -334,7 +335,8 @@ TEST(MosaicCli, SummaryAndStageImagesOfASyntheticRun) {
   for (int i = 0; i < 8; i += 2) frames += " '" + seq + "/frame_00" + std::to_string(i) + ".png'";
   const Cli c = bake("mosaic --method global --camera '" + seq + "/camera.json' --out '" + (d / "m").string() + "'" + frames, d);
   ASSERT_EQ(c.code, 0) << c.err;
-  for (const char* f : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png", "summary.json"}) EXPECT_TRUE(fs::exists(d / "m" / f)) << f;
+  for (const char* f : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png", "mosaic_coverage.png", "summary.json"})
+    EXPECT_TRUE(fs::exists(d / "m" / f)) << f;
   const nlohmann::json j = read_json_file(d / "m" / "summary.json");
   EXPECT_EQ(j["status"], "ok");
   EXPECT_EQ(j["frames_used"].size(), 4u);
@@ -346,6 +348,18 @@ TEST(MosaicCli, SummaryAndStageImagesOfASyntheticRun) {
   const Cli cube = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --camera '" + seq + "/camera.json' --face 32 --out '" + (d / "cube").string() + "'", d);
   ASSERT_EQ(cube.code, 0) << cube.err;
   for (const char* f : {"px.exr", "nx.exr", "py.exr", "ny.exr", "pz.exr", "nz.exr", "equirect.exr", "cross.png"}) EXPECT_TRUE(fs::exists(d / "cube" / f)) << f;
+  // And completes the unseen sphere from the covered pixels; a fill it does not know is refused.
+  const Cli done = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --camera '" + seq +
+                        "/camera.json' --face 32 --fill complete --out '" + (d / "done").string() + "'", d);
+  ASSERT_EQ(done.code, 0) << done.err;
+  // Behind the camera (pz) nothing was seen: the completed face is not the mirror fill's.
+  EXPECT_NE(load_cubemap(d / "done").faces[kPZ].pixels, load_cubemap(d / "cube").faces[kPZ].pixels);
+  const Cli bad = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --fill flat --out '" + (d / "bad").string() + "'", d);
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("--fill"), std::string::npos) << bad.err;
+  const Cli crop = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --mapping seed-crop --fill complete --out '" +
+                        (d / "bad").string() + "'", d);
+  EXPECT_NE(crop.code, 0);
   fs::remove_all(d);
 }
 
