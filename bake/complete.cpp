@@ -103,7 +103,7 @@ std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
 class Synthesis {
  public:
   Synthesis(Level& level, const CompleteOptions& o, int level_index)
-      : L(level), o_(o), pad_(level.n, o.patch_radius, o.across_edges), salt_(mix(o.seed, level_index)), level_(level_index) {
+      : L(level), o_(o), pad_(level.n, o.patch_radius, o.across_edges), salt_(mix(o.seed, level_index)) {
     const int n = L.n, w = 2 * o.patch_radius + 1;
     const std::vector<uchar> seen_pad = pad_.gather(L.seen);
     is_source_.assign(L.px.size(), 0);
@@ -240,13 +240,14 @@ class Synthesis {
     }
   }
 
-  // Each unseen texel of the row: the mean of what the patches centred on unseen texels of its
-  // face that cover it copy from their matches.
+  // Each unseen texel of the row: the mean of what the patches centred near it (on unseen texels,
+  // of its face or, across an edge, of a neighbour) copy there from their matches.
   void vote_row(const std::vector<cv::Vec3f>& p, int f, int y) {
     const int n = L.n, r = o_.patch_radius;
-    // The finest level takes the mean over the 3 x 3 nearest patches only: the mean of all
-    // (2r+1)^2 blurs the copied texture towards flat (endo.mp4: 76 % of the sphere flat, 51 % so).
-    const int vr = level_ == 0 ? 1 : r;
+    // The mean over the 3 x 3 nearest patches only: the mean of all (2r+1)^2 blurs the copied
+    // texture towards flat, level after level (endo.mp4 at 256 px: 65 % of the sphere flat with
+    // it, 36 % so; copying the texel's own match alone, 9 %, leaves 1.4 x seams at face edges).
+    const int vr = 1;
     for (int x = 0; x < n; ++x) {
       const int t = at(f, x, y);
       if (L.seen[t]) continue;
@@ -297,7 +298,6 @@ class Synthesis {
   const CompleteOptions& o_;
   Padded pad_;
   std::uint64_t salt_;
-  int level_;
   std::vector<uchar> is_source_;
   std::vector<int> sources_;
   std::vector<int> nnf_;

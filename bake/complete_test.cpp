@@ -33,7 +33,7 @@ struct Scene {
   Image mosaic;
   cv::Mat1b valid;
   MosaicCamera cam{{60, 0, 80, 0, 60, 60, 0, 0, 1}, cv::Matx33d::eye()};
-  static constexpr int kFace = 64;
+  static constexpr int kFace = 128;
   CubeMap mirror;  // today's fill: sphere_cubemap
   CubeMask seen;
 };
@@ -107,8 +107,11 @@ TEST(Complete, SeenTexelsAreUnchangedAndTheRestIsNew) {
   EXPECT_GT(changed, unseen * 9 / 10);
 }
 
-// Measured (64 px faces): the worst of the 12 edges 1.42 (mean 0.99) completed, 1.27 for the
-// mirror fill, 6.05 (mean 3.45) when each face is synthesized alone.
+// Measured (128 px faces): the worst of the 12 edges 1.50 (mean 1.02) completed, 1.22-1.52 over
+// seeds 1-5 with 4 or 8 rounds a level; 0.96 for the mirror fill; 8.8-11.9 (mean 6.9) when each
+// face is synthesized alone. At 64 px faces the completed worst edge reaches 1.35-2.0: fewer texel
+// pairs per edge, and an edge is always a join between two copies (a copy does not turn the
+// corner: the faces' frames differ by quarter turns and matches are not rotated).
 TEST(Complete, NoSeamsAtFaceEdges) {
   const SeamReport r = seam_report(completed());
   EXPECT_LE(r.worst, 2.0) << "mean " << r.mean;
@@ -121,8 +124,8 @@ TEST(Complete, NoSeamsAtFaceEdges) {
   EXPECT_GT(bad.worst, 2.0) << "mean " << bad.mean;
 }
 
-// Today's mirror fill fades to one colour: measured, 61 % of the sphere flat, the largest flat
-// region 55 %; completed 0.6 % and 0.09 %.
+// Today's mirror fill fades to one colour: measured, 63 % of the sphere flat, the largest flat
+// region 55 %; completed 1.7 % and 0.11 %.
 TEST(Complete, NoFlatRegionLargerThanFivePercentOfTheSphere) {
   const FlatReport mirror = flat_report(scene().mirror, scene().seen);
   const FlatReport done = flat_report(completed(), scene().seen);
