@@ -2,6 +2,7 @@
 #include "complete.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -98,8 +99,24 @@ std::uint64_t mix(std::uint64_t a, std::uint64_t b) {
   return z ^ (z >> 31);
 }
 
-// The synthesis of one level: the nearest-neighbour field of the unseen texels (cube index of the
-// matched patch's centre, -1 for seen texels) and the padded texels it reads.
+// A match: the cube index of the source patch's centre and a quarter-turn count k (the target's
+// offset (a, b) reads the source at its centre + turn(k, a, b)), packed as 4 index + k. Quarter
+// turns let a copy continue across a face edge, where the faces' frames differ by quarter turns,
+// and give a small seen part four times the patches.
+struct Offset {
+  int x, y;
+};
+Offset turn(int k, int a, int b) {
+  switch (k & 3) {
+    case 0: return {a, b};
+    case 1: return {-b, a};
+    case 2: return {-a, -b};
+    default: return {b, -a};
+  }
+}
+
+// The synthesis of one level: the nearest-neighbour field of the unseen texels (a match as above,
+// -1 for seen texels) and the padded texels it reads.
 class Synthesis {
  public:
   Synthesis(Level& level, const CompleteOptions& o, int level_index)
@@ -114,57 +131,43 @@ class Synthesis {
           for (int b = 0; b < w && all; ++b)
             for (int a = 0; a < w && all; ++a) all = seen_pad[pad_.at(f, x + a, y + b)] != 0;
           if (all) {
-            is_source_[(size_t(f) * n + y) * n + x] = 1;
-            sources_.push_back(int((size_t(f) * n + y) * n + x));
+            is_source_[at(f, x, y)] = 1;
+            sources_.push_back(at(f, x, y));
           }
         }
     nnf_.assign(L.px.size(), -1);
-    if (o.across_edges) index_borders();
+    if (o.across_edges) {
+      index_borders();
+      edge_turns();
+    }
   }
   size_t source_count() const { return sources_.size(); }
 
-  // A random source for every unseen texel, or the coarser level's match scaled up where valid.
   // The coarser level's matches scaled up where they stay valid; at the coarsest level (or where
   // they do not), the texels of each block of B x B copy one random source region, shifted along.
   void init(const Synthesis* coarse) {
-    const int n = L.n, B = kBlock;
+    const int n = L.n;
     for (size_t t = 0; t < nnf_.size(); ++t) {
       if (L.seen[t]) continue;
       const int f = int(t / (size_t(n) * n)), y = int(t / n % n), x = int(t % n);
       int m = -1;
       if (coarse) {
         const int cn = coarse->L.n, cm = coarse->nnf_[(size_t(f) * cn + y / 2) * cn + x / 2];
-        if (cm >= 0) m = at(cm / (cn * cn), 2 * (cm % cn) + x % 2, 2 * (cm / cn % cn) + y % 2);
+        if (cm >= 0) {
+          // The fine texel's place in its coarse texel, (+-1, +-1) half texels, turned with the match.
+          const int cs = cm >> 2, k = cm & 3;
+          const Offset d = turn(k, 2 * (x % 2) - 1, 2 * (y % 2) - 1);
+          m = moved(at(cs / (cn * cn), 2 * (cs % cn), 2 * (cs / cn % cn)) * 4 + k, (d.x + 1) / 2, (d.y + 1) / 2, false);
+        }
       }
-      if (m < 0 || !is_source_[m]) m = block_source(f, x, y, B);
-      nnf_[t] = m;
+      nnf_[t] = m >= 0 ? m : block_source(f, x, y);
     }
     if (coarse) return;
     // The coarsest level starts from those copies as they are, not averaged: pieces of the seen
     // texture with its colours and contrast, which the rounds then join. A smooth start would stay
     // smooth (a flat patch is the nearest neighbour of a flat patch).
     for (size_t t = 0; t < nnf_.size(); ++t)
-      if (!L.seen[t]) L.px[t] = L.px[nnf_[t]];
-  }
-
-  // The source of texel (x, y) in its block's copy: the block's random origin (the first of a few
-  // draws under which the whole block is a source) moved by the texel's place in the block.
-  int block_source(int f, int x, int y, int B) const {
-    const int n = L.n, bx = x / B, by = y / B;
-    std::uint64_t h = mix(salt_, (std::uint64_t(f) * n + by) * n + bx);
-    int fallback = -1;
-    for (int k = 0; k < 16; ++k) {
-      const int o = sources_[(h = mix(h, k)) % sources_.size()];
-      const int g = o / (n * n), ox = o % n, oy = o / n % n;
-      const int sx = ox + x - bx * B, sy = oy + y - by * B;
-      const bool ok = ox + B <= n && oy + B <= n && is_source_[at(g, ox + B - 1, oy + B - 1)] && is_source_[at(g, ox + B - 1, oy)] &&
-                      is_source_[at(g, ox, oy + B - 1)];
-      if (sx < n && sy < n && is_source_[at(g, sx, sy)]) {
-        if (ok) return at(g, sx, sy);
-        if (fallback < 0) fallback = at(g, sx, sy);
-      }
-    }
-    return fallback >= 0 ? fallback : sources_[h % sources_.size()];
+      if (!L.seen[t]) L.px[t] = L.px[nnf_[t] >> 2];
   }
 
   void iterate(int iteration) {
@@ -185,16 +188,47 @@ class Synthesis {
  private:
   int at(int f, int x, int y) const { return (f * L.n + y) * L.n + x; }
 
-  // Squared distance between the patches centred on texels t and s, given up once above `bound`.
-  float distance(const std::vector<cv::Vec3f>& p, int t, int s, float bound) const {
-    const int n = L.n, w = 2 * o_.patch_radius + 1;
-    const size_t pt = pad_.at(t / (n * n), t % n, t / n % n), ps = pad_.at(s / (n * n), s % n, s / n % n);
+  // Match m with its source centre moved by (dx, dy) in the match's own (turned) frame when
+  // `turned`, else in the source face's frame; -1 when that leaves the face or the sources.
+  int moved(int m, int dx, int dy, bool turned) const {
+    const int n = L.n, s = m >> 2, k = m & 3;
+    const Offset d = turned ? turn(k, dx, dy) : Offset{dx, dy};
+    const int sx = s % n + d.x, sy = s / n % n + d.y;
+    if (sx < 0 || sy < 0 || sx >= n || sy >= n) return -1;
+    const int moved_source = at(s / (n * n), sx, sy);
+    return is_source_[moved_source] ? moved_source * 4 + k : -1;
+  }
+
+  // The source of texel (x, y) in its block's copy: the block's random origin and turn (the first
+  // of a few draws under which the block's corners are all sources) moved by the texel's place.
+  int block_source(int f, int x, int y) const {
+    const int n = L.n, bx = x / kBlock, by = y / kBlock, h0 = kBlock / 2;
+    std::uint64_t h = mix(salt_, (std::uint64_t(f) * n + by) * n + bx);
+    int fallback = -1;
+    for (int draw = 0; draw < 16; ++draw) {
+      h = mix(h, draw);
+      const int o = sources_[h % sources_.size()] * 4 + int((h >> 40) & 3);
+      const int m = moved(o, x - bx * kBlock - h0, y - by * kBlock - h0, true);
+      bool corners = true;
+      for (const auto& [cx, cy] : {std::pair{-h0, -h0}, {kBlock - 1 - h0, -h0}, {-h0, kBlock - 1 - h0}, {kBlock - 1 - h0, kBlock - 1 - h0}})
+        corners = corners && moved(o, cx, cy, true) >= 0;
+      if (m >= 0 && corners) return m;
+      if (m >= 0 && fallback < 0) fallback = m;
+    }
+    return fallback >= 0 ? fallback : sources_[h % sources_.size()] * 4;
+  }
+
+  // Squared distance between the patch centred on texel t and match m's, given up above `bound`.
+  float distance(const std::vector<cv::Vec3f>& p, int t, int m, float bound) const {
+    const int n = L.n, r = o_.patch_radius, w = 2 * r + 1, s = m >> 2, k = m & 3;
+    const size_t pt = pad_.at(t / (n * n), t % n, t / n % n);
+    const size_t ps = pad_.at(s / (n * n), s % n + r, s / n % n + r);  // the source's centre
     float d = 0;
     for (int b = 0; b < w; ++b) {
-      const cv::Vec3f* a = &p[pt + size_t(b) * pad_.side];
-      const cv::Vec3f* c = &p[ps + size_t(b) * pad_.side];
-      for (int k = 0; k < w; ++k) {
-        const cv::Vec3f e = a[k] - c[k];
+      const cv::Vec3f* row = &p[pt + size_t(b) * pad_.side];
+      for (int a = 0; a < w; ++a) {
+        const Offset o = turn(k, a - r, b - r);
+        const cv::Vec3f e = row[a] - p[ps + std::ptrdiff_t(o.y) * pad_.side + o.x];
         d += e.dot(e);
       }
       if (d >= bound) return d;
@@ -202,40 +236,56 @@ class Synthesis {
     return d;
   }
 
-  // PatchMatch on one row: the neighbours' matches shifted by one (propagation), then samples
-  // around the best match in halving windows and two anywhere among the sources (random search).
+  // PatchMatch on one row: the neighbours' matches shifted by one (propagation; across a face
+  // edge, turned by the edge's quarter turns), then samples around the best match in halving
+  // windows and two anywhere among the sources, in any turn (random search).
   void improve_row(const std::vector<cv::Vec3f>& p, std::vector<int>& next, int f, int y, int iteration) const {
     const int n = L.n;
     const bool forward = iteration % 2 == 0;
-    for (int k = 0; k < n; ++k) {
-      const int x = forward ? k : n - 1 - k, t = at(f, x, y);
+    for (int step = 0; step < n; ++step) {
+      const int x = forward ? step : n - 1 - step, t = at(f, x, y);
       if (L.seen[t]) continue;
       int best = nnf_[t];
       float bd = distance(p, t, best, std::numeric_limits<float>::max());
-      auto consider = [&](int s) {
-        if (s < 0 || !is_source_[s] || s == best) return;
-        const float d = distance(p, t, s, bd);
-        if (d < bd) bd = d, best = s;
+      auto consider = [&](int m) {
+        if (m < 0 || m == best) return;
+        const float d = distance(p, t, m, bd);
+        if (d < bd) bd = d, best = m;
       };
-      // A neighbour's match, moved by the offset from that neighbour to this texel, on its face.
-      auto shifted = [&](int m, int dx, int dy) {
-        if (m < 0) return -1;
-        const int g = m / (n * n), sx = m % n + dx, sy = m / n % n + dy;
-        return sx >= 0 && sy >= 0 && sx < n && sy < n ? at(g, sx, sy) : -1;
+      // The neighbour at (x + dx, y + dy): its match moved back to this texel.
+      auto neighbour = [&](int dx, int dy, bool updated) {
+        const int nx = x + dx, ny = y + dy;
+        if (nx >= 0 && ny >= 0 && nx < n && ny < n) {
+          const int m = (updated ? next : nnf_)[at(f, nx, ny)];
+          if (m >= 0) consider(moved(m, -dx, -dy, true));
+          return;
+        }
+        if (!o_.across_edges) return;
+        const int side = nx < 0 ? 0 : nx >= n ? 1 : ny < 0 ? 2 : 3;
+        const int u = pad_.idx[pad_.at(f, nx + o_.patch_radius, ny + o_.patch_radius)], m = nnf_[u];
+        if (m < 0) return;
+        // An offset o on this face is turn(q, o) on the neighbour's: the way back to this texel
+        // in the neighbour's frame, and the match turned by q more.
+        const int q = turns_[f * 4 + side];
+        if (q < 0) return;
+        const Offset way = turn(q, -dx, -dy);
+        const int c = moved(m, way.x, way.y, true);
+        if (c >= 0) consider((c & ~3) | ((m + q) & 3));
       };
       const int back = forward ? -1 : 1;
-      if (x + back >= 0 && x + back < n) consider(shifted(next[at(f, x + back, y)], -back, 0));
-      if (x - back >= 0 && x - back < n) consider(shifted(nnf_[at(f, x - back, y)], back, 0));
-      if (y > 0) consider(shifted(nnf_[at(f, x, y - 1)], 0, 1));
-      if (y + 1 < n) consider(shifted(nnf_[at(f, x, y + 1)], 0, -1));
+      neighbour(back, 0, true);
+      neighbour(-back, 0, false);
+      neighbour(0, -1, false);
+      neighbour(0, 1, false);
       std::uint64_t h = mix(salt_ + iteration, std::uint64_t(t));
       for (int radius = n; radius >= 1; radius /= 2) {
         h = mix(h, radius);
-        const int dx = int(h % (2 * radius + 1)) - radius, dy = int((h >> 32) % (2 * radius + 1)) - radius;
-        const int g = best / (n * n), sx = best % n + dx, sy = best / n % n + dy;
-        if (sx >= 0 && sy >= 0 && sx < n && sy < n) consider(at(g, sx, sy));
+        consider(moved(best, int(h % (2 * radius + 1)) - radius, int((h >> 32) % (2 * radius + 1)) - radius, false));
       }
-      for (int j = 0; j < 2; ++j) consider(sources_[(h = mix(h, j)) % sources_.size()]);
+      for (int j = 0; j < 2; ++j) {
+        h = mix(h, j);
+        consider(sources_[h % sources_.size()] * 4 + int((h >> 40) & 3));
+      }
       next[t] = best;
     }
   }
@@ -248,6 +298,12 @@ class Synthesis {
     // texture towards flat, level after level (endo.mp4 at 256 px: 65 % of the sphere flat with
     // it, 36 % so; copying the texel's own match alone, 9 %, leaves 1.4 x seams at face edges).
     const int vr = 1;
+    // What the patch centred on texel c of face g, matched by m, copies at its offset (a, b).
+    auto copy = [&](int m, int a, int b) {
+      const int s = m >> 2;
+      const Offset o = turn(m & 3, a, b);
+      return p[pad_.at(s / (n * n), s % n + r + o.x, s / n % n + r + o.y)];
+    };
     for (int x = 0; x < n; ++x) {
       const int t = at(f, x, y);
       if (L.seen[t]) continue;
@@ -259,7 +315,7 @@ class Synthesis {
           if (cx < 0 || cy < 0 || cx >= n || cy >= n) continue;
           const int m = nnf_[at(f, cx, cy)];
           if (m < 0) continue;
-          sum += p[pad_.at(m / (n * n), m % n + r + a, m / n % n + r + b)];
+          sum += copy(m, a, b);
           ++count;
         }
       // Patches of the neighbouring faces whose border covers this texel vote too, so an edge
@@ -271,7 +327,7 @@ class Synthesis {
           for (int cx = std::max(0, i - r - vr); cx <= std::min(n - 1, i - r + vr); ++cx) {
             const int m = nnf_[at(g, cx, cy)];
             if (m < 0) continue;
-            sum += p[pad_.at(m / (n * n), m % n + i - cx, m / n % n + j - cy)];
+            sum += copy(m, i - r - cx, j - r - cy);
             ++count;
           }
       }
@@ -294,6 +350,29 @@ class Synthesis {
       if (ring(int(k % side), int(k / side % side))) border_[fill[pad_.idx[k]]++] = int(k);
   }
 
+  // Per face side (left, right, top, bottom): the quarter turns q that take a step on this face,
+  // beyond that side, to the same step on the face there, read from the border two texels deep.
+  void edge_turns() {
+    const int n = L.n, r = o_.patch_radius, mid = n / 2;
+    turns_.fill(-1);
+    for (int f = 0; f < 6; ++f)
+      for (int side = 0; side < 4; ++side) {
+        const int dx = side == 0 ? -1 : side == 1 ? 1 : 0, dy = side == 2 ? -1 : side == 3 ? 1 : 0;
+        const int x = side == 0 ? 0 : side == 1 ? n - 1 : mid, y = side == 2 ? 0 : side == 3 ? n - 1 : mid;
+        auto there = [&](int ax, int ay) {  // the neighbour face's texel at padded offset (ax, ay)
+          const int u = pad_.idx[pad_.at(f, x + ax + r, y + ay + r)];
+          return Offset{u % n, u / n % n};
+        };
+        const Offset u1 = there(dx, dy), u2 = there(2 * dx, 2 * dy), u3 = there(dx + dy, dy + dx);
+        for (int q = 0; q < 4; ++q) {
+          // Both the step away from the edge and the step along it must agree (a turn, no mirror).
+          const Offset out = turn(q, dx, dy), along = turn(q, dy, dx);
+          if (out.x == u2.x - u1.x && out.y == u2.y - u1.y && along.x == u3.x - u1.x && along.y == u3.y - u1.y)
+            turns_[f * 4 + side] = q;
+        }
+      }
+  }
+
   Level& L;
   const CompleteOptions& o_;
   Padded pad_;
@@ -302,6 +381,7 @@ class Synthesis {
   std::vector<int> sources_;
   std::vector<int> nnf_;
   std::vector<int> border_start_ = std::vector<int>(L.px.size() + 1, 0), border_;
+  std::array<int, 24> turns_{};
 };
 
 Level level_from_cube(const CubeMap& cube, const CubeMask& seen) {

@@ -107,11 +107,10 @@ TEST(Complete, SeenTexelsAreUnchangedAndTheRestIsNew) {
   EXPECT_GT(changed, unseen * 9 / 10);
 }
 
-// Measured (128 px faces): the worst of the 12 edges 1.50 (mean 1.02) completed, 1.22-1.52 over
-// seeds 1-5 with 4 or 8 rounds a level; 0.96 for the mirror fill; 8.8-11.9 (mean 6.9) when each
-// face is synthesized alone. At 64 px faces the completed worst edge reaches 1.35-2.0: fewer texel
-// pairs per edge, and an edge is always a join between two copies (a copy does not turn the
-// corner: the faces' frames differ by quarter turns and matches are not rotated).
+// Measured (128 px faces): the worst of the 12 edges 1.58 (mean 1.03) completed, 1.26-1.64 over
+// seeds 1-5 with 4 or 8 rounds a level; 0.96 for the mirror fill; 9.1-13.6 (mean 6.3) when each
+// face is synthesized alone. An edge is more often a join between two copies than a line inside a
+// face is, hence above 1.
 TEST(Complete, NoSeamsAtFaceEdges) {
   const SeamReport r = seam_report(completed());
   EXPECT_LE(r.worst, 2.0) << "mean " << r.mean;
@@ -125,7 +124,7 @@ TEST(Complete, NoSeamsAtFaceEdges) {
 }
 
 // Today's mirror fill fades to one colour: measured, 63 % of the sphere flat, the largest flat
-// region 55 %; completed 1.7 % and 0.11 %.
+// region 55 %; completed 0.9 % and 0.06 % (0.9-1.5 % and 0.04-0.10 % over seeds 1-5).
 TEST(Complete, NoFlatRegionLargerThanFivePercentOfTheSphere) {
   const FlatReport mirror = flat_report(scene().mirror, scene().seen);
   const FlatReport done = flat_report(completed(), scene().seen);
