@@ -295,8 +295,9 @@ class Synthesis {
   void vote_row(const std::vector<cv::Vec3f>& p, int f, int y) {
     const int n = L.n, r = o_.patch_radius;
     // The mean over the 3 x 3 nearest patches only: the mean of all (2r+1)^2 blurs the copied
-    // texture towards flat, level after level (endo.mp4 at 256 px: 65 % of the sphere flat with
-    // it, 36 % so; copying the texel's own match alone, 9 %, leaves 1.4 x seams at face edges).
+    // texture towards flat, level after level (endo.mp4 at 256 px, before matches could turn:
+    // 65 % of the sphere flat with it, 36 % so; the texel's own match alone, 9 %, left 1.4 x
+    // seams at face edges).
     const int vr = 1;
     // What the patch centred on texel c of face g, matched by m, copies at its offset (a, b).
     auto copy = [&](int m, int a, int b) {

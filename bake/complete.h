@@ -4,12 +4,14 @@
 // its mean colour (cubemap_mapping.h).
 //
 // Patch-based completion in the manner of Wexler, Shechtman and Irani (2007): coarse to fine over a
-// pyramid of the cube, each level alternates a nearest-neighbour field (every unseen texel's patch ->
-// the most similar patch lying wholly in the seen part, found by PatchMatch: propagation and random
-// search) with voting (each unseen texel becomes the mean of what the patches that cover it copy).
-// It runs on the cube itself: every face is read with a border of its neighbours' texels (looked up
-// through the directions beyond its edges), so a patch straddles a face edge like any other place
-// and no edge is a boundary of the synthesis.
+// pyramid of the cube, each level alternates a nearest-neighbour field (every unseen texel's 7 x 7
+// patch -> the most similar patch lying wholly in the seen part, in any of four quarter turns,
+// found by PatchMatch: propagation and random search) with voting (each unseen texel becomes the
+// mean of what the 3 x 3 patches nearest it copy there). The coarsest level starts as 8 x 8 blocks
+// copied from random places of the seen part. It runs on the cube itself: every face is read with
+// a border of its neighbours' texels (looked up through the directions beyond its edges), so a
+// patch straddles a face edge like any other place, the patches of both faces vote on an edge
+// texel, and a copy carries on across an edge, turned as the neighbour face's frame is.
 #include <cstdint>
 
 #include "cubemap_mapping.h"
