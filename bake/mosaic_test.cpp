@@ -360,6 +360,12 @@ TEST(MosaicCli, SummaryAndStageImagesOfASyntheticRun) {
   const Cli crop = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --mapping seed-crop --fill complete --out '" +
                         (d / "bad").string() + "'", d);
   EXPECT_NE(crop.code, 0);
+  // A coverage file that is not the mosaic's size: refused, naming it.
+  write_image(d / "m" / "mosaic_coverage.png", Image(8, 8, 1, 1.0f));
+  const Cli wrong = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --camera '" + seq +
+                         "/camera.json' --face 32 --fill complete --out '" + (d / "bad").string() + "'", d);
+  EXPECT_NE(wrong.code, 0);
+  EXPECT_NE(wrong.err.find("mosaic_coverage.png: is 8x8"), std::string::npos) << wrong.err;
   fs::remove_all(d);
 }
 
