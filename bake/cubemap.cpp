@@ -281,7 +281,12 @@ static cv::Mat1b mosaic_validity(const fs::path& mosaic_file, const Image& mosai
 static std::string complete_sphere(CubeMap& cube, const fs::path& mosaic_file, const Image& mosaic, const MosaicCamera& cam) {
   const CubeMask seen = sphere_seen(mosaic_validity(mosaic_file, mosaic), cam, cube.size);
   const auto t0 = std::chrono::steady_clock::now();
-  const CubeMap done = complete_cubemap(cube, seen);
+  CubeMap done;
+  try {
+    done = complete_cubemap(cube, seen);
+  } catch (const Error& e) {
+    throw Error(mosaic_file.string(), e.problem());  // e.g. nothing seen: name the mosaic
+  }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const FlatReport flat_before = flat_report(cube, seen), flat_after = flat_report(done, seen);
   const double seam_before = seam_report(cube).worst, seam_after = seam_report(done).worst;

@@ -7,7 +7,8 @@
 //    reference-frame map that `bake mosaic` writes in summary.json). The unseen rest of the sphere
 //    is the mosaic mirrored about its borders and blurred more the farther it lies, reaching its
 //    mean towards 90 degrees, and mirrored again (blurred further) on the back hemisphere: a
-//    continuous function of direction, so no face edge shows a seam.
+//    continuous function of direction, so no face edge shows a seam. That is `--fill mirror`;
+//    `--fill complete` synthesizes the unseen part from the seen texels instead (complete.h).
 #include <array>
 
 #include <opencv2/core.hpp>
