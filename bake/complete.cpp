@@ -423,7 +423,8 @@ void upsample_into(const Level& coarse, Level& fine) {
 }  // namespace
 
 CubeMap complete_cubemap(const CubeMap& cube, const CubeMask& seen, const CompleteOptions& options) {
-  if (options.patch_radius < 1) throw Error("complete", "patch radius must be at least 1");
+  // At least 2: the quarter turns between faces are read two texels deep into the border.
+  if (options.patch_radius < 2) throw Error("complete", "patch radius must be at least 2");
   // Halved down to the coarsest size that still has patches to copy from (a patch must lie wholly
   // in the seen part, which shrinks faster than the cube).
   const size_t kMinSources = 32;

@@ -19,7 +19,7 @@
 namespace envmap {
 
 struct CompleteOptions {
-  int patch_radius = 3;       // patches of (2r+1)^2 texels
+  int patch_radius = 3;       // patches of (2r+1)^2 texels, r >= 2
   int coarsest = 16;          // the smallest face size of the pyramid
   int iterations = 4;         // search + vote rounds per level (twice as many at the coarsest)
   bool across_edges = true;   // false: each face is synthesized alone, its border clamped (the
