@@ -565,8 +565,8 @@ static void rebase_on_central_frame(MosaicResult& r, cv::Size size) {
   r.reference = best;
 }
 
-// After the adjustment, the per-frame fields: the frame whose field is implausible, or whose
-// refined misfit is the worst above `bound`, with why; (-1, "") when every frame fits.
+// After the adjustment, the per-frame fields (into `local`) and the worst frame they leave above
+// the bounds, with why; (-1, "") when every frame fits.
 static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx33d>& est, const std::vector<bool>& active,
                                                      int reference, const std::vector<PairObservations>& obs, cv::Size size,
                                                      const MosaicOptions& o, double bound, LocalRefinement& local) {
@@ -574,25 +574,8 @@ static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx3
   lo.huber_px = bound;
   lo.outlier_px = 3 * bound;
   local = refine_locally(est, active, reference, obs, size, lo);
-  int worst = -1;
-  double worst_rms = bound;
-  for (int i = 0; i < int(est.size()); ++i) {
-    if (!active[i] || i == reference) continue;
-    std::string bad = implausible_warp(local.warps[i], o.max_warp_fraction);
-    if (bad.empty() && local.frame_outliers[i] > o.max_outlier_fraction) {
-      char buf[200];
-      std::snprintf(buf, sizeof buf, "inconsistent: %.0f%% of its matches disagree by more than %.1f px after local refinement (bound %.0f%%)",
-                    100 * local.frame_outliers[i], lo.outlier_px, 100 * o.max_outlier_fraction);
-      bad = buf;
-    }
-    if (!bad.empty()) return {i, bad};
-    if (local.frame_rms[i] > worst_rms) { worst_rms = local.frame_rms[i]; worst = i; }
-  }
-  if (worst < 0) return {-1, ""};
-  char buf[200];
-  std::snprintf(buf, sizeof buf, "residual_too_high: %.2f px RMS after local refinement (bound %.2f px; %.2f px under the global map)",
-                worst_rms, bound, local.frame_rms_before[worst]);
-  return {worst, buf};
+  const FieldVerdict v = worst_field(local, active, reference, {o.max_warp_fraction, o.max_outlier_fraction, lo.outlier_px, bound});
+  return {v.frame, v.why};
 }
 
 // One frame warped into its canvas rectangle: colours and feather weights. In an anonymous
@@ -855,7 +838,10 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
     r.local = local.warps;
     r.residual_px = local.rms;
     r.notes.push_back("local refinement: RMS " + std::to_string(local.rms_before) + " px under the global maps, " +
-                      std::to_string(local.rms) + " px with the per-frame fields");
+                      std::to_string(local.rms) + " px with the per-frame fields; " +
+                      std::to_string(local.costs.size() - 1) + " Gauss-Newton rounds taken, " +
+                      std::to_string(local.rejected_steps) + " steps rejected for not lowering the cost, " +
+                      std::to_string(local.cg_unconverged) + " conjugate-gradient solves stopped short of their tolerance");
   }
   if (r.residual_px > bound) {
     r.failure = "residual_too_high: " + std::to_string(r.residual_px) + " px RMS (bound " + std::to_string(bound) + " px)";

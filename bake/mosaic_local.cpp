@@ -61,31 +61,52 @@ double huber_weight(double r, double k) { return r <= k ? 1.0 : k / r; }
 
 using Triplets = std::vector<Eigen::Triplet<double>>;
 
+// Calls f(a, b, c) for every three neighbouring nodes of a field along either grid axis: the
+// stencil (1, -2, 1) of the bending penalty.
+template <typename F> void for_each_stencil(const LocalWarp& w, F f) {
+  for (int y = 0; y < w.ny; ++y)
+    for (int x = 1; x + 1 < w.nx; ++x) f(y * w.nx + x - 1, y * w.nx + x, y * w.nx + x + 1);
+  for (int y = 1; y + 1 < w.ny; ++y)
+    for (int x = 0; x < w.nx; ++x) f((y - 1) * w.nx + x, y * w.nx + x, (y + 1) * w.nx + x);
+}
+
+constexpr double kStencil[3] = {1, -2, 1};
+
 // The bending penalty of one frame's field along both grid axes, plus damping: its normal-equation
 // entries (weight * L^T L, at the frame's unknowns starting at `base`) and gradient L^T L d.
 void add_regulariser(const LocalWarp& w, int base, double bending, double damping, Triplets& t, Eigen::VectorXd& g) {
-  auto stencil = [&](int a, int b, int c) {
+  for_each_stencil(w, [&](int a, int b, int c) {
     const int idx[3] = {a, b, c};
-    const double coef[3] = {1, -2, 1};
     for (int ch = 0; ch < 2; ++ch) {
       double r = 0;
-      for (int k = 0; k < 3; ++k) r += coef[k] * w.d[idx[k]][ch];
+      for (int k = 0; k < 3; ++k) r += kStencil[k] * w.d[idx[k]][ch];
       for (int k = 0; k < 3; ++k) {
-        g[base + 2 * idx[k] + ch] += bending * coef[k] * r;
-        for (int l = 0; l < 3; ++l) t.emplace_back(base + 2 * idx[k] + ch, base + 2 * idx[l] + ch, bending * coef[k] * coef[l]);
+        g[base + 2 * idx[k] + ch] += bending * kStencil[k] * r;
+        for (int l = 0; l < 3; ++l) t.emplace_back(base + 2 * idx[k] + ch, base + 2 * idx[l] + ch, bending * kStencil[k] * kStencil[l]);
       }
     }
-  };
-  for (int y = 0; y < w.ny; ++y)
-    for (int x = 1; x + 1 < w.nx; ++x) stencil(y * w.nx + x - 1, y * w.nx + x, y * w.nx + x + 1);
-  for (int y = 1; y + 1 < w.ny; ++y)
-    for (int x = 0; x < w.nx; ++x) stencil((y - 1) * w.nx + x, y * w.nx + x, (y + 1) * w.nx + x);
+  });
   for (int k = 0; k < w.nx * w.ny; ++k)
     for (int ch = 0; ch < 2; ++ch) {
       t.emplace_back(base + 2 * k + ch, base + 2 * k + ch, damping);
       g[base + 2 * k + ch] += damping * w.d[k][ch];
     }
 }
+
+// The penalty add_regulariser linearises: bending / 2 |L d|^2 + damping / 2 |d|^2.
+double regulariser_cost(const LocalWarp& w, double bending, double damping) {
+  double c = 0;
+  for_each_stencil(w, [&](int a, int b, int cc) {
+    const cv::Vec2d r = kStencil[0] * w.d[a] + kStencil[1] * w.d[b] + kStencil[2] * w.d[cc];
+    c += 0.5 * bending * r.dot(r);
+  });
+  for (const cv::Vec2d& d : w.d) c += 0.5 * damping * d.dot(d);
+  return c;
+}
+
+// The Huber loss whose re-weighted least squares the Gauss-Newton rounds solve: r^2 / 2 within k,
+// k r - k^2 / 2 beyond (its gradient is huber_weight(r) times r's).
+double huber_loss(double r, double k) { return r <= k ? 0.5 * r * r : k * r - 0.5 * k * k; }
 
 // Per frame (and over all): the RMS of its matches' misfit under the current fields, over the
 // matches within `outlier_px`, and the fraction beyond it (what moves on its own: instruments,
@@ -123,6 +144,87 @@ Misfit measure(const std::vector<cv::Matx33d>& H, const std::vector<LocalWarp>& 
   return m;
 }
 
+// The unknowns of all fields: where each frame's start (-1: no field) and its penalty weights.
+struct Unknowns {
+  std::vector<int> base;
+  int count = 0;
+  std::vector<double> bending, damping;
+};
+
+// Steps of at most this part of a pixel at every node are no steps: the rounds have converged.
+constexpr double kConvergedPx = 1e-6;
+constexpr int kMaxHalvings = 10;
+
+// One Gauss-Newton round at `warps` (Huber weights of their misfit): the step of every node in
+// `delta`. False when there is no step to try: not finite, or below kConvergedPx.
+bool gauss_newton_step(const std::vector<cv::Matx33d>& to_ref, const std::vector<LocalWarp>& warps,
+                       const std::vector<bool>& active, const std::vector<PairObservations>& obs, const Unknowns& u,
+                       const LocalRefineOptions& o, Eigen::VectorXd& delta, int& cg_unconverged) {
+  const int n = int(to_ref.size()), N = o.nodes_x * o.nodes_y;
+  Triplets t;
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(u.count);
+  for (const auto& ob : obs) {
+    if (!active[ob.i] || !active[ob.j]) continue;
+    const LocalWarp &wi = warps[ob.i], &wj = warps[ob.j];
+    // The pair's normal-equation entries, summed densely over its matches first: the two
+    // frames' unknowns side by side (frame i's 2N, then j's 2N; a reference frame has none).
+    const int side[2] = {u.base[ob.i], u.base[ob.j]};
+    cv::Mat1d A = cv::Mat1d::zeros(4 * N, 4 * N);
+    std::vector<double> b(4 * N, 0.0);
+    for (size_t k = 0; k < ob.p.size(); ++k) {
+      const Linearised L = linearise(to_ref[ob.i], wi, ob.p[k], to_ref[ob.j], wj, ob.q[k]);
+      const double wgt = huber_weight(std::sqrt(L.e.dot(L.e)), o.huber_px);
+      const Footprint fp[2] = {footprint(wi.empty() ? wj : wi, ob.p[k].x, ob.p[k].y),
+                               footprint(wj.empty() ? wi : wj, ob.q[k].x, ob.q[k].y)};
+      const cv::Matx22d* J[2] = {&L.Ji, &L.Jj};
+      // Columns: (side, node corner, channel) -> local index side*2N + 2*node + ch.
+      int col[16];
+      double jac[2][16];
+      int m = 0;
+      for (int s = 0; s < 2; ++s) {
+        if (side[s] < 0) continue;
+        for (int c = 0; c < 4; ++c)
+          for (int ch = 0; ch < 2; ++ch) {
+            col[m] = s * 2 * N + 2 * fp[s].node[c] + ch;
+            jac[0][m] = (*J[s])(0, ch) * fp[s].w[c];
+            jac[1][m] = (*J[s])(1, ch) * fp[s].w[c];
+            ++m;
+          }
+      }
+      for (int a = 0; a < m; ++a) {
+        b[col[a]] += wgt * (jac[0][a] * L.e[0] + jac[1][a] * L.e[1]);
+        for (int c = 0; c < m; ++c) A(col[a], col[c]) += wgt * (jac[0][a] * jac[0][c] + jac[1][a] * jac[1][c]);
+      }
+    }
+    for (int a = 0; a < 4 * N; ++a) {
+      const int sa = a / (2 * N);
+      if (side[sa] < 0) continue;
+      const int ga = side[sa] + a % (2 * N);
+      g[ga] += b[a];
+      for (int c = 0; c < 4 * N; ++c) {
+        const int sc = c / (2 * N);
+        if (side[sc] >= 0 && A(a, c) != 0) t.emplace_back(ga, side[sc] + c % (2 * N), A(a, c));
+      }
+    }
+  }
+  for (int i = 0; i < n; ++i)
+    if (u.base[i] >= 0) add_regulariser(warps[i], u.base[i], u.bending[i], u.damping[i], t, g);
+  Eigen::SparseMatrix<double> A(u.count, u.count);
+  A.setFromTriplets(t.begin(), t.end());
+  // Conjugate gradients: where every frame overlaps every other (a scope that hovers), the
+  // factorisation fills in to a dense matrix of all unknowns (13 s for 20 frames), while each
+  // row holds only the nodes its matches touch.
+  Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> solver;
+  solver.setTolerance(1e-8);
+  solver.setMaxIterations(o.cg_max_iterations);
+  solver.compute(A);
+  delta = solver.solve(-g);
+  // At its iteration cap CG's iterate still lowers the linearised cost (it minimises it over the
+  // directions searched so far): it is tried like any step, under the same descent test, and counted.
+  if (solver.info() != Eigen::Success) ++cg_unconverged;
+  return delta.allFinite() && delta.lpNorm<Eigen::Infinity>() > kConvergedPx;
+}
+
 }  // namespace
 
 cv::Vec2d LocalWarp::at(double x, double y) const {
@@ -143,6 +245,20 @@ cv::Point2d map_to_reference(const cv::Matx33d& to_ref, const LocalWarp& w, cons
   return project(to_ref, {x.x + d[0], x.y + d[1]});
 }
 
+// The largest slope of the field between neighbouring nodes (px of displacement per px).
+static double max_slope(const LocalWarp& w) {
+  const double sx = double(w.frame.width - 1) / (w.nx - 1), sy = double(w.frame.height - 1) / (w.ny - 1);
+  double slope = 0;
+  for (int y = 0; y < w.ny; ++y)
+    for (int x = 0; x < w.nx; ++x) {
+      if (x + 1 < w.nx) slope = std::max(slope, cv::norm(w.d[y * w.nx + x + 1] - w.d[y * w.nx + x]) / sx);
+      if (y + 1 < w.ny) slope = std::max(slope, cv::norm(w.d[(y + 1) * w.nx + x] - w.d[y * w.nx + x]) / sy);
+    }
+  return slope;
+}
+
+constexpr double kFoldingSlope = 0.5;
+
 std::string implausible_warp(const LocalWarp& w, double max_fraction) {
   if (w.empty()) return "";
   const double m = w.max_displacement();
@@ -152,18 +268,42 @@ std::string implausible_warp(const LocalWarp& w, double max_fraction) {
                   max_fraction * w.frame.width);
     return buf;
   }
-  const double sx = double(w.frame.width - 1) / (w.nx - 1), sy = double(w.frame.height - 1) / (w.ny - 1);
-  double slope = 0;
-  for (int y = 0; y < w.ny; ++y)
-    for (int x = 0; x < w.nx; ++x) {
-      if (x + 1 < w.nx) slope = std::max(slope, cv::norm(w.d[y * w.nx + x + 1] - w.d[y * w.nx + x]) / sx);
-      if (y + 1 < w.ny) slope = std::max(slope, cv::norm(w.d[(y + 1) * w.nx + x] - w.d[y * w.nx + x]) / sy);
-    }
-  if (slope >= 0.5) {
-    std::snprintf(buf, sizeof buf, "implausible_warp: the local field's slope %.2f would fold the frame (bound 0.5)", slope);
+  const double slope = max_slope(w);
+  if (slope >= kFoldingSlope) {
+    std::snprintf(buf, sizeof buf, "implausible_warp: the local field's slope %.2f would fold the frame (bound %.1f)", slope,
+                  kFoldingSlope);
     return buf;
   }
   return "";
+}
+
+FieldVerdict worst_field(const LocalRefinement& local, const std::vector<bool>& active, int reference, const FieldBounds& b) {
+  // Each test in turn ranks the frames that fail it: the first test any frame fails decides.
+  int worst = -1;
+  double excess = 0;
+  for (int i = 0; i < int(active.size()); ++i) {
+    if (!active[i] || i == reference || implausible_warp(local.warps[i], b.max_warp_fraction).empty()) continue;
+    const LocalWarp& w = local.warps[i];
+    const double e = std::max(w.max_displacement() / (b.max_warp_fraction * w.frame.width), max_slope(w) / kFoldingSlope);
+    if (worst < 0 || e > excess) { worst = i; excess = e; }
+  }
+  if (worst >= 0) return {worst, implausible_warp(local.warps[worst], b.max_warp_fraction)};
+  char buf[200];
+  double most = b.max_outlier_fraction;
+  for (int i = 0; i < int(active.size()); ++i)
+    if (active[i] && i != reference && local.frame_outliers[i] > most) { worst = i; most = local.frame_outliers[i]; }
+  if (worst >= 0) {
+    std::snprintf(buf, sizeof buf, "inconsistent: %.0f%% of its matches disagree by more than %.1f px after local refinement (bound %.0f%%)",
+                  100 * most, b.outlier_px, 100 * b.max_outlier_fraction);
+    return {worst, buf};
+  }
+  double worst_rms = b.max_rms_px;
+  for (int i = 0; i < int(active.size()); ++i)
+    if (active[i] && i != reference && local.frame_rms[i] > worst_rms) { worst = i; worst_rms = local.frame_rms[i]; }
+  if (worst < 0) return {};
+  std::snprintf(buf, sizeof buf, "residual_too_high: %.2f px RMS after local refinement (bound %.2f px; %.2f px under the global map)",
+                worst_rms, b.max_rms_px, local.frame_rms_before[worst]);
+  return {worst, buf};
 }
 
 LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
@@ -171,18 +311,18 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
   const int n = int(to_ref.size()), N = o.nodes_x * o.nodes_y;
   LocalRefinement r;
   r.warps.assign(n, LocalWarp{});
-  std::vector<int> base(n, -1);
-  int unknowns = 0;
+  Unknowns u;
+  u.base.assign(n, -1);
   for (int i = 0; i < n; ++i) {
     if (!active[i] || i == reference) continue;
     r.warps[i] = LocalWarp{size, o.nodes_x, o.nodes_y, std::vector<cv::Vec2d>(N)};
-    base[i] = unknowns;
-    unknowns += 2 * N;
+    u.base[i] = u.count;
+    u.count += 2 * N;
   }
   const Misfit before = measure(to_ref, r.warps, active, obs, o.outlier_px);
   r.frame_rms_before = before.frame_rms;
   r.rms_before = before.rms;
-  if (unknowns == 0) {
+  if (u.count == 0) {
     r.frame_rms = before.frame_rms;
     r.frame_outliers = before.frame_outliers;
     r.rms = before.rms;
@@ -194,69 +334,49 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
   for (const auto& ob : obs)
     if (active[ob.i] && active[ob.j])
       for (int f : {ob.i, ob.j}) count[f] += double(ob.p.size());
-  for (int it = 0; it < o.iterations; ++it) {
-    Triplets t;
-    Eigen::VectorXd g = Eigen::VectorXd::Zero(unknowns);
+  for (int i = 0; i < n; ++i) {
+    u.bending.push_back(o.bending * std::max(count[i], 1.0) / N);
+    u.damping.push_back(o.damping * std::max(count[i], 1.0) / N);
+  }
+  // What every round must lower: the Huber loss of the matches plus the fields' penalties.
+  auto cost = [&](const std::vector<LocalWarp>& warps) {
+    double c = 0;
     for (const auto& ob : obs) {
       if (!active[ob.i] || !active[ob.j]) continue;
-      const LocalWarp &wi = r.warps[ob.i], &wj = r.warps[ob.j];
-      // The pair's normal-equation entries, summed densely over its matches first: the two
-      // frames' unknowns side by side (frame i's 2N, then j's 2N; a reference frame has none).
-      const int side[2] = {base[ob.i], base[ob.j]};
-      cv::Mat1d A = cv::Mat1d::zeros(4 * N, 4 * N);
-      std::vector<double> b(4 * N, 0.0);
       for (size_t k = 0; k < ob.p.size(); ++k) {
-        const Linearised L = linearise(to_ref[ob.i], wi, ob.p[k], to_ref[ob.j], wj, ob.q[k]);
-        const double wgt = huber_weight(std::sqrt(L.e.dot(L.e)), o.huber_px);
-        const Footprint fp[2] = {footprint(wi.empty() ? wj : wi, ob.p[k].x, ob.p[k].y),
-                                 footprint(wj.empty() ? wi : wj, ob.q[k].x, ob.q[k].y)};
-        const cv::Matx22d* J[2] = {&L.Ji, &L.Jj};
-        // Columns: (side, node corner, channel) -> local index side*2N + 2*node + ch.
-        int col[16];
-        double jac[2][16];
-        int m = 0;
-        for (int s = 0; s < 2; ++s) {
-          if (side[s] < 0) continue;
-          for (int c = 0; c < 4; ++c)
-            for (int ch = 0; ch < 2; ++ch) {
-              col[m] = s * 2 * N + 2 * fp[s].node[c] + ch;
-              jac[0][m] = (*J[s])(0, ch) * fp[s].w[c];
-              jac[1][m] = (*J[s])(1, ch) * fp[s].w[c];
-              ++m;
-            }
-        }
-        for (int a = 0; a < m; ++a) {
-          b[col[a]] += wgt * (jac[0][a] * L.e[0] + jac[1][a] * L.e[1]);
-          for (int c = 0; c < m; ++c) A(col[a], col[c]) += wgt * (jac[0][a] * jac[0][c] + jac[1][a] * jac[1][c]);
-        }
-      }
-      for (int a = 0; a < 4 * N; ++a) {
-        const int sa = a / (2 * N);
-        if (side[sa] < 0) continue;
-        const int ga = side[sa] + a % (2 * N);
-        g[ga] += b[a];
-        for (int c = 0; c < 4 * N; ++c) {
-          const int sc = c / (2 * N);
-          if (side[sc] >= 0 && A(a, c) != 0) t.emplace_back(ga, side[sc] + c % (2 * N), A(a, c));
-        }
+        const cv::Vec2d e = linearise(to_ref[ob.i], warps[ob.i], ob.p[k], to_ref[ob.j], warps[ob.j], ob.q[k]).e;
+        c += huber_loss(std::sqrt(e.dot(e)), o.huber_px);
       }
     }
     for (int i = 0; i < n; ++i)
-      if (base[i] >= 0) add_regulariser(r.warps[i], base[i], o.bending * std::max(count[i], 1.0) / N, o.damping * std::max(count[i], 1.0) / N, t, g);
-    Eigen::SparseMatrix<double> A(unknowns, unknowns);
-    A.setFromTriplets(t.begin(), t.end());
-    // Conjugate gradients: where every frame overlaps every other (a scope that hovers), the
-    // factorisation fills in to a dense matrix of all unknowns (13 s for 20 frames), while each
-    // row holds only the nodes its matches touch.
-    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> solver;
-    solver.setTolerance(1e-8);
-    solver.setMaxIterations(2000);
-    solver.compute(A);
-    const Eigen::VectorXd delta = solver.solve(-g);
-    if (!delta.allFinite()) break;
-    for (int i = 0; i < n; ++i)
-      if (base[i] >= 0)
-        for (int k = 0; k < N; ++k) r.warps[i].d[k] += cv::Vec2d(delta[base[i] + 2 * k], delta[base[i] + 2 * k + 1]);
+      if (u.base[i] >= 0) c += regulariser_cost(warps[i], u.bending[i], u.damping[i]);
+    return c;
+  };
+  double current = cost(r.warps);
+  r.costs.push_back(current);
+  for (int it = 0; it < o.iterations; ++it) {
+    Eigen::VectorXd delta;
+    if (!gauss_newton_step(to_ref, r.warps, active, obs, u, o, delta, r.cg_unconverged)) break;
+    // The step is halved until it lowers the cost: the linearisation overshoots where a map
+    // steepens (towards its horizon line). When no fraction of it does, the fields stay as they are.
+    bool lowered = false;
+    for (int h = 0; h <= kMaxHalvings && !lowered; ++h) {
+      std::vector<LocalWarp> trial = r.warps;
+      const double step = std::ldexp(1.0, -h);
+      for (int i = 0; i < n; ++i)
+        if (u.base[i] >= 0)
+          for (int k = 0; k < N; ++k) trial[i].d[k] += step * cv::Vec2d(delta[u.base[i] + 2 * k], delta[u.base[i] + 2 * k + 1]);
+      const double c = cost(trial);
+      if (c < current) {
+        r.warps = std::move(trial);
+        current = c;
+        r.costs.push_back(c);
+        lowered = true;
+      } else {
+        ++r.rejected_steps;
+      }
+    }
+    if (!lowered) break;
   }
   const Misfit after = measure(to_ref, r.warps, active, obs, o.outlier_px);
   r.frame_rms = after.frame_rms;

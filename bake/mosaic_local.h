@@ -9,6 +9,7 @@
 // the bundle adjustment used), with a bending penalty (depth varies smoothly over tissue, so the
 // misfit parallax leaves is smooth too) and Huber weights (highlights and instruments move on their
 // own). The reference frame's field stays zero: it fixes the gauge.
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -32,6 +33,7 @@ struct LocalRefineOptions {
   double huber_px = 1.0;
   double outlier_px = 1e9;   // matches misfit by more than this are counted apart, not in the RMS
   int iterations = 4;        // Gauss-Newton rounds, each re-weighting the Huber loss
+  int cg_max_iterations = 2000;  // conjugate-gradient iterations per round (tolerance 1e-8)
 };
 
 struct LocalRefinement {
@@ -41,6 +43,12 @@ struct LocalRefinement {
   std::vector<double> frame_rms, frame_outliers;
   std::vector<double> frame_rms_before;
   double rms = 0, rms_before = 0;  // over all active observations within outlier_px
+  // The rounds: the cost (Huber loss of every match plus the fields' penalties) before the first
+  // and after each round taken, each lower than the one before (a round's step is halved until it
+  // lowers the cost, and the rounds stop when none does); the steps so rejected; and the rounds
+  // whose conjugate gradients stopped at cg_max_iterations short of their tolerance.
+  std::vector<double> costs;
+  int rejected_steps = 0, cg_unconverged = 0;
 };
 
 LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
@@ -59,5 +67,18 @@ void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, c
 // "" if a field is plausible, else why not: displacement above `max_fraction` of the frame width,
 // or a slope that would fold the frame (|dD/dx| >= 0.5 between nodes).
 std::string implausible_warp(const LocalWarp& w, double max_fraction);
+
+// What a refined frame must meet to be placed: a plausible field, at most max_outlier_fraction
+// of its matches beyond outlier_px, and an RMS within max_rms_px over the rest.
+struct FieldBounds {
+  double max_warp_fraction = 0.05, max_outlier_fraction = 0.3, outlier_px = 3, max_rms_px = 1;
+};
+struct FieldVerdict {
+  int frame = -1;   // the frame to drop; -1 when every frame meets the bounds
+  std::string why;  // its named reason
+};
+// The worst frame after refinement: the one whose field exceeds its bounds most, else the one with
+// the largest fraction of outliers over the bound, else the one with the largest RMS over it.
+FieldVerdict worst_field(const LocalRefinement& local, const std::vector<bool>& active, int reference, const FieldBounds& b);
 
 }  // namespace envmap

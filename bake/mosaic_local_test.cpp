@@ -137,5 +137,96 @@ TEST(LocalRefine, ImplausibleFieldsAreNamed) {
   EXPECT_NE(implausible_warp(w, 0.5).find("fold"), std::string::npos);
 }
 
+
+// A frame seen through a strongly perspective map (its right edge near the horizon line) whose
+// field must move it towards that line: the linearised step overshoots where the map steepens.
+Case perspective_case(double dx) {
+  Case c;
+  const cv::Matx33d P(1, 0, 0, 0, 1, 0, -0.0014, 0, 1);  // the horizon at x = 714 px
+  c.frames = {{cv::Matx33d::eye(), 0, 0}, {P, 0, 0}};
+  PairObservations o;
+  o.i = 0;
+  o.j = 1;
+  for (int y = 10; y < kSize.height; y += 20)
+    for (int x = 10; x < kSize.width; x += 20) {
+      const cv::Vec3d q = P * cv::Vec3d(x + dx, y, 1);
+      o.p.emplace_back(float(q[0] / q[2]), float(q[1] / q[2]));  // in the reference
+      o.q.emplace_back(float(x), float(y));
+    }
+  c.obs = {o};
+  c.global = {cv::Matx33d::eye(), P};
+  c.active.assign(2, true);
+  return c;
+}
+
+TEST(LocalRefine, StepsThatRaiseTheCostAreNotTaken) {
+  const Case c = perspective_case(60);
+  const LocalRefinement r = refine_locally(c.global, c.active, 0, c.obs, kSize, LocalRefineOptions{});
+  std::printf("rms %.3f px under the global map, %.3f px with the field; %zu rounds taken, %d steps rejected\n",
+              r.rms_before, r.rms, r.costs.size() - 1, r.rejected_steps);
+  EXPECT_GT(r.rejected_steps, 0) << "the case should make a full step overshoot";
+  ASSERT_GE(r.costs.size(), 2u) << "a halved step still lowers the cost";
+  for (size_t k = 1; k < r.costs.size(); ++k) EXPECT_LT(r.costs[k], r.costs[k - 1]) << "round " << k;
+  EXPECT_LT(r.rms, r.rms_before);  // without the descent test the full steps left 451 px from 332
+}
+
+TEST(LocalRefine, UnconvergedConjugateGradientsAreCountedAndStillDescend) {
+  const Case c = make_case(4.0);
+  LocalRefineOptions o;
+  o.cg_max_iterations = 3;
+  const LocalRefinement r = refine_locally(c.global, c.active, 0, c.obs, kSize, o);
+  EXPECT_GT(r.costs.size(), 1u);
+  EXPECT_GE(r.cg_unconverged, int(r.costs.size()) - 1) << "every round stopped at the cap";
+  for (size_t k = 1; k < r.costs.size(); ++k) EXPECT_LT(r.costs[k], r.costs[k - 1]) << "round " << k;
+  EXPECT_LT(r.rms, r.rms_before);
+  // At the default cap the same case converges every round.
+  const LocalRefinement full = refine_locally(c.global, c.active, 0, c.obs, kSize, LocalRefineOptions{});
+  EXPECT_EQ(full.cg_unconverged, 0);
+  EXPECT_EQ(full.rejected_steps, 0);
+}
+
+// A refinement's figures for three frames besides the reference (frame 0), as refine_locally
+// leaves them: plausible empty fields, no outliers, RMS within the bound.
+LocalRefinement refined(int frames) {
+  LocalRefinement r;
+  r.warps.assign(frames, LocalWarp{});
+  for (int i = 1; i < frames; ++i) r.warps[i] = LocalWarp{kSize, 3, 3, std::vector<cv::Vec2d>(9)};
+  r.frame_rms.assign(frames, 0.5);
+  r.frame_rms_before.assign(frames, 2.0);
+  r.frame_outliers.assign(frames, 0.0);
+  return r;
+}
+
+TEST(LocalRefine, TheWorstFrameIsDroppedNotTheFirst) {
+  const std::vector<bool> active(4, true);
+  const FieldBounds b{0.05, 0.3, 3.0, 1.0};
+  LocalRefinement r = refined(4);
+  EXPECT_EQ(worst_field(r, active, 0, b).frame, -1);
+  // Outliers: frame 1 just over the bound, frame 3 far over it.
+  r.frame_outliers[1] = 0.35;
+  r.frame_outliers[3] = 0.6;
+  FieldVerdict v = worst_field(r, active, 0, b);
+  EXPECT_EQ(v.frame, 3) << v.why;
+  EXPECT_NE(v.why.find("inconsistent: 60%"), std::string::npos) << v.why;
+  // Not the reference, however bad, and not an inactive frame.
+  std::vector<bool> without3 = active;
+  without3[3] = false;
+  EXPECT_EQ(worst_field(r, without3, 0, b).frame, 1);
+  EXPECT_EQ(worst_field(r, active, 3, b).frame, 1);
+  // An implausible field comes before any outlier fraction; of two, the one further past its bound.
+  r.warps[1].d[4] = cv::Vec2d(40, 0);  // 40 px against 32
+  r.warps[2].d[4] = cv::Vec2d(60, 0);
+  v = worst_field(r, active, 0, b);
+  EXPECT_EQ(v.frame, 2) << v.why;
+  EXPECT_NE(v.why.find("implausible_warp"), std::string::npos) << v.why;
+  // Residuals last: the largest RMS over the bound.
+  r = refined(4);
+  r.frame_rms[1] = 1.2;
+  r.frame_rms[2] = 1.8;
+  v = worst_field(r, active, 0, b);
+  EXPECT_EQ(v.frame, 2) << v.why;
+  EXPECT_NE(v.why.find("residual_too_high: 1.80 px"), std::string::npos) << v.why;
+}
+
 }  // namespace
 }  // namespace envmap
