@@ -23,6 +23,7 @@
 #include "json_reader.h"
 #include "masks.h"
 #include "mosaic_global.h"
+#include "mosaic_seams.h"
 #include "mosaic_seed.h"
 #include "postprocess.h"
 
@@ -617,15 +618,23 @@ static int run_mosaic(Args& args) {
   r.times["load"] = t_load;
   if (!r.ok) {
     // A mosaic left from an earlier run must not pass for this run's result.
-    for (const char* name : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png"}) fs::remove(out / name, ec);
+    for (const char* name : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png", "mosaic_seams.png"})
+      fs::remove(out / name, ec);
     write_text_file(out / "summary.json", r.summary(input, o).dump(2) + "\n");
     throw Error(out.string(), "registration failed: " + r.failure + " (nothing but summary.json written)", 3);
   }
   write_image(out / "mosaic_raw.png", to_image(r.raw));
   write_image(out / "mosaic_cropped.png", to_image(r.cropped));
   write_image(out / "mosaic_inpainted.png", to_image(r.inpainted));
+  const auto t_seams = std::chrono::steady_clock::now();
+  const SeamsPicture seams = seams_picture(input, r);
+  write_image(out / "mosaic_seams.png", to_image(seams.image));
+  r.times["seams"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_seams).count();
   r.times["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  write_text_file(out / "summary.json", r.summary(input, o).dump(2) + "\n");
+  nlohmann::json summary = r.summary(input, o);
+  summary["seams"] = {{"picture", "mosaic_seams.png"}, {"frames", seams.frames},
+                      {"what", "the raw mosaic, scaled down, with each kept frame's footprint outlined and labelled by its index"}};
+  write_text_file(out / "summary.json", summary.dump(2) + "\n");
   for (const auto& n : r.notes) std::cerr << "bake mosaic: note: " << n.get<std::string>() << "\n";
   std::cout << "bake mosaic: ok, " << method << " (" << r.model << "), " << r.used_count() << " of " << input.frames.size()
             << " frames, " << r.inpainted.cols << "x" << r.inpainted.rows << " px, residual " << r.residual_px
@@ -682,7 +691,8 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (global = bundle-adj
     "                    with --local off, the RMS under the global maps; seed: 90th pct <= 2x\n"
     "  --work-mp MP      features are detected at this many megapixels at most (0.35)\n"
     "  --count N         frames sampled from a video (10)\n"
-    "Writes DIR/mosaic_raw.png, mosaic_cropped.png, mosaic_inpainted.png and summary.json. An\n"
+    "Writes DIR/mosaic_raw.png, mosaic_cropped.png, mosaic_inpainted.png, mosaic_seams.png (the raw\n"
+    "mosaic at most 800 px, each kept frame's footprint outlined and labelled) and summary.json. An\n"
     "implausible registration exits with status 3, a named reason, and only summary.json.",
     {}, run_mosaic}};
 

@@ -16,6 +16,7 @@
 #include "error.h"
 #include "json_reader.h"
 #include "metrics.h"
+#include "report_page.h"
 
 namespace fs = std::filesystem;
 
@@ -23,108 +24,15 @@ namespace envmap {
 
 namespace {
 
+using namespace report;
+
 const char* kUsage =
     "DEMO_DIR --out REPORT.html\n"
-    "  DEMO_DIR   the demo's output folder (out/demo): camera.json, frames/, mosaic/, mosaic_video/, mosaic_seed/,\n"
-    "             cube/, reference.exr, realtime_<mode>.exr, chart/ ...; missing parts are reported\n"
+    "  DEMO_DIR   the demo's output folder (out/demo): camera.json, frames/, mosaic/, mosaic_video/, mosaic_stills/,\n"
+    "             mosaic_seed/, bench_real/, cube/, reference.exr, realtime_<mode>.exr, chart/ ...; missing parts are reported\n"
     "  --out F    the page; its images are linked relative to it, new ones are written to F_files/";
 
 const char* kModes[] = {"local", "seed", "ibl", "ibl-noao"};
-
-std::string esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
-    }
-  }
-  return o;
-}
-
-std::string fmt(double v, const char* f = "%.4f") {
-  if (!std::isfinite(v)) return "-";
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
-}
-
-bool present(const fs::path& p) {
-  std::error_code ec;
-  return fs::exists(p, ec);
-}
-
-// Arrays longer than a dozen entries are shortened so that summaries stay readable.
-nlohmann::json shorten(const nlohmann::json& j) {
-  if (j.is_array() && j.size() > 12) {
-    nlohmann::json a = nlohmann::json::array();
-    for (size_t i = 0; i < 6; ++i) a.push_back(shorten(j[i]));
-    a.push_back("... " + std::to_string(j.size() - 6) + " more");
-    return a;
-  }
-  if (j.is_object()) {
-    nlohmann::json o = nlohmann::json::object();
-    for (auto it = j.begin(); it != j.end(); ++it) o[it.key()] = shorten(it.value());
-    return o;
-  }
-  if (j.is_array()) {
-    nlohmann::json a = nlohmann::json::array();
-    for (const auto& v : j) a.push_back(shorten(v));
-    return a;
-  }
-  return j;
-}
-
-class Page {
- public:
-  Page(fs::path demo, fs::path out) : demo_(std::move(demo)), out_(std::move(out)) {
-    files_ = out_.parent_path() / (out_.stem().string() + "_files");
-  }
-
-  std::ostringstream html;
-
-  std::string link(const fs::path& file) const { return fs::relative(file, out_.parent_path()).generic_string(); }
-
-  void missing(const std::string& what) { html << "<p class=\"missing\">Not available: " << esc(what) << "</p>\n"; }
-
-  // A figure of an existing image, or a note that it is missing.
-  void figure(const fs::path& file, const std::string& caption, const std::string& css_class = "") {
-    if (!present(file)) {
-      html << "<figure class=\"missing\"><div>missing</div><figcaption>" << esc(caption) << "<br><code>"
-           << esc(fs::relative(file, demo_).generic_string()) << "</code></figcaption></figure>\n";
-      return;
-    }
-    html << "<figure" << (css_class.empty() ? "" : " class=\"" + css_class + "\"") << "><a href=\"" << esc(link(file)) << "\"><img src=\"" << esc(link(file)) << "\" alt=\"" << esc(caption)
-         << "\"></a><figcaption>" << esc(caption) << "</figcaption></figure>\n";
-  }
-
-  void json_block(const fs::path& file, const std::string& title) {
-    if (!present(file)) {
-      missing(title + " (" + fs::relative(file, demo_).generic_string() + ")");
-      return;
-    }
-    try {
-      html << "<details open><summary>" << esc(title) << " <code>" << esc(fs::relative(file, demo_).generic_string())
-           << "</code></summary><pre>" << esc(shorten(read_json_file(file)).dump(2)) << "</pre></details>\n";
-    } catch (const Error& e) {
-      missing(title + ": " + e.what());
-    }
-  }
-
-  // A PNG written for the page (never into the demo's own stage folders).
-  fs::path new_png(const std::string& name) {
-    fs::create_directories(files_);
-    return files_ / name;
-  }
-
-  const fs::path& demo() const { return demo_; }
-
- private:
-  fs::path demo_, out_, files_;
-};
 
 void write_tone_mapped(const Image& rgb, const fs::path& file) {
   Image png = rgb;
@@ -175,6 +83,7 @@ void section_bake(Page& p) {
   }
   for (const auto& [folder, title] : {std::pair<std::string, std::string>{"mosaic", "Mosaic (global method)"},
                                       {"mosaic_video", "Mosaic of the real endo.mp4 (global method)"},
+                                      {"mosaic_stills", "Mosaic of the real lapchole stills (global method)"},
                                       {"mosaic_seed", "Mosaic of the real lapchole stills (seed method, the thesis)"}}) {
     p.html << "<h3>" << esc(title) << "</h3><div class=\"row\">\n";
     for (const char* stage : {"mosaic_raw", "mosaic_cropped", "mosaic_inpainted"})
@@ -401,6 +310,7 @@ int run_report(Args& args) {
             ".missing{color:#a33}\ntable{border-collapse:collapse}\ntd,th{border:1px solid #ccc;padding:4px 8px;text-align:right}\n"
             "img.thumb{width:96px}\npre{background:#f6f6f6;padding:8px;font-size:80%;max-height:320px;overflow:auto}\n"
             "#broken{background:#fdd;padding:6px;display:none}\n"
+            ".swatch{display:inline-block;width:14px;height:14px;border:1px solid #444}\ntd.why{text-align:left;font-size:85%}\n"
             "</style></head><body>\n<h1>envmap demo report</h1>\n<p>Folder: <code>" << esc(demo.string()) << "</code></p>\n"
             "<p id=\"broken\"></p>\n";
   // The headline first: the liver inside the environment baked from real footage (the demo's
@@ -409,6 +319,7 @@ int run_report(Args& args) {
     section_renders(p, demo / "real", "The liver inside the environment baked from real footage (endo.mp4)", "real_");
   section_calibration(p);
   section_bake(p);
+  section_real_footage(p);
   section_renders(p, demo, "Reference and realtime modes (the synthetic sequence's environment)", "");
   section_chart(p);
   section_study(p);

@@ -95,6 +95,54 @@ TEST(Report, LinksResolveAndMissingSectionsSaySo) {
   EXPECT_TRUE(fs::exists(demo / "report_files" / "flip_seed.png"));
 }
 
+// The real footage's section: absent inputs say why; present ones show every frame with its fate
+// and reason, the seams picture, and each method's overlap NCC beside ours.
+TEST(Report, RealFootageShowsFramesSeamsAndTheBench) {
+  E2E_REQUIRE("rt-reference", "report");
+  fs::path d = scratch(), demo = fake_demo(d);
+  const std::string cmd = bin("rt-reference") + " report " + quote(demo.string()) + " --out " + quote((demo / "report.html").string());
+  ASSERT_EQ(run(cmd).code, 0);
+  std::string html = slurp(demo / "report.html");
+  EXPECT_NE(html.find("Real footage: frames kept and dropped"), std::string::npos);
+  EXPECT_NE(html.find("Not available: mosaic_video/summary.json"), std::string::npos);
+  EXPECT_NE(html.find("Not available: the overlap-consistency bench (bench_real/video/summary.json"), std::string::npos);
+
+  fs::create_directories(demo / "mosaic_video");
+  envmap::write_image(demo / "mosaic_video" / "mosaic_seams.png", gradient(64, 48, 3));
+  envmap::write_json_file(demo / "mosaic_video" / "summary.json",
+                          {{"status", "ok"}, {"model", "homography"}, {"residual_px", 1.49}, {"times_s", {{"total", 3.1}}},
+                           {"frames_used", {{{"file", "frame_000.png"}}, {{"file", "frame_002.png"}}}},
+                           {"frames_rejected", {{{"file", "frame_001.png"}, {"reason", "too_few_inliers: 12 homography inliers"}}}},
+                           {"seams", {{"picture", "mosaic_seams.png"},
+                                      {"frames", {{{"index", 0}, {"file", "frame_000.png"}, {"colour_rgb", {255, 0, 0}}}}}}}});
+  fs::create_directories(demo / "bench_real" / "video");
+  const nlohmann::json pair = {{"i", 0}, {"j", 2}, {"pixels", 900}, {"ncc", 0.9}};
+  envmap::write_json_file(demo / "bench_real" / "video" / "summary.json",
+                          {{"frames", {"frame_000.png", "frame_001.png", "frame_002.png"}},
+                           {"methods", {{"global", {{"status", "ok"}, {"frames_kept", 2}, {"seconds", 1.2},
+                                                    {"overlap", {{"median_ncc", 0.9123}, {"pairs", {pair}}}}}},
+                                        {"stitcher_scans", {{"status", "ok"}, {"frames_kept", 1}, {"seconds", 0.8},
+                                                            {"overlap", {{"median_ncc", nullptr}, {"pairs", nlohmann::json::array()}}},
+                                                            {"dropped", {{"1 frame_001.png", "not in the stitched component"}}}}},
+                                        {"hugin", {{"status", "skipped: pto_gen not installed"}}}}},
+                           {"shared_pairs", {{"stitcher_scans", {{"pairs", 0}, {"median_ncc_global", nullptr}, {"median_ncc_stitcher_scans", nullptr}}}}}});
+  ASSERT_EQ(run(cmd).code, 0);
+  html = slurp(demo / "report.html");
+  EXPECT_EQ(html.find("Not available: mosaic_video/summary.json"), std::string::npos);
+  EXPECT_NE(html.find("2 of 3 frames kept"), std::string::npos);
+  EXPECT_NE(html.find("too_few_inliers: 12 homography inliers"), std::string::npos);
+  EXPECT_NE(html.find("rgb(255,0,0)"), std::string::npos) << "the seams picture's colour legend";
+  EXPECT_NE(html.find("src=\"mosaic_video/mosaic_seams.png\""), std::string::npos);
+  EXPECT_NE(html.find("0.912"), std::string::npos) << "our median NCC";
+  EXPECT_NE(html.find("1 / 3"), std::string::npos) << "SCANS' frames kept";
+  EXPECT_NE(html.find("1 frame_001.png: not in the stitched component"), std::string::npos);
+  EXPECT_NE(html.find("skipped: pto_gen not installed"), std::string::npos);
+  EXPECT_NE(html.find("PANORAMA</td><td colspan=\"9\" class=\"missing\">not run"), std::string::npos);
+  // The stills' bench is still absent, and says so.
+  EXPECT_NE(html.find("Not available: the overlap-consistency bench (bench_real/stills/summary.json"), std::string::npos);
+  for (const auto& src : image_sources(html)) EXPECT_TRUE(fs::exists(demo / src)) << "broken link " << src;
+}
+
 TEST(Report, MissingDemoFolderIsOneClearError) {
   E2E_REQUIRE("rt-reference", "report");
   fs::path d = scratch();
