@@ -57,7 +57,7 @@ SeamsPicture seams_picture(const MosaicInput& input, const MosaicResult& r, int 
     cv::findContours(warped, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE, m.roi.tl());
     if (contours.empty()) continue;
     const cv::Scalar colour = frame_colour(m.frame, n);
-    cv::polylines(out.image, contours, true, colour, 1, cv::LINE_AA);
+    cv::polylines(out.image, contours, true, colour, 1, cv::LINE_8);  // exact colours: the legend matches them
     const cv::Moments mo = cv::moments(warped, true);
     if (mo.m00 > 0) labels.emplace_back(m.roi.tl() + cv::Point(int(mo.m10 / mo.m00), int(mo.m01 / mo.m00)), m.frame);
     out.frames.push_back({{"index", m.frame}, {"file", input.frames[m.frame].name},

@@ -15,6 +15,7 @@
 #include "image.h"
 #include "json_reader.h"
 #include "mosaic.h"
+#include "mosaic_seams.h"
 #include "bench.h"
 #include "synth.h"
 
@@ -334,8 +335,10 @@ TEST(MosaicCli, SummaryAndStageImagesOfASyntheticRun) {
   for (int i = 0; i < 8; i += 2) frames += " '" + seq + "/frame_00" + std::to_string(i) + ".png'";
   const Cli c = bake("mosaic --method global --camera '" + seq + "/camera.json' --out '" + (d / "m").string() + "'" + frames, d);
   ASSERT_EQ(c.code, 0) << c.err;
-  for (const char* f : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png", "summary.json"}) EXPECT_TRUE(fs::exists(d / "m" / f)) << f;
+  for (const char* f : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png", "mosaic_seams.png", "summary.json"})
+    EXPECT_TRUE(fs::exists(d / "m" / f)) << f;
   const nlohmann::json j = read_json_file(d / "m" / "summary.json");
+  EXPECT_EQ(j["seams"]["frames"].size(), 4u);
   EXPECT_EQ(j["status"], "ok");
   EXPECT_EQ(j["frames_used"].size(), 4u);
   EXPECT_GE(j["pairs"].size(), 3u);
@@ -347,6 +350,43 @@ TEST(MosaicCli, SummaryAndStageImagesOfASyntheticRun) {
   ASSERT_EQ(cube.code, 0) << cube.err;
   for (const char* f : {"px.exr", "nx.exr", "py.exr", "ny.exr", "pz.exr", "nz.exr", "equirect.exr", "cross.png"}) EXPECT_TRUE(fs::exists(d / "cube" / f)) << f;
   fs::remove_all(d);
+}
+
+// mosaic_seams.png's picture: each kept frame outlined in its own colour where its footprint is.
+TEST(MosaicSeams, EachKeptFrameIsOutlinedAlongItsFootprint) {
+  const PanSequence& s = planar8_small();
+  MosaicInput in = input_from_images(s.frames, &s.camera);
+  undistort_input(in);
+  MosaicOptions o;
+  o.method = MosaicMethod::kGlobal;
+  const MosaicResult r = build_mosaic(in, o);
+  ASSERT_TRUE(r.ok) << r.failure;
+  const SeamsPicture p = seams_picture(in, r, 300);
+  EXPECT_EQ(std::max(p.image.cols, p.image.rows), 300);
+  EXPECT_NEAR(double(p.image.cols) / p.image.rows, double(r.raw.cols) / r.raw.rows, 0.02);
+  ASSERT_EQ(int(p.frames.size()), r.used_count());
+  const double scale = 300.0 / std::max(r.raw.cols, r.raw.rows);
+  const cv::Size size = in.frames[0].image.size();
+  for (const auto& f : p.frames) {
+    const int i = f["index"].get<int>();
+    const cv::Vec3b bgr(uchar(f["colour_rgb"][2].get<int>()), uchar(f["colour_rgb"][1].get<int>()), uchar(f["colour_rgb"][0].get<int>()));
+    // Midpoints of the frame's left and right edges (3 px inside, where its eroded mask ends), in
+    // the picture. (Along a pan the frames' top and bottom edges run together: a later outline
+    // covers an earlier one there.)
+    int found = 0;
+    for (const cv::Point2d& e : {cv::Point2d(3, size.height / 2.0), cv::Point2d(size.width - 4, size.height / 2.0)}) {
+      const cv::Vec3d c = r.canvas_from_ref * r.to_ref[i] * cv::Vec3d(e.x, e.y, 1);
+      const cv::Point at(int(std::lround(c[0] / c[2] * scale)), int(std::lround(c[1] / c[2] * scale)));
+      bool hit = false;
+      for (int dy = -2; dy <= 2 && !hit; ++dy)
+        for (int dx = -2; dx <= 2 && !hit; ++dx) {
+          const cv::Point q = at + cv::Point(dx, dy);
+          hit = q.inside(cv::Rect(0, 0, p.image.cols, p.image.rows)) && p.image(q) == bgr;
+        }
+      found += hit;
+    }
+    EXPECT_EQ(found, 2) << "frame " << i << ": its outline is not where its footprint is";
+  }
 }
 
 // ---- real footage ----
