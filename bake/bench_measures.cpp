@@ -117,25 +117,6 @@ AngleStats angle_stats(std::vector<float> d) {
   return s;
 }
 
-// The canvas rectangle a frame lands in under its map and field: its border, sampled every 8 px,
-// mapped forward (the field bends the border, so the corners alone do not bound it).
-static cv::Rect canvas_bounds(const MosaicResult& r, int i, cv::Size size) {
-  const cv::Matx33d canvas_from_ref = r.canvas_from_ref;
-  const LocalWarp empty;
-  const LocalWarp& w = i < int(r.local.size()) ? r.local[i] : empty;
-  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
-  auto add = [&](double x, double y) {
-    const cv::Point2d p = map_to_reference(canvas_from_ref * r.to_ref[i], w, {x, y});
-    x0 = std::min(x0, p.x); x1 = std::max(x1, p.x);
-    y0 = std::min(y0, p.y); y1 = std::max(y1, p.y);
-  };
-  const double W = size.width - 1, H = size.height - 1;
-  for (double x = 0; x < W; x += 8) { add(x, 0); add(x, H); }
-  for (double y = 0; y < H; y += 8) { add(0, y); add(W, y); }
-  add(W, H);
-  return clipped_rect(x0 - 1, y0 - 1, x1 + 2, y1 + 2, r.raw.size());
-}
-
 // local_warp_maps' tables for a frame without a field (its map alone), as warpPerspective samples.
 static void homography_maps(const cv::Matx33d& canvas_from_frame, cv::Size size, cv::Rect roi, cv::Mat1f& map_x,
                             cv::Mat1f& map_y) {
@@ -158,10 +139,12 @@ std::vector<FrameMaps> frame_maps(const MosaicResult& r, cv::Size size) {
     if (!r.dropped[i].empty()) continue;
     FrameMaps m;
     m.frame = int(i);
-    m.roi = canvas_bounds(r, int(i), size);
-    if (m.roi.empty()) continue;
+    const LocalWarp none;
+    const LocalWarp& w = i < r.local.size() ? r.local[i] : none;  // the seed method has no fields
     const cv::Matx33d H = r.canvas_from_ref * r.to_ref[i];
-    if (i < r.local.size() && !r.local[i].empty()) local_warp_maps(H, r.local[i], m.roi, m.map_x, m.map_y);
+    m.roi = local_canvas_bounds(H, w, size, r.raw.size());
+    if (m.roi.empty()) continue;
+    if (!w.empty()) local_warp_maps(H, w, m.roi, m.map_x, m.map_y);
     else homography_maps(H, size, m.roi, m.map_x, m.map_y);
     out.push_back(std::move(m));
   }

@@ -167,6 +167,12 @@ cv::Rect warped_bounds(const cv::Matx33d& canvas_from_frame, cv::Size size, cv::
 // The pixels of [x0, x1) x [y0, y1) inside the canvas (empty if none); safe for any doubles.
 cv::Rect clipped_rect(double x0, double y0, double x1, double y1, cv::Size canvas);
 cv::Matx33d translation(double dx, double dy);
+// Pixel x mapped by the homography H (dehomogenised).
+inline cv::Point2d project(const cv::Matx33d& H, const cv::Point2d& x) {
+  const double X = H(0, 0) * x.x + H(0, 1) * x.y + H(0, 2), Y = H(1, 0) * x.x + H(1, 1) * x.y + H(1, 2),
+               Z = H(2, 0) * x.x + H(2, 1) * x.y + H(2, 2);
+  return {X / Z, Y / Z};
+}
 // The four corners of a frame, homogeneous, clockwise from the top left.
 std::array<cv::Vec3d, 4> frame_corners(cv::Size size);
 

@@ -77,12 +77,6 @@ static void h_to_params(const cv::Matx33d& H, MotionModel m, const cv::Matx33d& 
   for (int k = 0; k < param_count(m); ++k) p[k] = N.val[k];
 }
 
-static inline cv::Point2d project(const cv::Matx33d& H, const cv::Point2f& x) {
-  const double X = H(0, 0) * x.x + H(0, 1) * x.y + H(0, 2), Y = H(1, 0) * x.x + H(1, 1) * x.y + H(1, 2),
-               Z = H(2, 0) * x.x + H(2, 1) * x.y + H(2, 2);
-  return {X / Z, Y / Z};
-}
-
 // d(project(H x)) / d(param k), given dH/dparam_k.
 static inline cv::Point2d project_derivative(const cv::Matx33d& H, const cv::Matx33d& dH, const cv::Point2f& x) {
   const double X = H(0, 0) * x.x + H(0, 1) * x.y + H(0, 2), Y = H(1, 0) * x.x + H(1, 1) * x.y + H(1, 2),
@@ -296,10 +290,7 @@ static cv::Matx33d full_to_work(const DetectedFeatures& d) {
   return {d.sx, 0, 0.5 * d.sx - 0.5, 0, d.sy, 0.5 * d.sy - 0.5, 0, 0, 1};
 }
 
-static cv::Point2f apply(const cv::Matx33d& M, const cv::Point2f& x) {
-  const cv::Vec3d v = M * cv::Vec3d(x.x, x.y, 1);
-  return cv::Point2f(float(v[0] / v[2]), float(v[1] / v[2]));
-}
+static cv::Point2f apply(const cv::Matx33d& M, const cv::Point2f& x) { return cv::Point2f(project(M, x)); }
 
 // Whether the mask is set at x's nearest pixel (false outside the mask).
 static bool inside(const cv::Mat1b& m, const cv::Point2f& x) {
@@ -514,28 +505,6 @@ template <typename T> static cv::Mat_<T> zeroed_canvas(cv::Size size) {
   if (b > a) madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE);
   m.setTo(cv::Scalar::all(0));
   return m;
-}
-
-// The reference-pixel box of a frame under its global map and field, from points along its
-// border (a field can bulge an edge between the corners).
-static cv::Rect2d reference_bounds(const cv::Matx33d& to_ref, const LocalWarp& w, cv::Size size) {
-  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
-  const int steps = w.empty() ? 1 : 16;
-  for (int k = 0; k <= steps; ++k) {
-    const double f = double(k) / steps, W = size.width, H = size.height;
-    for (const cv::Point2d& c : {cv::Point2d(f * W, 0), cv::Point2d(f * W, H), cv::Point2d(0, f * H), cv::Point2d(W, f * H)}) {
-      const cv::Point2d p = map_to_reference(to_ref, w, c);
-      x0 = std::min(x0, p.x); x1 = std::max(x1, p.x);
-      y0 = std::min(y0, p.y); y1 = std::max(y1, p.y);
-    }
-  }
-  return {x0, y0, x1 - x0, y1 - y0};
-}
-
-// warped_bounds for a frame with a field: the canvas pixels it can reach, clipped to the canvas.
-static cv::Rect local_bounds(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Size size, cv::Size canvas) {
-  const cv::Rect2d b = reference_bounds(canvas_from_frame, w, size);
-  return clipped_rect(b.x - 1, b.y - 1, b.x + b.width + 2, b.y + b.height + 2, canvas);
 }
 
 // The reference becomes the registered frame nearest the middle of the chain's layout. The mosaic
@@ -862,7 +831,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   r.local.resize(n);
   for (int i = 0; i < n; ++i) {
     if (!active[i]) continue;
-    const cv::Rect2d b = reference_bounds(r.to_ref[i], r.local[i], size);
+    const cv::Rect2d b = mapped_border_box(r.to_ref[i], r.local[i], size);
     x0 = std::min(x0, b.x); x1 = std::max(x1, b.x + b.width);
     y0 = std::min(y0, b.y); y1 = std::max(y1, b.y + b.height);
   }
@@ -888,7 +857,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   for (int i = 0; i < n; ++i) {
     if (!active[i]) continue;
     const cv::Matx33d H = r.canvas_from_ref * r.to_ref[i];
-    const cv::Rect roi = r.local[i].empty() ? warped_bounds(H, size, canvas) : local_bounds(H, r.local[i], size, canvas);
+    const cv::Rect roi = local_canvas_bounds(H, r.local[i], size, canvas);
     if (roi.empty()) continue;
     const cv::Matx33d Hroi = translation(-roi.x, -roi.y) * H;
     // Gain-corrected frame (in linear light, back to sRGB 8-bit): a table per channel.

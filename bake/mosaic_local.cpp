@@ -27,11 +27,6 @@ Footprint footprint(const LocalWarp& g, double x, double y) {
           {(1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v}};
 }
 
-cv::Point2d project(const cv::Matx33d& H, const cv::Point2d& x) {
-  const cv::Vec3d p = H * cv::Vec3d(x.x, x.y, 1);
-  return {p[0] / p[2], p[1] / p[2]};
-}
-
 // d project(H x) / dx.
 cv::Matx22d project_jacobian(const cv::Matx33d& H, const cv::Point2d& x) {
   const cv::Vec3d p = H * cv::Vec3d(x.x, x.y, 1);
@@ -243,6 +238,25 @@ double LocalWarp::max_displacement() const {
 cv::Point2d map_to_reference(const cv::Matx33d& to_ref, const LocalWarp& w, const cv::Point2d& x) {
   const cv::Vec2d d = w.empty() ? cv::Vec2d() : w.at(x.x, x.y);
   return project(to_ref, {x.x + d[0], x.y + d[1]});
+}
+
+cv::Rect2d mapped_border_box(const cv::Matx33d& to, const LocalWarp& w, cv::Size size) {
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  const int steps = w.empty() ? 1 : 16;
+  for (int k = 0; k <= steps; ++k) {
+    const double f = double(k) / steps, W = size.width, H = size.height;
+    for (const cv::Point2d& c : {cv::Point2d(f * W, 0), cv::Point2d(f * W, H), cv::Point2d(0, f * H), cv::Point2d(W, f * H)}) {
+      const cv::Point2d p = map_to_reference(to, w, c);
+      x0 = std::min(x0, p.x); x1 = std::max(x1, p.x);
+      y0 = std::min(y0, p.y); y1 = std::max(y1, p.y);
+    }
+  }
+  return {x0, y0, x1 - x0, y1 - y0};
+}
+
+cv::Rect local_canvas_bounds(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Size size, cv::Size canvas) {
+  const cv::Rect2d b = mapped_border_box(canvas_from_frame, w, size);
+  return clipped_rect(b.x - 1, b.y - 1, b.x + b.width + 2, b.y + b.height + 2, canvas);
 }
 
 // The largest slope of the field between neighbouring nodes (px of displacement per px).

@@ -57,6 +57,14 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
 // The frame -> reference map of a frame with its field (the global map alone for an empty field).
 cv::Point2d map_to_reference(const cv::Matx33d& to_ref, const LocalWarp& w, const cv::Point2d& x);
 
+// The box of a frame's border mapped by `to` (its map to the reference, or to a canvas) after its
+// field, from points along the border: a field can bulge an edge between the corners (16 steps an
+// edge; the corners alone without a field).
+cv::Rect2d mapped_border_box(const cv::Matx33d& to, const LocalWarp& w, cv::Size size);
+// The canvas pixels a frame can reach (that box a pixel wider each way, clipped to the canvas): what
+// the compositing warps and the bench measures. For an empty field, mosaic.h's warped_bounds.
+cv::Rect local_canvas_bounds(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Size size, cv::Size canvas);
+
 // Remap tables for cv::remap: for every pixel of `roi` in the canvas, the frame pixel that lands
 // there under canvas_from_frame(x + D(x)), or -1 where the field's inverse leaves the frame. The
 // inverse is the fixed point x = H^-1(c) - D(x): a contraction while the field's slope stays below 1,
