@@ -146,6 +146,22 @@ struct Unknowns {
   std::vector<double> bending, damping;
 };
 
+// What every Gauss-Newton round must lower: the Huber loss of the matches plus the fields' penalties.
+double total_cost(const std::vector<cv::Matx33d>& to_ref, const std::vector<LocalWarp>& warps, const std::vector<bool>& active,
+                  const std::vector<PairObservations>& obs, const Unknowns& u, double huber_px) {
+  double c = 0;
+  for (const auto& ob : obs) {
+    if (!active[ob.i] || !active[ob.j]) continue;
+    for (size_t k = 0; k < ob.p.size(); ++k) {
+      const cv::Vec2d e = linearise(to_ref[ob.i], warps[ob.i], ob.p[k], to_ref[ob.j], warps[ob.j], ob.q[k]).e;
+      c += huber_loss(std::sqrt(e.dot(e)), huber_px);
+    }
+  }
+  for (size_t i = 0; i < warps.size(); ++i)
+    if (u.base[i] >= 0) c += regulariser_cost(warps[i], u.bending[i], u.damping[i]);
+  return c;
+}
+
 // Steps of at most this part of a pixel at every node are no steps: the rounds have converged.
 constexpr double kConvergedPx = 1e-6;
 constexpr int kMaxHalvings = 10;
@@ -352,20 +368,7 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
     u.bending.push_back(o.bending * std::max(count[i], 1.0) / N);
     u.damping.push_back(o.damping * std::max(count[i], 1.0) / N);
   }
-  // What every round must lower: the Huber loss of the matches plus the fields' penalties.
-  auto cost = [&](const std::vector<LocalWarp>& warps) {
-    double c = 0;
-    for (const auto& ob : obs) {
-      if (!active[ob.i] || !active[ob.j]) continue;
-      for (size_t k = 0; k < ob.p.size(); ++k) {
-        const cv::Vec2d e = linearise(to_ref[ob.i], warps[ob.i], ob.p[k], to_ref[ob.j], warps[ob.j], ob.q[k]).e;
-        c += huber_loss(std::sqrt(e.dot(e)), o.huber_px);
-      }
-    }
-    for (int i = 0; i < n; ++i)
-      if (u.base[i] >= 0) c += regulariser_cost(warps[i], u.bending[i], u.damping[i]);
-    return c;
-  };
+  auto cost = [&](const std::vector<LocalWarp>& warps) { return total_cost(to_ref, warps, active, obs, u, o.huber_px); };
   double current = cost(r.warps);
   r.costs.push_back(current);
   for (int it = 0; it < o.iterations; ++it) {
