@@ -47,9 +47,19 @@ void frames_table(Page& p, const nlohmann::json& j) {
     p.html << "<tr><td>" << esc(file) << "</td><td>" << swatch(colour[file]) << "</td><td>yes</td><td></td></tr>\n";
   }
   for (const auto& f : j.value("frames_rejected", nlohmann::json::array()))
-    p.html << "<tr><td>" << esc(f.value("file", "")) << "</td><td></td><td class=\"missing\">no</td><td class=\"why\">"
-           << esc(f.value("reason", "")) << "</td></tr>\n";
+    if (f.contains("file"))
+      p.html << "<tr><td>" << esc(f.value("file", "")) << "</td><td></td><td class=\"missing\">no</td><td class=\"why\">"
+             << esc(f.value("reason", "")) << "</td></tr>\n";
   p.html << "</table>\n";
+}
+
+// Video frames `bake frames` rejected before choosing the ones the mosaic got (frames.json's
+// "rejected", carried into frames_rejected with a source_index instead of a file).
+nlohmann::json upstream_rejected(const nlohmann::json& j) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& f : j.value("frames_rejected", nlohmann::json::array()))
+    if (!f.contains("file")) out.push_back(f);
+  return out;
 }
 
 void mosaic_part(Page& p, const Source& s) {
@@ -61,13 +71,20 @@ void mosaic_part(Page& p, const Source& s) {
   }
   try {
     const nlohmann::json j = read_json_file(summary);
+    const nlohmann::json upstream = upstream_rejected(j);
     const size_t kept = j.value("frames_used", nlohmann::json::array()).size();
-    const size_t all = kept + j.value("frames_rejected", nlohmann::json::array()).size();
+    const size_t all = kept + j.value("frames_rejected", nlohmann::json::array()).size() - upstream.size();
     if (j.value("status", "") == "ok")
       p.html << "<p><b>" << kept << " of " << all << " frames kept</b>, " << esc(j.value("model", "")) << " model, residual "
              << fmt(j.value("residual_px", NAN), "%.2f") << " px RMS, " << fmt(j["times_s"].value("total", NAN), "%.1f") << " s.</p>\n";
     else
       p.html << "<p class=\"missing\">Registration failed: " << esc(j.value("failure", "no reason given")) << "</p>\n";
+    if (!upstream.empty()) {
+      p.html << "<details><summary>" << upstream.size() << " video frames rejected by bake frames before the choice</summary><p class=\"why\">";
+      for (const auto& f : upstream)
+        p.html << "source frame " << f.value("source_index", -1) << ": " << esc(f.value("reason", "")) << "<br>";
+      p.html << "</p></details>\n";
+    }
     p.html << "<div class=\"row\" style=\"align-items:flex-start\">\n";
     p.figure(p.demo() / s.folder / "mosaic_seams.png", "seams: each kept frame's footprint, outlined in its colour and labelled with its index", "wide");
     frames_table(p, j);

@@ -112,7 +112,8 @@ TEST(Report, RealFootageShowsFramesSeamsAndTheBench) {
   envmap::write_json_file(demo / "mosaic_video" / "summary.json",
                           {{"status", "ok"}, {"model", "homography"}, {"residual_px", 1.49}, {"times_s", {{"total", 3.1}}},
                            {"frames_used", {{{"file", "frame_000.png"}}, {{"file", "frame_002.png"}}}},
-                           {"frames_rejected", {{{"file", "frame_001.png"}, {"reason", "too_few_inliers: 12 homography inliers"}}}},
+                           {"frames_rejected", {{{"source_index", 41}, {"reason", "blurred: sharpness 3.1"}},
+                                                {{"file", "frame_001.png"}, {"reason", "too_few_inliers: 12 homography inliers"}}}},
                            {"seams", {{"picture", "mosaic_seams.png"},
                                       {"frames", {{{"index", 0}, {"file", "frame_000.png"}, {"colour_rgb", {255, 0, 0}}}}}}}});
   fs::create_directories(demo / "bench_real" / "video");
@@ -131,6 +132,9 @@ TEST(Report, RealFootageShowsFramesSeamsAndTheBench) {
   EXPECT_EQ(html.find("Not available: mosaic_video/summary.json"), std::string::npos);
   EXPECT_NE(html.find("2 of 3 frames kept"), std::string::npos);
   EXPECT_NE(html.find("too_few_inliers: 12 homography inliers"), std::string::npos);
+  // What bake frames rejected before choosing is listed apart, outside the count.
+  EXPECT_NE(html.find("1 video frames rejected by bake frames"), std::string::npos);
+  EXPECT_NE(html.find("source frame 41: blurred: sharpness 3.1"), std::string::npos);
   EXPECT_NE(html.find("rgb(255,0,0)"), std::string::npos) << "the seams picture's colour legend";
   EXPECT_NE(html.find("src=\"mosaic_video/mosaic_seams.png\""), std::string::npos);
   EXPECT_NE(html.find("0.912"), std::string::npos) << "our median NCC";
