@@ -22,6 +22,7 @@
 #                   parallax-corrected lookup, radius from the footage's depth
 #   relit           the proxy's texels relit for the scene's lights instead of the filming scope
 #                   (bake scene --relight)
+#   relit-complete  the same on the completed sphere
 set -euo pipefail
 BIN="$(cd "$1" && pwd)"; OUT="$2"; shift 2
 SIZE=256 TRUTH_SPP=256 SPP=64 FRAMES=8 MODES="local seed ibl ibl-noao"
@@ -75,6 +76,10 @@ if "$BIN/bake" cubemap --help 2>&1 | grep -q -- "--fill"; then
   WAYS+=(sphere-complete)
 fi
 WAYS+=(distance relit)
+if [ -n "${SCENE_ARGS[sphere-complete]:-}" ]; then
+  SCENE_ARGS[relit-complete]="--cube cube_sphere-complete --proxy liver --relight"
+  WAYS+=(relit-complete)
+fi
 
 echo "environment,renderer,mode,flip_mean,rmse,seconds" > fidelity.csv.tmp
 row() {  # row WAY RENDERER MODE IMAGE SECONDS
