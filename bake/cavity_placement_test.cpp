@@ -1,12 +1,21 @@
 // `bake scene --cavity DIR [--enclosure]`: the liver placed inside a synthetic cavity, checked
 // against the cavity's analytic surfaces (not the ray casts the placement itself uses).
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <utility>
+#include <vector>
 
 #include <glm/geometric.hpp>
+#include <glm/matrix.hpp>
 #include <gtest/gtest.h>
 
 #include "bake_test_util.h"
+#include "cubemap.h"
+#include "environment.h"
+#include "json_reader.h"
 #include "mesh.h"
+#include "poses.h"
 #include "scene.h"
 #include "synth_cavity.h"
 #include "synth_cavity_scene.h"
@@ -101,6 +110,76 @@ TEST(BakeSceneCavity, PlacesTheLiverInsideTheCavityWithTheScopeLight) {
   EXPECT_NE(r.code, 0);
   EXPECT_EQ(bake_test::line_count(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("not a `bake synth --cavity` output"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d / "x.json"));
+  fs::remove_all(d);
+}
+
+// A cube baked from the cavity's frames (orientation.json names its reference frame): bake scene
+// turns it into the world by that frame's pose, keeps it on a proxy sphere about the liver, and
+// relights its texels for the scene's scope light. Checked against poses.json and against the
+// relighting's physics worked out here for the texel the scope light's axis meets.
+TEST(BakeSceneCavity, FootageCubeInTheWorldAtADistanceAndRelit) {
+  const fs::path base = fs::path(ENVMAP_SOURCE_DIR) / "scenes/liver/scene.json";
+  if (!fs::exists(base)) GTEST_SKIP() << "scenes/liver/scene.json not generated yet";
+  const fs::path d = bake_test::fresh_dir("scene_footage_cube");
+  fs::create_directories(d / "cav");
+  write_cavity_sequence((d / "cav").string(), make_cavity_sequence(tiny_cavity()));
+  fs::create_directories(d / "cube");
+  save_cubemap(d / "cube", constant_cubemap(glm::vec3(1.0f), 32), false);
+  // The cube's axes in the camera: a quarter turn about the camera's x.
+  write_text_file(d / "cube" / "orientation.json", R"({"camera_from_cube": [1, 0, 0, 0, 0, -1, 0, 1, 0], "reference_frame": "frame_001.png"})");
+  const std::string cmd = "scene '" + base.string() + "' --cavity '" + (d / "cav").string() + "' --cube '" + (d / "cube").string() + "'";
+  auto r = bake_test::run_bake(cmd + " --proxy liver --relight --out '" + (d / "relit.json").string() + "'", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const Scene s = load_scene(d / "relit.json");
+  const SequenceTruth truth = read_poses(d / "cav" / "poses.json");
+  const FramePose& f = truth.frames[1];
+  glm::mat3 R, C(glm::vec3(1, 0, 0), glm::vec3(0, 0, 1), glm::vec3(0, -1, 0));  // C: columns of the file's rows
+  for (int i = 0; i < 9; ++i) R[i % 3][i / 3] = float(f.R[i]);
+  const glm::mat3 expect = glm::transpose(R) * C;
+  for (int c = 0; c < 3; ++c) EXPECT_LT(glm::length(s.environment.orientation[c] - expect[c]), 1e-5f) << "column " << c;
+  const glm::vec3 capture = -(glm::transpose(R) * glm::vec3(float(f.t[0]), float(f.t[1]), float(f.t[2])));
+  EXPECT_LT(glm::length(s.environment.proxy_capture - capture), 1e-5f);
+  EXPECT_LT(glm::length(s.environment.proxy_center - s.camera.target), 1e-5f);  // about the liver
+  EXPECT_GT(s.environment.proxy_radius, glm::length(capture - s.camera.target));
+  EXPECT_EQ(s.environment.path, fs::weakly_canonical(d / "relit.relit"));
+  EXPECT_EQ(s.background, Background::kSkydome);
+
+  // The scope light's axis meets the proxy at q: its texel's gain is the scope's irradiance there
+  // over the filming scope's (at the capture point), both inverse-square with their cosines.
+  const EnvironmentDesc& e = s.environment;
+  const glm::vec3 p = s.light_position(s.lights[0]), axis = glm::normalize(s.light_direction(s.lights[0]));
+  const glm::vec3 o = p - e.proxy_center;
+  const float b = glm::dot(o, axis), t = -b + std::sqrt(b * b - glm::dot(o, o) + e.proxy_radius * e.proxy_radius);
+  const glm::vec3 q = p + t * axis, n = -glm::normalize(q - e.proxy_center);
+  auto irradiance = [&](const glm::vec3& from) {
+    const glm::vec3 v = from - q;
+    return std::max(0.0f, glm::dot(n, glm::normalize(v))) / glm::dot(v, v);
+  };
+  const float filmed = std::max(irradiance(capture), 0.2f / glm::dot(q - capture, q - capture));
+  const float gain = irradiance(p) / filmed;
+  const CubeMap relit = load_cubemap(d / "relit.relit");
+  const glm::vec3 lit = relit.sample(environment_lookup_direction(e, glm::normalize(q - capture)));
+  EXPECT_NEAR(lit.x, gain, 0.05f * gain) << "gain " << gain;
+  EXPECT_GT(gain, 0.0f);
+  // Behind the scope, outside its cone, nothing lights the wall.
+  EXPECT_EQ(relit.sample(environment_lookup_direction(e, -axis)).x, 0.0f);
+
+  // Bad input: one line naming the problem, nothing written.
+  for (const auto& [args, expected] : std::vector<std::pair<std::string, std::string>>{
+           {" --relight", "--relight"},
+           {" --proxy box", "--proxy"},
+       }) {
+    r = bake_test::run_bake(cmd + args + " --out '" + (d / "x.json").string() + "'", d);
+    EXPECT_NE(r.code, 0) << args;
+    EXPECT_EQ(bake_test::line_count(r.err), 1) << r.err;
+    EXPECT_NE(r.err.find(expected), std::string::npos) << r.err;
+  }
+  r = bake_test::run_bake("scene '" + base.string() + "' --cavity '" + (d / "cav").string() + "' --cube '" +
+                              (d / "cav" / "truth_lit").string() + "' --proxy liver --out '" + (d / "x.json").string() + "'", d);
+  EXPECT_NE(r.code, 0);
+  EXPECT_EQ(bake_test::line_count(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("orientation.json"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(d / "x.json"));
   fs::remove_all(d);
 }

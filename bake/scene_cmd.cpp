@@ -126,6 +126,8 @@ int run_scene(Args& args) {
   if (!cube.empty() && !equirect.empty()) throw Error("--equirect", "give --cube or --equirect, not both");
   if (enclosure && cavity.empty()) throw Error("--enclosure", "needs --cavity DIR (the enclosure is that cavity)");
 
+  if (!proxy.empty() && !fs::exists(fs::path(cube) / "orientation.json"))
+    throw Error(cube, "has no orientation.json: --proxy needs a cube that `bake cubemap --mapping sphere` baked from the cavity's frames");
   const Scene base_scene = load_scene(base);  // the base must be valid before anything is derived from it
   std::error_code ec;
   if (fs::exists(out, ec) && fs::equivalent(out, base, ec)) throw Error(out.string(), "refusing to overwrite the base scene");
@@ -159,7 +161,6 @@ int run_scene(Args& args) {
   if (!ao.empty()) j["mesh"]["ao"] = relative_to(ao, to_dir);
   if (!cavity.empty()) place_in_cavity_json(j, base_scene, cavity, enclosure, to_dir);
   if (!cavity.empty() && !cube.empty() && fs::exists(fs::path(cube) / "orientation.json")) place_footage_cube(j, cube, cavity, proxy);
-  else if (!proxy.empty()) throw Error(cube, "has no orientation.json: --proxy needs a cube that `bake cubemap --mapping sphere` baked from the cavity's frames");
 
   if (relight) relight_json(j, cube, out, to_dir);
   // Validate what we are about to write, under its final name's folder, before writing it.

@@ -3,9 +3,11 @@
 #include <filesystem>
 #include <fstream>
 
+#include <glm/geometric.hpp>
 #include <glm/trigonometric.hpp>
 #include <gtest/gtest.h>
 
+#include "environment.h"
 #include "error.h"
 
 namespace fs = std::filesystem;
@@ -158,6 +160,47 @@ TEST_F(SceneTest, EnclosureIsOptionalAndParsedWithItsOwnMaterial) {
   bad(R"({"obj": "wall.obj", "base_color": [1, 1, 1], "scale": -1})", "enclosure.scale");
   bad(R"({"obj": "wall.obj", "base_color": [1, 1, 1], "ao": "albedo.png"})", "enclosure.ao: unknown key");
   bad(R"({"obj": "wall.obj", "base_color": [1, 1, 1], "seed": {}})", "enclosure.seed: unknown key");
+}
+
+// The environment's orientation (a baked cube's axes in the world) and proxy sphere: parsed,
+// composed with rotation_deg, and the proxy's lookup geometry.
+TEST_F(SceneTest, EnvironmentOrientationAndProxy) {
+  const std::string env = R"("rotation_deg": 30, "orientation": [1, 0, 0, 0, 0, -1, 0, 1, 0],
+    "proxy": {"center": [0, 0, 0], "radius": 1, "capture": [0.5, 0, 0]}})";
+  Scene s = parse(replace(valid(), "\"rotation_deg\": 30}", env));
+  EXPECT_FLOAT_EQ(s.environment.proxy_radius, 1.0f);
+  EXPECT_FLOAT_EQ(s.environment.proxy_capture.x, 0.5f);
+  // world = Ry(30) * orientation * map: the lookup undoes both, in that order.
+  const glm::vec3 map(0.3f, -0.4f, 0.866f);
+  const glm::mat3 O(glm::vec3(1, 0, 0), glm::vec3(0, 0, 1), glm::vec3(0, -1, 0));  // columns: rows 1 0 0 / 0 0 -1 / 0 1 0
+  const float a = glm::radians(30.0f);
+  const glm::vec3 o = O * map, world(std::cos(a) * o.x + std::sin(a) * o.z, o.y, -std::sin(a) * o.x + std::cos(a) * o.z);
+  const glm::vec3 back = environment_lookup_direction(s.environment, world);
+  EXPECT_NEAR(glm::length(back - map), 0.0f, 1e-5f);
+  EXPECT_NEAR(glm::length(environment_to_map(s.environment) * world - map), 0.0f, 1e-5f);
+
+  // A ray from the centre along -z leaves the unit sphere at (0, 0, -1), seen from the capture
+  // point (0.5, 0, 0) along (-0.5, 0, -1) / |.|; one that starts at the capture point along its
+  // own direction is looked up by that direction; at infinity the direction is unchanged.
+  const glm::vec3 d = proxy_direction(s.environment, glm::vec3(0.0f), glm::vec3(0, 0, -1));
+  EXPECT_NEAR(glm::length(d - glm::normalize(glm::vec3(-0.5f, 0, -1))), 0.0f, 1e-5f);
+  const glm::vec3 u = glm::normalize(glm::vec3(0.2f, 0.7f, -0.3f));
+  EXPECT_NEAR(glm::length(proxy_direction(s.environment, s.environment.proxy_capture, u) - u), 0.0f, 1e-5f);
+  EXPECT_EQ(proxy_direction(parse(valid()).environment, glm::vec3(0.3f), u), u);
+  // From outside, a ray that misses keeps its direction.
+  EXPECT_EQ(proxy_direction(s.environment, glm::vec3(0, 5, 0), glm::vec3(1, 0, 0)), glm::vec3(1, 0, 0));
+
+  auto bad = [&](const std::string& body, const std::string& expected) {
+    expect_error(replace(valid(), "\"rotation_deg\": 30}", "\"rotation_deg\": 30, " + body + "}"), expected);
+  };
+  bad(R"("orientation": [1, 0, 0, 0, 1, 0])", "environment.orientation: expected 9 numbers");
+  bad(R"("orientation": [2, 0, 0, 0, 1, 0, 0, 0, 1])", "environment.orientation: not a rotation");
+  bad(R"("orientation": [-1, 0, 0, 0, 1, 0, 0, 0, 1])", "environment.orientation: not a rotation");
+  bad(R"("orientation": [1, 0, 0, 0, 1, 0, 0, 0, "x"])", "environment.orientation: expected 9 finite numbers");
+  bad(R"("proxy": {"center": [0, 0, 0], "radius": 0})", "environment.proxy.radius");
+  bad(R"("proxy": {"center": [0, 0, 0]})", "environment.proxy.radius: missing");
+  bad(R"("proxy": {"center": [0, 0, 0], "radius": 1, "capture": [2, 0, 0]})", "environment.proxy.capture: must lie inside");
+  bad(R"("proxy": {"center": [0, 0, 0], "radius": 1, "shape": "box"})", "environment.proxy.shape: unknown key");
 }
 
 TEST_F(SceneTest, PathCyclesAreRejected) {

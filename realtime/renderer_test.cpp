@@ -478,6 +478,33 @@ TEST(Projection, TinySquareLandsOnItsPixel) {
 
 // Skybox and skydome show the environment exactly as the path tracer's escaping rays see it:
 // core's cube-map lookup along ray_direction, with the scene's rotation and intensity.
+// The background's mean and largest difference from core's cube lookup along each pixel's ray
+// (from the camera, through the scene's proxy sphere when it has one).
+struct LookupError {
+  double mean = 0.0, max = 0.0;
+  int n = 0;
+};
+LookupError background_lookup_error(const fs::path& scene) {
+  Scene s = load_scene(scene);
+  CubeMap cube = load_environment(s.environment);
+  Image img = render(scene, Mode::kLocal);
+  LookupError e;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      if (img.at(x, y, 3) > 0.5f) continue;
+      const glm::vec3 ray = s.camera.ray_direction(x + 0.5f, y + 0.5f);
+      glm::vec3 expect = cube.sample(environment_lookup_direction(s.environment, proxy_direction(s.environment, s.camera.position, ray)));
+      for (int k = 0; k < 3; ++k) {
+        double d = std::abs(img.at(x, y, k) - expect[k]);
+        e.mean += d;
+        e.max = std::max(e.max, d);
+        ++e.n;
+      }
+    }
+  if (e.n) e.mean /= e.n;
+  return e;
+}
+
 TEST(Render, BackgroundMatchesCoreCubeLookup) {
   fs::path dir = fresh_dir("background");
   write_gradient_cube(dir / "cube", 32);
@@ -488,32 +515,46 @@ TEST(Render, BackgroundMatchesCoreCubeLookup) {
     spec.fov = 70.0f;
     spec.environment = R"({"cube": "cube", "intensity": 1.5, "rotation_deg": 30})";
     spec.mesh_extra = "";
-    fs::path scene = write_scene(dir, spec, sphere_mesh(0.01f, 8));
-    Scene s = load_scene(scene);
-    CubeMap cube = load_environment(s.environment);
-    Image img = render(scene, Mode::kLocal);
-    double err_sum = 0.0, err_max = 0.0;
-    int n = 0;
-    for (int y = 0; y < img.height; ++y)
-      for (int x = 0; x < img.width; ++x) {
-        if (img.at(x, y, 3) > 0.5f) continue;
-        glm::vec3 expect = cube.sample(environment_lookup_direction(s.environment, s.camera.ray_direction(x + 0.5f, y + 0.5f)));
-        for (int k = 0; k < 3; ++k) {
-          double e = std::abs(img.at(x, y, k) - expect[k]);
-          err_sum += e;
-          err_max = std::max(err_max, e);
-          ++n;
-        }
-      }
-    EXPECT_GT(n, 3 * 128 * 100);
+    const LookupError e = background_lookup_error(write_scene(dir, spec, sphere_mesh(0.01f, 8)));
+    EXPECT_GT(e.n, 3 * 128 * 100);
     // Radiance runs 0.15 .. 1.35. Away from face seams both are the same bilinear lookup (half-float
     // texels: ~1e-3). The skybox samples each face image on its own, clamped at its edges as core
     // does, so the seams agree too (measured max 4e-4). The skydome's cube lookup filters across
     // faces where core clamps to the edge texel: at most half a texel (1/32 of a face, 0.031 in
     // direction) of the gradient 1.5 * 0.4 = 0.019 (measured 6.8e-3).
-    EXPECT_LT(err_sum / n, 1e-3) << bg;
-    EXPECT_LT(err_max, std::string(bg) == "skybox" ? 2e-3 : 0.019 + 2e-3) << bg;
+    EXPECT_LT(e.mean, 1e-3) << bg;
+    EXPECT_LT(e.max, std::string(bg) == "skybox" ? 2e-3 : 0.019 + 2e-3) << bg;
   }
+}
+
+// The dome with a proxy sphere and an orientation: the shaders' env_lookup is core's
+// proxy_direction then environment_lookup_direction, for a camera away from the capture point.
+// The bound is the skydome's above; without the proxy the same view is far off (the test could fail).
+TEST(Render, BackgroundWithAProxySphereMatchesCoreLookup) {
+  fs::path dir = fresh_dir("background_proxy");
+  write_gradient_cube(dir / "cube", 32);
+  SceneSpec spec;
+  spec.background = "skydome";
+  spec.camera = {0.15f, 0.1f, 0.2f};
+  spec.fov = 70.0f;
+  spec.mesh_extra = "";
+  spec.environment = R"({"cube": "cube", "intensity": 1.5, "rotation_deg": 30, "orientation": [0, 0, 1, 0, 1, 0, -1, 0, 0],
+                         "proxy": {"center": [0.05, 0, 0], "radius": 0.4, "capture": [-0.1, 0.05, 0]}})";
+  const LookupError e = background_lookup_error(write_scene(dir, spec, sphere_mesh(0.01f, 8)));
+  EXPECT_GT(e.n, 3 * 128 * 100);
+  EXPECT_LT(e.mean, 1e-3);
+  EXPECT_LT(e.max, 0.019 + 2e-3);
+  // The same image looked up as if at infinity differs: the proxy is not ignored.
+  Scene s = load_scene(dir / "scene.json");
+  CubeMap cube = load_environment(s.environment);
+  Image img = render(dir / "scene.json", Mode::kLocal);
+  double far = 0.0;
+  for (int x = 0; x < img.width; ++x) {
+    const int y = img.height / 2;
+    if (img.at(x, y, 3) > 0.5f) continue;
+    far = std::max(far, double(std::abs(img.at(x, y, 0) - cube.sample(environment_lookup_direction(s.environment, s.camera.ray_direction(x + 0.5f, y + 0.5f))).x)));
+  }
+  EXPECT_GT(far, 0.05);
 }
 
 // draw clears only depth when it draws the background: the skybox or the dome must then cover every

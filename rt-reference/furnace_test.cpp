@@ -74,6 +74,21 @@ Agreement agreement(const Image& a, const Image& b) {
   return r;
 }
 
+// Environment sampling + MIS against BSDF sampling alone (other seed), 1024 spp, depth 8: pixel by
+// pixel within 6 joint standard errors, image means within 5. Returns the full estimator's render.
+Rendered expect_env_sampling_agrees_with_bsdf_sampling(const std::filesystem::path& f, const char* what) {
+  RenderSettings bsdf_only;
+  bsdf_only.env_sampling = false;
+  Rendered bsdf = render_scene(f, 1024, 8, 2, bsdf_only, 11), full = render_scene(f, 1024, 8);
+  Agreement r = agreement(full.image, bsdf.image);
+  std::printf("%s: environment sampling vs BSDF sampling: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n", what,
+              r.mean_a, r.mean_b, r.z_mean, r.worst);
+  EXPECT_LT(r.worst, 6.0) << what;
+  EXPECT_LT(r.z_mean, 5.0) << what;
+  EXPECT_EQ(full.film.rejected + bsdf.film.rejected, 0u) << what;
+  return full;
+}
+
 class Furnace : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -186,6 +201,24 @@ TEST_F(Furnace, NormalBinnedEnvironmentSamplingAgreesWithBsdfSampling) {
   }
 }
 
+// With a proxy sphere (and an orientation) a ray's radiance depends on where it starts, while the
+// environment's sampling tables stay those of the view from the capture point: a texel they give
+// no power can carry radiance from some origin. Environment sampling + MIS must still agree with
+// BSDF sampling alone, and the proxy must change the image.
+TEST_F(Furnace, EnvironmentSamplingWithAProxySphereAgreesWithBsdfSampling) {
+  high_contrast_scene();
+  const std::string env = "{\"cube\": \"cube\", \"rotation_deg\": 40, \"orientation\": [1, 0, 0, 0, 0, -1, 0, 1, 0], "
+                          "\"proxy\": {\"center\": [0.2, 0.1, 0], \"radius\": 4, \"capture\": [0.5, 0.3, -0.2]}}";
+  auto f = scene("proxy.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16,
+                                          "{\"base_color\": [0.6, 0.4, 0.3], \"roughness\": 0.15, \"ior\": 1.38}", "[]", env));
+  const Rendered full = expect_env_sampling_agrees_with_bsdf_sampling(f, "proxy sphere");
+  auto at_infinity = scene("infinity.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16,
+                                                       "{\"base_color\": [0.6, 0.4, 0.3], \"roughness\": 0.15, \"ior\": 1.38}", "[]",
+                                                       "{\"cube\": \"cube\", \"rotation_deg\": 40, \"orientation\": [1, 0, 0, 0, 0, -1, 0, 1, 0]}"));
+  Agreement moved = agreement(render_scene(at_infinity, 1024, 8).image, full.image);
+  EXPECT_GT(moved.worst, 10.0) << "the proxy changed nothing";
+}
+
 // The scrambled Sobol sampler is unbiased. The closed-sphere furnace checks its Russian roulette
 // and depth (every path there has the same value otherwise: 1 - 2^-8 at depth 8); the coated
 // sphere in the high-contrast map, where directions matter, must agree with independent sampling
@@ -228,15 +261,7 @@ TEST_F(Furnace, EnvironmentSamplingOfAnEquirectAgreesWithBsdfSampling) {
   auto f = scene("contrast.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16,
                                              "{\"base_color\": [0.6, 0.4, 0.3], \"roughness\": 0.15, \"ior\": 1.38}", "[]",
                                              "{\"equirect\": \"contrast.exr\", \"rotation_deg\": 40}"));
-  RenderSettings bsdf_only;
-  bsdf_only.env_sampling = false;
-  Rendered bsdf = render_scene(f, 1024, 8, 2, bsdf_only, 11), full = render_scene(f, 1024, 8);
-  Agreement r = agreement(full.image, bsdf.image);
-  std::printf("equirect: environment sampling vs BSDF sampling: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n",
-              r.mean_a, r.mean_b, r.z_mean, r.worst);
-  EXPECT_LT(r.worst, 6.0);
-  EXPECT_LT(r.z_mean, 5.0);
-  EXPECT_EQ(full.film.rejected + bsdf.film.rejected, 0u);
+  expect_env_sampling_agrees_with_bsdf_sampling(f, "equirect");
 }
 
 // The same furnace lit by an equirect file (looked up at its own resolution), rotated: still 1.

@@ -107,6 +107,31 @@ TEST(Compare, MaskFromAnotherImage) {
   EXPECT_EQ(size.code, 3) << size.output;
 }
 
+// The object's pixels are equal, the background is not: with --object-only no figure sees the
+// background (FLIP's filters reach across the outline otherwise); without a mask it is refused.
+TEST(Compare, ObjectOnlyKeepsTheBackgroundOutOfTheFigures) {
+  E2E_REQUIRE("rt-reference", "compare");
+  fs::path d = scratch();
+  Image a = render_like(32, 32, 0.5f), b = a, m = a;
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 32; ++x)
+      if (x >= 16) b.at(x, y, 0) = 5.0f;  // m's depth marks x < 16 (render_like's object)
+  envmap::write_image(d / "a.exr", a);
+  envmap::write_image(d / "b.exr", b);
+  envmap::write_image(d / "m.exr", m);
+  const std::string mask = " --mask-from " + quote((d / "m.exr").string());
+  ASSERT_EQ(run(compare(d / "a.exr", d / "b.exr", mask + " --json " + quote((d / "bleed.json").string()))).code, 0);
+  ASSERT_EQ(run(compare(d / "a.exr", d / "b.exr", mask + " --object-only --json " + quote((d / "own.json").string()))).code, 0);
+  const auto bleed = envmap::read_json_file(d / "bleed.json"), own = envmap::read_json_file(d / "own.json");
+  EXPECT_EQ(bleed["rmse"].get<double>(), 0.0);
+  EXPECT_GT(bleed["flip"]["mean"].get<double>(), 0.01);  // the background's step, seen through the filter
+  EXPECT_EQ(own["flip"]["mean"].get<double>(), 0.0);
+  EXPECT_EQ(own["pixels"].get<int>(), 16 * 32);
+  e2e::Result no_mask = run(compare(d / "a.exr", d / "b.exr", "--object-only"));
+  EXPECT_NE(no_mask.code, 0);
+  EXPECT_NE(no_mask.output.find("--object-only"), std::string::npos) << no_mask.output;
+}
+
 TEST(Compare, SizeAndChannelMismatchesExit3) {
   E2E_REQUIRE("rt-reference", "compare");
   fs::path d = scratch();
