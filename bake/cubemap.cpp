@@ -318,9 +318,12 @@ static int run_cubemap(Args& args) {
   if (face != 0 && face < 8) throw Error("--face", "face size must be at least 8");
   const bool has_camera = args.has("--camera");
   const fs::path camera = args.get("--camera", "");
-  const std::string fill = args.get("--fill", "mirror");
+  // complete is the default: on the synthetic cavity it brings the liver closer to the in-cavity
+  // truth than mirror does (rt-reference/fidelity.sh, 256 px: FLIP 0.309 -> 0.281 in the ibl mode).
+  const bool fill_given = args.has("--fill");
+  const std::string fill = args.get("--fill", "complete");
   if (fill != "mirror" && fill != "complete") throw Error("--fill", "expected mirror or complete, got '" + fill + "'");
-  if (fill != "mirror" && mapping != "sphere") throw Error("--fill", "only the sphere mapping has an unseen part to fill");
+  if (fill_given && mapping != "sphere") throw Error("--fill", "only the sphere mapping has an unseen part to fill");
   args.finish();
 
   ReadOptions ro;
@@ -364,12 +367,12 @@ static CommandRegistration reg{{"cubemap", "mosaic -> cube faces, equirect and c
     "MOSAIC --out DIR [--mapping seed-crop|sphere] [--fill mirror|complete] [--camera camera.json] [--face N]\n"
     "  --mapping sphere     (default) each mosaic pixel at its true direction through the reference\n"
     "                       camera (K and the mosaic->reference map from the summary.json beside MOSAIC,\n"
-    "                       K from --camera if given); the unseen sphere mirrored and blurred from the\n"
-    "                       mosaic, continuous across face edges.\n"
-    "  --fill complete      (sphere) the unseen sphere synthesized from the texels the frames saw\n"
-    "                       (mosaic_coverage.png beside MOSAIC): patch-based texture across face edges,\n"
+    "                       K from --camera if given).\n"
+    "  --fill complete      (sphere, the default) the unseen sphere synthesized from the texels the frames\n"
+    "                       saw (mosaic_coverage.png beside MOSAIC): patch-based texture across face edges,\n"
     "                       the mirror fill only as its coarsest start; the seen texels unchanged.\n"
-    "                       Default: mirror.\n"
+    "  --fill mirror        (sphere) the unseen sphere mirrored and blurred from the mosaic, continuous\n"
+    "                       across face edges (the earlier default; faster).\n"
     "  --mapping seed-crop  the thesis's: six squares of one size cut from the mosaic (overlapping\n"
     "                       where it does not divide evenly), faces of 2^ceil(log2 side).\n"
     "  --face N             face size (default: sphere: about the mosaic's resolution, 64..512;\n"

@@ -16,9 +16,9 @@
 # The ways (each is one more modelling step than the one before it):
 #   seed-crop       the thesis's: six squares cut from the mosaic, no geometry, at infinity
 #   sphere          each mosaic pixel at its direction through the reference camera, the unseen
-#                   sphere mirrored and blurred (bake cubemap's default), at infinity
-#   sphere-complete the same with the unseen sphere synthesised (when bake cubemap has --fill)
-#   distance        the sphere on a proxy sphere about the liver (environment.proxy): a
+#                   sphere mirrored and blurred (bake cubemap --fill mirror), at infinity
+#   sphere-complete the same with the unseen sphere synthesised (--fill complete, the default)
+#   distance        the (mirror-filled) sphere on a proxy sphere about the liver (environment.proxy): a
 #                   parallax-corrected lookup, radius from the footage's depth
 #   relit           the proxy's texels relit for the scene's lights instead of the filming scope
 #                   (bake scene --relight)
@@ -66,20 +66,12 @@ log "truth: the liver inside the cavity, $TRUTH_SPP spp"
 
 log "environments"
 "$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping seed-crop --out cube_seed-crop >/dev/null
-"$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping sphere --out cube_sphere >/dev/null
-WAYS=(seed-crop sphere)
+"$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping sphere --fill mirror --out cube_sphere >/dev/null
+"$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping sphere --fill complete --out cube_sphere-complete >/dev/null
+WAYS=(seed-crop sphere sphere-complete distance relit relit-complete)
 declare -A SCENE_ARGS=([seed-crop]="--cube cube_seed-crop" [sphere]="--cube cube_sphere"
-  [distance]="--cube cube_sphere --proxy liver" [relit]="--cube cube_sphere --proxy liver --relight")
-if "$BIN/bake" cubemap --help 2>&1 | grep -q -- "--fill"; then
-  "$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping sphere --fill complete --out cube_sphere-complete >/dev/null
-  SCENE_ARGS[sphere-complete]="--cube cube_sphere-complete"
-  WAYS+=(sphere-complete)
-fi
-WAYS+=(distance relit)
-if [ -n "${SCENE_ARGS[sphere-complete]:-}" ]; then
-  SCENE_ARGS[relit-complete]="--cube cube_sphere-complete --proxy liver --relight"
-  WAYS+=(relit-complete)
-fi
+  [sphere-complete]="--cube cube_sphere-complete" [distance]="--cube cube_sphere --proxy liver"
+  [relit]="--cube cube_sphere --proxy liver --relight" [relit-complete]="--cube cube_sphere-complete --proxy liver --relight")
 
 echo "environment,renderer,mode,flip_mean,rmse,seconds" > fidelity.csv.tmp
 row() {  # row WAY RENDERER MODE IMAGE SECONDS
@@ -116,7 +108,7 @@ GP
     printf "%s'fidelity.csv' using (strcol(1) eq '%s' ? \$6 : 1/0):4 with points pointsize 1.5 title '%s'" "$sep" "$way" "$way"
     sep=", "
   done
-  printf "\n"
+  printf ", 'fidelity.csv' using 6:4:3 with labels font ',7' offset 0,0.7 notitle\n"  # each point's mode
 } > fidelity.plot
 if command -v gnuplot >/dev/null; then
   { cat fidelity.gp; echo "set terminal svg size 900,560 dynamic"; echo "set output 'fidelity.svg'"; cat fidelity.plot;

@@ -29,16 +29,11 @@ using namespace report;
 const char* kUsage =
     "DEMO_DIR --out REPORT.html\n"
     "  DEMO_DIR   the demo's output folder (out/demo): camera.json, frames/, mosaic/, mosaic_video/, mosaic_stills/,\n"
-    "             mosaic_seed/, bench_real/, cube/, reference.exr, realtime_<mode>.exr, chart/ ...; missing parts are reported\n"
+    "             mosaic_seed/, bench_real/, fidelity/, cube/, reference.exr, realtime_<mode>.exr, chart/ ...; missing parts\n"
+    "             are reported\n"
     "  --out F    the page; its images are linked relative to it, new ones are written to F_files/";
 
 const char* kModes[] = {"local", "seed", "ibl", "ibl-noao"};
-
-void write_tone_mapped(const Image& rgb, const fs::path& file) {
-  Image png = rgb;
-  for (float& v : png.pixels) v = flip_tone_map(v);
-  write_image(file, png);
-}
 
 void section_calibration(Page& p) {
   p.html << "<section><h2>Calibration</h2>\n";
@@ -227,20 +222,6 @@ void section_chart(Page& p) {
   p.html << "</section>\n";
 }
 
-// Splits one CSV line (fields may be double-quoted, with "" for a quote).
-std::vector<std::string> csv_fields(const std::string& line) {
-  std::vector<std::string> out(1);
-  bool quoted = false;
-  for (size_t i = 0; i < line.size(); ++i) {
-    char c = line[i];
-    if (quoted && c == '"' && i + 1 < line.size() && line[i + 1] == '"') { out.back() += '"'; ++i; }
-    else if (c == '"') quoted = !quoted;
-    else if (c == ',' && !quoted) out.emplace_back();
-    else out.back() += c;
-  }
-  return out;
-}
-
 // The bake degradation study (`bake study`): one chart per factor and, per method, how often it
 // registered, failed by name, or reported a wrong success.
 void section_study(Page& p) {
@@ -316,10 +297,18 @@ int run_report(Args& args) {
   // The headline first: the liver inside the environment baked from real footage (the demo's
   // real/ folder, made when ../shared is present).
   if (present(demo / "real" / "reference.exr"))
-    section_renders(p, demo / "real", "The liver inside the environment baked from real footage (endo.mp4)", "real_");
+    section_renders(p, demo / "real",
+                    present(demo / "cube_video")
+                        ? "The liver inside the environment baked from real footage (endo.mp4, completed sphere)"
+                        : "The liver inside the environment baked from the synthetic cavity's footage (no real footage here; relit, completed)",
+                    "real_");
+  if (present(demo / "real_stills" / "reference.exr"))
+    section_renders(p, demo / "real_stills", "The liver inside the environment baked from real footage (the lapchole stills, completed sphere)",
+                    "real_stills_");
   section_calibration(p);
   section_bake(p);
   section_real_footage(p);
+  section_fidelity(p);
   section_renders(p, demo, "Reference and realtime modes (the synthetic sequence's environment)", "");
   section_chart(p);
   section_study(p);

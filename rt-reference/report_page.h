@@ -1,16 +1,20 @@
 #pragma once
 // The page `rt-reference report` writes (report.cpp) and the helpers its sections share; the
-// sections live in report.cpp and report_real.cpp (the real footage's mosaics and bench).
+// sections live in report.cpp, report_real.cpp (the real footage's mosaics and bench) and
+// report_fidelity.cpp (the environment ways against the in-cavity truth).
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "error.h"
+#include "image.h"
 #include "json_reader.h"
+#include "metrics.h"
 
 namespace envmap::report {
 
@@ -61,6 +65,26 @@ inline nlohmann::json shorten(const nlohmann::json& j) {
     return a;
   }
   return j;
+}
+
+inline void write_tone_mapped(const Image& rgb, const fs::path& file) {
+  Image png = rgb;
+  for (float& v : png.pixels) v = flip_tone_map(v);
+  write_image(file, png);
+}
+
+// Splits one CSV line (fields may be double-quoted, with "" for a quote).
+inline std::vector<std::string> csv_fields(const std::string& line) {
+  std::vector<std::string> out(1);
+  bool quoted = false;
+  for (size_t i = 0; i < line.size(); ++i) {
+    char c = line[i];
+    if (quoted && c == '"' && i + 1 < line.size() && line[i + 1] == '"') { out.back() += '"'; ++i; }
+    else if (c == '"') quoted = !quoted;
+    else if (c == ',' && !quoted) out.emplace_back();
+    else out.back() += c;
+  }
+  return out;
 }
 
 class Page {
@@ -114,5 +138,8 @@ class Page {
 // The real footage's section (report_real.cpp): each real mosaic's frames kept and dropped with
 // their reasons and its seams, and the overlap-consistency bench against OpenCV's Stitcher and Hugin.
 void section_real_footage(Page& p);
+// The environment from footage, each way, against the liver inside the cavity (report_fidelity.cpp,
+// over rt-reference/fidelity.sh's fidelity/ folder).
+void section_fidelity(Page& p);
 
 }  // namespace envmap::report

@@ -1,6 +1,7 @@
 // The `ibl` shading of one surface point, physically based, the material of core/brdf.h (GGX coat
 // over a diffuse base). Shared by the forward pass (ibl.frag) and the deferred one (ibl_deferred.frag).
-//  - environment diffuse: SH9 irradiance E(n) * albedo / pi * (1 - F(n.v)) * T, where T is the
+//  - environment diffuse: SH9 irradiance E(n) * albedo / pi * (1 - F(n.v)) * T (E looked up through
+//    the environment's proxy sphere when it has one, as the reflection is), where T is the
 //    coat's hemispherical diffuse transmission (brdf.h coat_diffuse_transmission) standing in for
 //    the (1 - F(n.l)) factor averaged over the incoming light (u_sh9 is already times the
 //    environment intensity);
@@ -35,7 +36,11 @@ vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
   float n_dot_v = clamp(dot(n, v), 1e-4, 1.0);
 
   float view_transmission = 1.0 - fresnel_dielectric(n_dot_v, u_eta);
-  vec3 irradiance = max(sh9_irradiance(u_env_rotation * n), vec3(0.0));
+  // With a proxy the SH9 irradiance is looked up like the reflection, through the proxy along the
+  // normal: the SH is the irradiance at the capture point, and a surface elsewhere faces a nearer or
+  // farther part of the wall (the relit cavity of rt-reference/fidelity.sh: FLIP 0.143 -> 0.117
+  // against the in-cavity truth, the path tracer in the same environment 0.115).
+  vec3 irradiance = max(sh9_irradiance(env_lookup(p, n)), vec3(0.0));
   vec3 diffuse = irradiance * albedo * ((view_transmission * u_coat_transmission) * (1.0 / PI));
 
   vec3 r = env_lookup(p, reflect(-v, n));

@@ -147,6 +147,45 @@ TEST(Report, RealFootageShowsFramesSeamsAndTheBench) {
   for (const auto& src : image_sources(html)) EXPECT_TRUE(fs::exists(demo / src)) << "broken link " << src;
 }
 
+// The fidelity section: absent, it says so; present, it shows the chart, each step's before and
+// after, the goal's verdict and a row per environment and mode; a broken csv is named, not fatal.
+TEST(Report, FidelityShowsTheStepsTheGoalAndEveryRow) {
+  E2E_REQUIRE("rt-reference", "report");
+  fs::path d = scratch(), demo = fake_demo(d);
+  const std::string cmd = bin("rt-reference") + " report " + quote(demo.string()) + " --out " + quote((demo / "report.html").string());
+  ASSERT_EQ(run(cmd).code, 0);
+  EXPECT_NE(slurp(demo / "report.html").find("Not available: fidelity/fidelity.csv"), std::string::npos);
+
+  const fs::path f = demo / "fidelity";
+  fs::create_directories(f);
+  std::ofstream(f / "fidelity.csv") << "environment,renderer,mode,flip_mean,rmse,seconds\n"
+                                       "sphere,reference,path-traced,0.3144,0.025,2.3\n"
+                                       "sphere,realtime,ibl,0.3094,0.024,0.027\n"
+                                       "sphere,realtime,seed,0.7339,0.08,0.025\n"
+                                       "distance,reference,path-traced,0.3054,0.024,4.1\n"
+                                       "distance,realtime,ibl,0.3064,0.024,0.041\n";
+  envmap::write_json_file(f / "fidelity.json", {{"best_realtime", {{"environment", "sphere"}, {"mode", "ibl"}, {"flip_mean", 0.3094}}},
+                                                {"best_realtime_frame_time_over_seed", 1.08}});
+  envmap::write_image(f / "truth.exr", gradient(16, 16, 3));
+  envmap::write_image(f / "sphere.reference.exr", gradient(16, 16, 3));
+  std::ofstream(f / "fidelity.svg") << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"></svg>\n";
+  ASSERT_EQ(run(cmd).code, 0);
+  std::string html = slurp(demo / "report.html");
+  EXPECT_EQ(html.find("Not available: fidelity/fidelity.csv"), std::string::npos);
+  EXPECT_NE(html.find("src=\"fidelity/fidelity.svg\""), std::string::npos);
+  EXPECT_NE(html.find("<b>distance</b> from sphere"), std::string::npos);
+  EXPECT_NE(html.find("0.3144 &rarr; 0.3054 / 0.3094 &rarr; 0.3064"), std::string::npos);
+  EXPECT_NE(html.find("<b>missed</b> &mdash; sphere / ibl: FLIP 0.3094, frame time 1.08"), std::string::npos);
+  EXPECT_NE(html.find("<td>distance</td><td>realtime</td><td>ibl</td><td>0.3064</td>"), std::string::npos);
+  // distance.reference.exr is missing: named, the rest of the page stands.
+  EXPECT_NE(html.find("distance.reference.exr"), std::string::npos);
+  for (const auto& src : image_sources(html)) EXPECT_TRUE(fs::exists(demo / src)) << "broken link " << src;
+
+  std::ofstream(f / "fidelity.csv") << "environment,renderer,mode,flip_mean,rmse,seconds\nsphere,reference,path-traced,x,1,2\n";
+  ASSERT_EQ(run(cmd).code, 0);
+  EXPECT_NE(slurp(demo / "report.html").find("a field that is not a number"), std::string::npos);
+}
+
 TEST(Report, MissingDemoFolderIsOneClearError) {
   E2E_REQUIRE("rt-reference", "report");
   fs::path d = scratch();
