@@ -347,7 +347,7 @@ TEST(MosaicCli, SummaryAndStageImagesOfASyntheticRun) {
   EXPECT_TRUE(j["times_s"].contains("features"));
   EXPECT_TRUE(j["reference"].contains("mosaic_to_reference"));
   // The sphere cube map reads what the mosaic wrote.
-  const Cli cube = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --camera '" + seq + "/camera.json' --face 32 --out '" + (d / "cube").string() + "'", d);
+  const Cli cube = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --camera '" + seq + "/camera.json' --face 32 --fill mirror --out '" + (d / "cube").string() + "'", d);
   ASSERT_EQ(cube.code, 0) << cube.err;
   for (const char* f : {"px.exr", "nx.exr", "py.exr", "ny.exr", "pz.exr", "nz.exr", "equirect.exr", "cross.png"}) EXPECT_TRUE(fs::exists(d / "cube" / f)) << f;
   // And completes the unseen sphere from the covered pixels; a fill it does not know is refused.
@@ -356,6 +356,12 @@ TEST(MosaicCli, SummaryAndStageImagesOfASyntheticRun) {
   ASSERT_EQ(done.code, 0) << done.err;
   // Behind the camera (pz) nothing was seen: the completed face is not the mirror fill's.
   EXPECT_NE(load_cubemap(d / "done").faces[kPZ].pixels, load_cubemap(d / "cube").faces[kPZ].pixels);
+  // Completion is the default fill.
+  const Cli plain = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --camera '" + seq +
+                         "/camera.json' --face 32 --out '" + (d / "plain").string() + "'", d);
+  ASSERT_EQ(plain.code, 0) << plain.err;
+  EXPECT_EQ(load_cubemap(d / "plain").faces[kPZ].pixels, load_cubemap(d / "done").faces[kPZ].pixels);
+  EXPECT_TRUE(fs::exists(d / "plain" / "orientation.json"));
   const Cli bad = bake("cubemap '" + (d / "m" / "mosaic_inpainted.png").string() + "' --fill flat --out '" + (d / "bad").string() + "'", d);
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.err.find("--fill"), std::string::npos) << bad.err;
