@@ -134,8 +134,8 @@ CommandRegistration reg{{"ibl", "cube map -> SH9 irradiance, GGX-prefiltered mip
                          "  [--seed S] [--threads T] [--face N] [--dfg-samples N] [--json F]\n"
                          "  CUBE_DIR holds px nx py ny pz nz (.exr or .png). Writes DIR/ibl.json, DIR/prefiltered_{level}_{face}.exr\n"
                          "  (half float; level i: face N >> i, GGX alpha (i/(L-1))^2), DIR/dfg.exr (128x128, R = scale, G = bias).\n"
-                         "  --face N: face size of level 0 (default: the input's, at most 256). --samples: GGX samples per\n"
-                         "  texel (512). --mesh: per-vertex AO (--ao-rays cosine rays, default 128; --ao-distance: ray length\n"
+                         "  --face N: face size of level 0 (default: the input's, at most 256). --samples: at most N GGX samples per\n"
+                         "  texel (512; a level of GGX alpha a draws 2048 a of them, at least 64). --mesh: per-vertex AO (--ao-rays cosine rays, default 128; --ao-distance: ray length\n"
                          "  as a fraction of the bounding-box diagonal, default 1) to --ao-out (default OBJ.ao.json).\n"
                          "  --dfg-samples N: the DFG table from N visible-normal samples per entry (the slow reference); default\n"
                          "  0: the fast product rule (core/ibl_bake.h dfg_lut), as accurate as 1024 samples or better.",

@@ -36,7 +36,7 @@ int prefilter_level_count(int face_size);
 double prefilter_alpha(int level, int levels);
 
 struct PrefilterOptions {
-  int samples = 512;  // GGX importance samples per texel (Hammersley), levels >= 1
+  int samples = 512;  // GGX importance samples per texel (Hammersley) at most (prefilter_samples)
   int threads = 1;
 };
 // Level 0 is `cube` itself (the mirror); level i has face size cube.size >> i and GGX alpha
@@ -49,11 +49,14 @@ std::vector<CubeMap> box_mip_chain(const CubeMap& cube);
 // The GGX samples of one level in the texel's frame (n = v = r: the same for every texel): reflected
 // direction l (its weight is l.z) and the source mip level to read it from, lod in [0, max_lod]
 // (trilinear between floor(lod) and the next level). Never empty (the mirror direction when every
-// sample falls below the horizon).
+// sample falls below the horizon). A level draws kSamplesPerAlpha x its alpha samples, at least
+// kMinPrefilterSamples and at most `samples`.
 struct PrefilterSample {
   glm::vec3 l;
   float lod;
 };
+constexpr int kMinPrefilterSamples = 64;
+constexpr double kSamplesPerAlpha = 2048.0;
 std::vector<PrefilterSample> prefilter_samples(int level, int levels, int samples, int face_size, int max_lod);
 // Another way to compute prefilter_ggx's result (compute_ibl's `prefilter`).
 using PrefilterFn = std::function<std::vector<CubeMap>(const CubeMap&, const PrefilterOptions&)>;

@@ -22,7 +22,7 @@ namespace envmap {
 namespace {
 
 // Bump when the maths or the stored format change: older entries then simply stop matching.
-constexpr const char* kIblFormat = "envmap-ibl-cache-1";
+constexpr const char* kIblFormat = "envmap-ibl-cache-2";  // 2: fewer samples on the first levels
 constexpr const char* kAoFormat = "envmap-ao-cache-1";
 
 std::string hex(uint64_t h) {
