@@ -1,0 +1,33 @@
+#pragma once
+// Mosaic stage 2, features: MosaicInput -> DetectedFeatures (keypoints and descriptors per frame,
+// and for the global method the grey work images, refinement masks and corners to track).
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "features.h"
+#include "mosaic_types.h"
+
+namespace envmap {
+
+// Features of every frame inside its (slightly eroded) mask, detected at the work resolution
+// of `options` but with keypoints in full-resolution pixels. The grey work images and refinement
+// masks are kept for the global method (its corner tracks and its refinement of matches).
+struct DetectedFeatures {
+  std::vector<Features> frames;
+  std::vector<cv::Mat1b> work_gray;
+  // Where a refinement window (radius kRefineRadius) centred on a pixel lies inside the frame's
+  // validity mask: the black rim and the glare do not move with the tissue, and a window touching
+  // them is pulled towards zero motion. (Tested at the window's centre in each frame; where the
+  // pair's scale differs much, the warped window can still reach a little further into frame j.)
+  std::vector<cv::Mat1b> refine_mask;
+  // Corners (work pixels) that the global method tracks between frames (options.track_corners).
+  std::vector<std::vector<cv::Point2f>> corners;
+  static constexpr int kMaxCorners = 500;
+  static constexpr int kRefineRadius = 5;
+  cv::Size size;          // the frames' full size
+  double sx = 1, sy = 1;  // work / full size per axis: work x = (full x + 0.5) sx - 0.5
+};
+DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOptions& options);
+
+}  // namespace envmap
