@@ -9,10 +9,10 @@
 #include "error.h"
 #include "frame_io.h"
 #include "image.h"
+#include "mosaic_crop.h"
 #include "mosaic_global.h"
 #include "mosaic_seams.h"
 #include "mosaic_seed.h"
-#include "postprocess.h"
 
 namespace fs = std::filesystem;
 
@@ -28,14 +28,15 @@ MosaicResult build_mosaic(const MosaicInput& input, const MosaicOptions& options
   MosaicResult r = options.method == MosaicMethod::kSeed ? register_seed(input, options) : register_global(input, options);
   if (!r.ok) return r;
   const auto t0 = std::chrono::steady_clock::now();
-  r.crop = reduce_margins(r.coverage);
-  if (r.crop.empty()) {
+  CroppedMosaic c = crop_and_inpaint(r.raw, r.coverage, options.inpaint_radius);
+  r.crop = c.crop;
+  if (!c.failure.empty()) {
     r.ok = false;
-    r.failure = "empty_mosaic: no frame drew any pixel";
+    r.failure = c.failure;
     return r;
   }
-  r.cropped = r.raw(r.crop).clone();
-  r.inpainted = inpaint_holes(r.cropped, r.coverage(r.crop), options.inpaint_radius);
+  r.cropped = c.cropped;
+  r.inpainted = c.inpainted;
   r.times["postprocess"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

@@ -1,0 +1,53 @@
+#pragma once
+// Mosaic stage 7, fusion (global method, feathered): frames warped onto the canvas, each with its
+// feather weights -> one colour per canvas pixel, the weighted mean, or with robust fusion the
+// mean re-weighted by each pixel's agreement with it, so that what moves on its own between frames
+// (instruments, highlights) fades out where other frames see the tissue.
+#include <cstdint>
+#include <vector>
+
+#include <sys/mman.h>
+
+#include <opencv2/core.hpp>
+
+namespace envmap {
+
+// A zeroed canvas-sized image whose pages are advised as transparent huge pages. This VM takes
+// about 11 us per 4 KiB page on first touch: for the 35 MB accumulators of an 8-frame 1280x720 pan
+// that was 0.1 s, a seventh of the whole bake. The advice may be refused; nothing depends on it.
+template <typename T> cv::Mat_<T> zeroed_canvas(cv::Size size) {
+  cv::Mat_<T> m(size);
+  constexpr uintptr_t kHuge = uintptr_t(1) << 21;
+  const uintptr_t a = (uintptr_t(m.datastart) + kHuge - 1) & ~(kHuge - 1), b = uintptr_t(m.dataend) & ~(kHuge - 1);
+  if (b > a) madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE);
+  m.setTo(cv::Scalar::all(0));
+  return m;
+}
+
+// One frame warped into its canvas rectangle: colours and feather weights (px from its mask's edge).
+struct FusionFrame {
+  cv::Rect roi;
+  cv::Mat3b img;
+  cv::Mat1f w;
+};
+
+// Sums the frames as they come (one frame's warp in memory at a time), keeping them only for the
+// robust re-weighting.
+class FeatherFusion {
+ public:
+  // `inside`: the feather weight below which a pixel is left out.
+  FeatherFusion(cv::Size canvas, bool robust, float inside);
+  void add(FusionFrame f);
+  // The fused canvas and where any frame contributed (255).
+  void resolve(cv::Mat3b& raw, cv::Mat1b& coverage);
+
+ private:
+  cv::Size canvas_;
+  bool robust_;
+  float inside_;
+  cv::Mat3f sum_;
+  cv::Mat1f wsum_;
+  std::vector<FusionFrame> kept_;
+};
+
+}  // namespace envmap
