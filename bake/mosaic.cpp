@@ -51,8 +51,8 @@ static Image to_image(const cv::Mat3b& m) {
   return img;
 }
 
-static int run_mosaic(Args& args) {
-  const auto t_start = std::chrono::steady_clock::now();
+// The options of `bake mosaic` (all but --count, --out and --camera), in the order they are checked.
+static MosaicOptions parse_mosaic_options(Args& args) {
   const std::string method = args.get("--method", "global");
   if (method != "seed" && method != "global") throw Error("--method", "expected seed or global, got '" + method + "'");
   MosaicOptions o;
@@ -80,6 +80,33 @@ static int run_mosaic(Args& args) {
   o.robust_fusion = fusion == "robust";
   o.local_refine = args.get_on_off("--local", true);
   o.max_placement_px = args.get_double("--max-placement", o.max_placement_px, 0.01, 1000);
+  return o;
+}
+
+// The mosaic's images into `out`: raw, cropped, inpainted, coverage and the seams picture (its
+// description returned for summary.json).
+static nlohmann::json write_mosaic_images(const fs::path& out, const MosaicInput& input, MosaicResult& r) {
+  write_image(out / "mosaic_raw.png", to_image(r.raw));
+  write_image(out / "mosaic_cropped.png", to_image(r.cropped));
+  write_image(out / "mosaic_inpainted.png", to_image(r.inpainted));
+  // What the frames covered, on the inpainted mosaic's pixels: `bake cubemap --fill complete`
+  // synthesizes from these pixels only, not from the inpainting.
+  const cv::Mat1b covered = r.coverage(r.crop);
+  Image coverage(covered.cols, covered.rows, 1);
+  for (int y = 0; y < covered.rows; ++y)
+    for (int x = 0; x < covered.cols; ++x) coverage.at(x, y) = covered(y, x) ? 1.0f : 0.0f;
+  write_image(out / "mosaic_coverage.png", coverage);
+  const auto t_seams = std::chrono::steady_clock::now();
+  const SeamsPicture seams = seams_picture(input, r);
+  write_image(out / "mosaic_seams.png", to_image(seams.image));
+  r.times["seams"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_seams).count();
+  return {{"picture", "mosaic_seams.png"}, {"frames", seams.frames},
+          {"what", "the raw mosaic, scaled down, with each kept frame's footprint outlined and labelled by its index"}};
+}
+
+static int run_mosaic(Args& args) {
+  const auto t_start = std::chrono::steady_clock::now();
+  const MosaicOptions o = parse_mosaic_options(args);
   const int count = int(args.get_int("--count", 10, 2, 200));
   const fs::path out = args.require("--out");
   const bool has_camera = args.has("--camera");
@@ -105,29 +132,15 @@ static int run_mosaic(Args& args) {
     write_text_file(out / "summary.json", r.summary(input, o).dump(2) + "\n");
     throw Error(out.string(), "registration failed: " + r.failure + " (nothing but summary.json written)", 3);
   }
-  write_image(out / "mosaic_raw.png", to_image(r.raw));
-  write_image(out / "mosaic_cropped.png", to_image(r.cropped));
-  write_image(out / "mosaic_inpainted.png", to_image(r.inpainted));
-  // What the frames covered, on the inpainted mosaic's pixels: `bake cubemap --fill complete`
-  // synthesizes from these pixels only, not from the inpainting.
-  const cv::Mat1b covered = r.coverage(r.crop);
-  Image coverage(covered.cols, covered.rows, 1);
-  for (int y = 0; y < covered.rows; ++y)
-    for (int x = 0; x < covered.cols; ++x) coverage.at(x, y) = covered(y, x) ? 1.0f : 0.0f;
-  write_image(out / "mosaic_coverage.png", coverage);
-  const auto t_seams = std::chrono::steady_clock::now();
-  const SeamsPicture seams = seams_picture(input, r);
-  write_image(out / "mosaic_seams.png", to_image(seams.image));
-  r.times["seams"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_seams).count();
+  const nlohmann::json seams = write_mosaic_images(out, input, r);
   r.times["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   nlohmann::json summary = r.summary(input, o);
-  summary["seams"] = {{"picture", "mosaic_seams.png"}, {"frames", seams.frames},
-                      {"what", "the raw mosaic, scaled down, with each kept frame's footprint outlined and labelled by its index"}};
+  summary["seams"] = seams;
   write_text_file(out / "summary.json", summary.dump(2) + "\n");
   for (const auto& n : r.notes) std::cerr << "bake mosaic: note: " << n.get<std::string>() << "\n";
-  std::cout << "bake mosaic: ok, " << method << " (" << r.model << "), " << r.used_count() << " of " << input.frames.size()
-            << " frames, " << r.inpainted.cols << "x" << r.inpainted.rows << " px, residual " << r.residual_px
-            << " px -> " << out.string() << "\n";
+  std::cout << "bake mosaic: ok, " << (o.method == MosaicMethod::kSeed ? "seed" : "global") << " (" << r.model << "), "
+            << r.used_count() << " of " << input.frames.size() << " frames, " << r.inpainted.cols << "x" << r.inpainted.rows
+            << " px, residual " << r.residual_px << " px -> " << out.string() << "\n";
   return 0;
 }
 

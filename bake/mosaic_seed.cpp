@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -22,6 +23,152 @@ static double quantile(std::vector<double> v, double q) {
 }
 static double median(const std::vector<double>& v) { return quantile(v, 0.5); }
 
+// The focal length: given, or from the consecutive homographies; and K.
+static cv::Matx33d seed_camera(const MosaicInput& input, const std::vector<Features>& features, const MosaicOptions& o,
+                               double px_scale, MosaicResult& r) {
+  if (input.camera_known) {
+    r.focal_px = input.camera.fx;
+  } else {
+    std::vector<cv::Matx33d> hs;
+    for (size_t i = 1; i < features.size(); ++i) {
+      PointPairs p = match_frames(features[i - 1], features[i], o.features);
+      if (p.a.size() < 8) continue;
+      cv::Mat H = cv::findHomography(p.b, p.a, cv::RANSAC, 3.0 * px_scale);
+      if (!H.empty()) hs.push_back(cv::Matx33d(H));
+    }
+    std::string how;
+    r.focal_px = estimate_focal(hs, input.frames[0].image.size(), how);
+    r.focal_estimated = true;
+    r.notes.push_back(how);
+  }
+  return camera_matrix(input, r.focal_px);
+}
+
+// The flow (b - a) of the F inliers.
+static std::vector<cv::Point2d> inlier_flow(const PointPairs& p, const RelativePose& pose) {
+  std::vector<cv::Point2d> d;
+  for (size_t k = 0; k < p.a.size(); ++k)
+    if (pose.inlier_mask[k]) d.emplace_back(p.b[k].x - p.a[k].x, p.b[k].y - p.a[k].y);
+  return d;
+}
+
+// The image step of frame `name` from frame `prev_name`: E's translation scaled to the flow `d`,
+// or where that does not describe the motion the median flow (a named fallback, noted in `notes`,
+// not a silent one). "" when placed, else why the frame is dropped (pr.residual_px then set).
+static std::string translation_step(const std::vector<cv::Point2d>& d, const RelativePose& pose, double bound,
+                                    const std::string& name, const std::string& prev_name, PairReport& pr, cv::Point2d& step,
+                                    nlohmann::json& notes) {
+  const cv::Point2d txy(pose.t[0], pose.t[1]);
+  const double tn2 = txy.dot(txy);
+  std::vector<double> s_k, res;
+  double s = 0;
+  if (tn2 > 0.09) {  // |t_xy| > 0.3: the motion is not mostly along the optical axis
+    for (const auto& dk : d) s_k.push_back(dk.dot(txy) / tn2);
+    s = median(s_k);
+    for (const auto& dk : d) res.push_back(cv::norm(dk - s * txy));
+  }
+  // The 90th percentile: a roll between the frames shows at the periphery, not at the median.
+  const double med_res = res.empty() ? 1e9 : quantile(res, 0.9);
+  if (s > 0 && med_res <= bound) {
+    step = s * txy;
+    pr.note = "E translation (" + std::to_string(pose.t[0]).substr(0, 6) + ", " + std::to_string(pose.t[1]).substr(0, 6) +
+              ", " + std::to_string(pose.t[2]).substr(0, 6) + ") scaled by " + std::to_string(s).substr(0, 6) + " px";
+    return "";
+  }
+  std::vector<double> dx, dy;
+  for (const auto& dk : d) { dx.push_back(dk.x); dy.push_back(dk.y); }
+  step = {median(dx), median(dy)};
+  res.clear();
+  for (const auto& dk : d) res.push_back(cv::norm(dk - step));
+  const double flow_res = quantile(res, 0.9);
+  char buf[300];
+  std::snprintf(buf, sizeof buf,
+                "frame %s: E's translation does not explain the image motion (%s); placed by the median flow of the F inliers",
+                name.c_str(),
+                s <= 0 ? "its image direction opposes the flow" : (tn2 <= 0.09 ? "it points along the optical axis" : "residual too high"));
+  pr.note = "fallback: median flow";
+  notes.push_back(buf);
+  if (flow_res <= bound) return "";
+  std::snprintf(buf, sizeof buf, "translation_misfit: 90th-percentile residual %.2f px of a pure translation against %s (bound %.2f px)",
+                flow_res, prev_name.c_str(), bound);
+  pr.residual_px = flow_res;
+  return buf;
+}
+
+// The misfit translation_step measures is at the matches, which crowd where the frames overlap; a
+// roll or a zoom shows most at the frame's corners. The inliers' own homography says where the
+// corners really go: a translation that puts them further off than the bound is no placement.
+// "" when within, else why (pr.residual_px then set).
+static std::string corner_misfit(const PointPairs& p, const RelativePose& pose, const cv::Point2d& step, cv::Size size,
+                                 double bound, const std::string& prev_name, PairReport& pr) {
+  std::vector<cv::Point2f> ia, ib;
+  for (size_t k = 0; k < p.a.size(); ++k)
+    if (pose.inlier_mask[k]) { ia.push_back(p.a[k]); ib.push_back(p.b[k]); }
+  const cv::Mat Hm = ia.size() >= 8 ? cv::findHomography(ia, ib, cv::RANSAC, bound) : cv::Mat();
+  if (Hm.empty()) return "";
+  const cv::Matx33d H(Hm);
+  double worst = 0;
+  for (const cv::Vec3d& c : frame_corners(size)) {
+    const cv::Vec3d q = H * c;
+    if (!(q[2] > 0)) { worst = 1e9; break; }
+    worst = std::max(worst, std::hypot(q[0] / q[2] - (c[0] + step.x), q[1] / q[2] - (c[1] + step.y)));
+  }
+  if (worst <= bound) return "";
+  char buf[300];
+  std::snprintf(buf, sizeof buf,
+                "translation_misfit: the F inliers' homography puts a corner %.1f px from the translation's placement against %s (bound %.2f px)",
+                std::min(worst, 1e6), prev_name.c_str(), bound);
+  pr.residual_px = worst;
+  return buf;
+}
+
+// The canvas, the bounding box of the placed quads, and the quads drawn on it in order, each
+// alpha-blended over what is there ("over" with a constant alpha; an empty canvas pixel takes the
+// quad as is). False, with the failure named, when the placement spans too much.
+static bool draw_quads(const MosaicInput& input, const std::vector<cv::Point2d>& offset, const MosaicOptions& o, MosaicResult& r) {
+  const int n = int(input.frames.size());
+  const cv::Size size = input.frames[0].image.size();
+  double x0 = 0, y0 = 0, x1 = size.width, y1 = size.height;
+  for (int i = 0; i < n; ++i)
+    if (r.dropped[i].empty()) {
+      x0 = std::min(x0, offset[i].x); y0 = std::min(y0, offset[i].y);
+      x1 = std::max(x1, offset[i].x + size.width); y1 = std::max(y1, offset[i].y + size.height);
+    }
+  const double area = (x1 - x0) * (y1 - y0);
+  if (area > o.max_canvas_factor * r.used_count() * double(size.area()) || x1 - x0 > 16384 || y1 - y0 > 16384) {
+    r.failure = "canvas_blowup: the placement spans " + std::to_string(int(x1 - x0)) + "x" + std::to_string(int(y1 - y0)) + " px";
+    return false;
+  }
+  r.canvas_from_ref = translation(-std::floor(x0), -std::floor(y0));
+  const cv::Size canvas(int(std::ceil(x1 - std::floor(x0))), int(std::ceil(y1 - std::floor(y0))));
+  r.raw = cv::Mat3b(canvas, cv::Vec3b(0, 0, 0));
+  r.coverage = cv::Mat1b(canvas, 0);
+  for (int i = 0; i < n; ++i) {
+    if (!r.dropped[i].empty()) continue;
+    const cv::Matx33d H = r.canvas_from_ref * r.to_ref[i];
+    const cv::Rect roi = warped_bounds(H, size, canvas);
+    const cv::Matx23d A(1, 0, H(0, 2) - roi.x, 0, 1, H(1, 2) - roi.y);
+    cv::Mat3b img;
+    cv::Mat1b m;
+    cv::warpAffine(input.frames[i].image, img, A, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    cv::warpAffine(input.frames[i].mask, m, A, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    cv::Mat3b dst = r.raw(roi);
+    cv::Mat1b cov = r.coverage(roi);
+    for (int y = 0; y < roi.height; ++y)
+      for (int x = 0; x < roi.width; ++x) {
+        if (m(y, x) < 255) continue;  // partial pixels at the quad's edge would blend in black
+        if (!cov(y, x)) {
+          dst(y, x) = img(y, x);
+          cov(y, x) = 255;
+        } else {
+          for (int c = 0; c < 3; ++c)
+            dst(y, x)[c] = cv::saturate_cast<uchar>((1 - o.alpha) * dst(y, x)[c] + o.alpha * img(y, x)[c]);
+        }
+      }
+  }
+  return true;
+}
+
 MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
   MosaicResult r;
   r.model = "translation";
@@ -37,26 +184,7 @@ MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
   r.times["features"] = since(t);
 
   // Consecutive-pair matches (against the last placed frame).
-  t = Clock::now();
-  std::vector<PointPairs> matches(n);
-  std::vector<int> partner(n, -1);
-  // The focal length: given, or from the consecutive homographies.
-  if (input.camera_known) {
-    r.focal_px = input.camera.fx;
-  } else {
-    std::vector<cv::Matx33d> hs;
-    for (int i = 1; i < n; ++i) {
-      PointPairs p = match_frames(features[i - 1], features[i], o.features);
-      if (p.a.size() < 8) continue;
-      cv::Mat H = cv::findHomography(p.b, p.a, cv::RANSAC, 3.0 * px_scale);
-      if (!H.empty()) hs.push_back(cv::Matx33d(H));
-    }
-    std::string how;
-    r.focal_px = estimate_focal(hs, size, how);
-    r.focal_estimated = true;
-    r.notes.push_back(how);
-  }
-  const cv::Matx33d K = camera_matrix(input, r.focal_px);
+  const cv::Matx33d K = seed_camera(input, features, o, px_scale, r);
   r.times["matching"] = 0;
 
   std::vector<cv::Point2d> offset(n, {0, 0});  // frame pixel + offset = reference pixel
@@ -83,80 +211,14 @@ MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
       r.pairs.push_back(pr);
       continue;
     }
-    // Flow of the inliers, and the image direction of E's translation.
-    std::vector<cv::Point2d> d;
-    for (size_t k = 0; k < p.a.size(); ++k)
-      if (pose.inlier_mask[k]) d.emplace_back(p.b[k].x - p.a[k].x, p.b[k].y - p.a[k].y);
-    const cv::Point2d txy(pose.t[0], pose.t[1]);
-    const double tn2 = txy.dot(txy);
-    std::vector<double> s_k, res;
+    const std::vector<cv::Point2d> d = inlier_flow(p, pose);
     cv::Point2d step;
-    double s = 0;
-    if (tn2 > 0.09) {  // |t_xy| > 0.3: the motion is not mostly along the optical axis
-      for (const auto& dk : d) s_k.push_back(dk.dot(txy) / tn2);
-      s = median(s_k);
-      for (const auto& dk : d) res.push_back(cv::norm(dk - s * txy));
-    }
-    // The 90th percentile: a roll between the frames shows at the periphery, not at the median.
-    const double med_res = res.empty() ? 1e9 : quantile(res, 0.9);
-    if (s > 0 && med_res <= bound) {
-      step = s * txy;
-      pr.note = "E translation (" + std::to_string(pose.t[0]).substr(0, 6) + ", " + std::to_string(pose.t[1]).substr(0, 6) +
-                ", " + std::to_string(pose.t[2]).substr(0, 6) + ") scaled by " + std::to_string(s).substr(0, 6) + " px";
-    } else {
-      // E's translation does not describe the image motion: a named fallback, not a silent one.
-      std::vector<double> dx, dy;
-      for (const auto& dk : d) { dx.push_back(dk.x); dy.push_back(dk.y); }
-      step = {median(dx), median(dy)};
-      res.clear();
-      for (const auto& dk : d) res.push_back(cv::norm(dk - step));
-      const double flow_res = quantile(res, 0.9);
-      char buf[300];
-      std::snprintf(buf, sizeof buf,
-                    "frame %s: E's translation does not explain the image motion (%s); placed by the median flow of the F inliers",
-                    input.frames[i].name.c_str(),
-                    s <= 0 ? "its image direction opposes the flow" : (tn2 <= 0.09 ? "it points along the optical axis" : "residual too high"));
-      pr.note = "fallback: median flow";
-      r.notes.push_back(buf);
-      if (flow_res > bound) {
-        std::snprintf(buf, sizeof buf, "translation_misfit: 90th-percentile residual %.2f px of a pure translation against %s (bound %.2f px)",
-                      flow_res, input.frames[prev].name.c_str(), bound);
-        r.dropped[i] = buf;
-        pr.residual_px = flow_res;
-        r.pairs.push_back(pr);
-        continue;
-      }
-    }
-    // The misfit above is measured at the matches, which crowd where the frames overlap; a roll or
-    // a zoom shows most at the frame's corners. The inliers' own homography says where the corners
-    // really go: a translation that puts them further off than the bound is no placement.
-    {
-      std::vector<cv::Point2f> ia, ib;
-      for (size_t k = 0; k < p.a.size(); ++k)
-        if (pose.inlier_mask[k]) { ia.push_back(p.a[k]); ib.push_back(p.b[k]); }
-      const cv::Mat Hm = ia.size() >= 8 ? cv::findHomography(ia, ib, cv::RANSAC, bound) : cv::Mat();
-      if (!Hm.empty()) {
-        const cv::Matx33d H(Hm);
-        double worst = 0;
-        for (const cv::Vec3d& c : frame_corners(size)) {
-          const cv::Vec3d q = H * c;
-          if (!(q[2] > 0)) { worst = 1e9; break; }
-          worst = std::max(worst, std::hypot(q[0] / q[2] - (c[0] + step.x), q[1] / q[2] - (c[1] + step.y)));
-        }
-        if (worst > bound) {
-          char buf[300];
-          std::snprintf(buf, sizeof buf,
-                        "translation_misfit: the F inliers' homography puts a corner %.1f px from the translation's placement against %s (bound %.2f px)",
-                        std::min(worst, 1e6), input.frames[prev].name.c_str(), bound);
-          r.dropped[i] = buf;
-          pr.residual_px = worst;
-          r.pairs.push_back(pr);
-          continue;
-        }
-      }
-    }
-    if (std::abs(step.x) >= size.width || std::abs(step.y) >= size.height) {
-      r.dropped[i] = "no_overlap: placement moves the frame by more than its size";
+    std::string why = translation_step(d, pose, bound, input.frames[i].name, input.frames[prev].name, pr, step, r.notes);
+    if (why.empty()) why = corner_misfit(p, pose, step, size, bound, input.frames[prev].name, pr);
+    if (why.empty() && (std::abs(step.x) >= size.width || std::abs(step.y) >= size.height))
+      why = "no_overlap: placement moves the frame by more than its size";
+    if (!why.empty()) {
+      r.dropped[i] = why;
       r.pairs.push_back(pr);
       continue;
     }
@@ -178,49 +240,8 @@ MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
     r.failure = "too_few_frames: fewer than 2 frames could be registered";
     return r;
   }
-
-  // Canvas: the bounding box of the placed quads.
   t = Clock::now();
-  double x0 = 0, y0 = 0, x1 = size.width, y1 = size.height;
-  for (int i = 0; i < n; ++i)
-    if (r.dropped[i].empty()) {
-      x0 = std::min(x0, offset[i].x); y0 = std::min(y0, offset[i].y);
-      x1 = std::max(x1, offset[i].x + size.width); y1 = std::max(y1, offset[i].y + size.height);
-    }
-  const double area = (x1 - x0) * (y1 - y0);
-  if (area > o.max_canvas_factor * r.used_count() * double(size.area()) || x1 - x0 > 16384 || y1 - y0 > 16384) {
-    r.failure = "canvas_blowup: the placement spans " + std::to_string(int(x1 - x0)) + "x" + std::to_string(int(y1 - y0)) + " px";
-    return r;
-  }
-  r.canvas_from_ref = translation(-std::floor(x0), -std::floor(y0));
-  const cv::Size canvas(int(std::ceil(x1 - std::floor(x0))), int(std::ceil(y1 - std::floor(y0))));
-  r.raw = cv::Mat3b(canvas, cv::Vec3b(0, 0, 0));
-  r.coverage = cv::Mat1b(canvas, 0);
-  // Textured quads, drawn in order, each alpha-blended over what is there ("over" with a
-  // constant alpha; an empty canvas pixel takes the quad as is).
-  for (int i = 0; i < n; ++i) {
-    if (!r.dropped[i].empty()) continue;
-    const cv::Matx33d H = r.canvas_from_ref * r.to_ref[i];
-    const cv::Rect roi = warped_bounds(H, size, canvas);
-    const cv::Matx23d A(1, 0, H(0, 2) - roi.x, 0, 1, H(1, 2) - roi.y);
-    cv::Mat3b img;
-    cv::Mat1b m;
-    cv::warpAffine(input.frames[i].image, img, A, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-    cv::warpAffine(input.frames[i].mask, m, A, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
-    cv::Mat3b dst = r.raw(roi);
-    cv::Mat1b cov = r.coverage(roi);
-    for (int y = 0; y < roi.height; ++y)
-      for (int x = 0; x < roi.width; ++x) {
-        if (m(y, x) < 255) continue;  // partial pixels at the quad's edge would blend in black
-        if (!cov(y, x)) {
-          dst(y, x) = img(y, x);
-          cov(y, x) = 255;
-        } else {
-          for (int c = 0; c < 3; ++c)
-            dst(y, x)[c] = cv::saturate_cast<uchar>((1 - o.alpha) * dst(y, x)[c] + o.alpha * img(y, x)[c]);
-        }
-      }
-  }
+  if (!draw_quads(input, offset, o, r)) return r;
   r.times["composite"] = since(t);
   r.ok = true;
   return r;
