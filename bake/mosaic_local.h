@@ -18,7 +18,7 @@
 
 namespace envmap {
 
-// LocalWarp (a frame's displacement field) is declared in mosaic.h, beside the result that holds it.
+// LocalWarp (a frame's displacement field) is declared in mosaic_types.h, beside the result that holds it.
 
 
 struct LocalRefineOptions {
@@ -62,7 +62,7 @@ cv::Point2d map_to_reference(const cv::Matx33d& to_ref, const LocalWarp& w, cons
 // edge; the corners alone without a field).
 cv::Rect2d mapped_border_box(const cv::Matx33d& to, const LocalWarp& w, cv::Size size);
 // The canvas pixels a frame can reach (that box a pixel wider each way, clipped to the canvas): what
-// the compositing warps and the bench measures. For an empty field, mosaic.h's warped_bounds.
+// the compositing warps and the bench measures. For an empty field, mosaic_types.h's warped_bounds.
 cv::Rect local_canvas_bounds(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Size size, cv::Size canvas);
 
 // Remap tables for cv::remap: for every pixel of `roi` in the canvas, the frame pixel that lands
