@@ -1,10 +1,29 @@
 // Mosaic stage 7, fusion: feathered, optionally robust, means of the warped frames (mosaic_fusion.h).
 #include "mosaic_fusion.h"
 
+#include <sys/mman.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 namespace envmap {
+
+// This VM takes about 11 us per 4 KiB page on first touch: for the 35 MB accumulators of an
+// 8-frame 1280x720 pan that was 0.1 s, a seventh of the whole bake. The advice may be refused;
+// nothing depends on it.
+template <typename T> cv::Mat_<T> zeroed_canvas(cv::Size size) {
+  cv::Mat_<T> m(size);
+  constexpr uintptr_t kHuge = uintptr_t(1) << 21;
+  const uintptr_t a = (uintptr_t(m.datastart) + kHuge - 1) & ~(kHuge - 1), b = uintptr_t(m.dataend) & ~(kHuge - 1);
+  if (b > a) madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE);
+  m.setTo(cv::Scalar::all(0));
+  return m;
+}
+template cv::Mat_<cv::Vec3f> zeroed_canvas<cv::Vec3f>(cv::Size);
+template cv::Mat_<float> zeroed_canvas<float>(cv::Size);
+template cv::Mat_<cv::Vec3b> zeroed_canvas<cv::Vec3b>(cv::Size);
+template cv::Mat_<uchar> zeroed_canvas<uchar>(cv::Size);
 
 // Adds a warped frame's feather-weighted colours to the canvas sums. With `mean` (earlier sums
 // and their weights), each pixel's weight is multiplied by the Cauchy weight of its distance from

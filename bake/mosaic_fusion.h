@@ -3,26 +3,15 @@
 // feather weights -> one colour per canvas pixel, the weighted mean, or with robust fusion the
 // mean re-weighted by each pixel's agreement with it, so that what moves on its own between frames
 // (instruments, highlights) fades out where other frames see the tissue.
-#include <cstdint>
 #include <vector>
-
-#include <sys/mman.h>
 
 #include <opencv2/core.hpp>
 
 namespace envmap {
 
-// A zeroed canvas-sized image whose pages are advised as transparent huge pages. This VM takes
-// about 11 us per 4 KiB page on first touch: for the 35 MB accumulators of an 8-frame 1280x720 pan
-// that was 0.1 s, a seventh of the whole bake. The advice may be refused; nothing depends on it.
-template <typename T> cv::Mat_<T> zeroed_canvas(cv::Size size) {
-  cv::Mat_<T> m(size);
-  constexpr uintptr_t kHuge = uintptr_t(1) << 21;
-  const uintptr_t a = (uintptr_t(m.datastart) + kHuge - 1) & ~(kHuge - 1), b = uintptr_t(m.dataend) & ~(kHuge - 1);
-  if (b > a) madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE);
-  m.setTo(cv::Scalar::all(0));
-  return m;
-}
+// A zeroed canvas-sized image whose pages are advised as transparent huge pages (instantiated for
+// the fusion's and the blend's canvases: Vec3f, float, Vec3b, uchar).
+template <typename T> cv::Mat_<T> zeroed_canvas(cv::Size size);
 
 // One frame warped into its canvas rectangle: colours and feather weights (px from its mask's edge).
 struct FusionFrame {
