@@ -169,6 +169,47 @@ static bool draw_quads(const MosaicInput& input, const std::vector<cv::Point2d>&
   return true;
 }
 
+namespace {
+// Frame i placed against frame prev: the pair's report, and the image step with the flow it
+// was fitted to, or why the frame is dropped.
+struct SeedPair {
+  PairReport pr;
+  cv::Point2d step;
+  std::vector<cv::Point2d> flow;
+  std::string dropped;  // "" when placed
+};
+}  // namespace
+
+static SeedPair place_pair(const MosaicInput& input, const std::vector<Features>& features, int prev, int i,
+                           const cv::Matx33d& K, double px_scale, double bound, const MosaicOptions& o, nlohmann::json& notes,
+                           double& t_match, double& t_pose) {
+  SeedPair sp;
+  auto tm = Clock::now();
+  const PointPairs p = match_frames(features[prev], features[i], o.features);
+  t_match += since(tm);
+  sp.pr.i = prev;
+  sp.pr.j = i;
+  sp.pr.matches = int(p.a.size());
+  auto tp = Clock::now();
+  const RelativePose pose = estimate_relative_pose(p.a, p.b, K, 1.0 * px_scale);
+  t_pose += since(tp);
+  sp.pr.inliers = pose.inliers;
+  const std::string& prev_name = input.frames[prev].name;
+  if (!pose.ok || pose.inliers < o.min_inliers) {
+    sp.dropped = "too_few_inliers: " + std::to_string(pose.inliers) + " F inliers with " + prev_name + " (need " +
+                 std::to_string(o.min_inliers) + ")";
+    sp.pr.note = "no pose";
+    return sp;
+  }
+  const cv::Size size = input.frames[0].image.size();
+  sp.flow = inlier_flow(p, pose);
+  sp.dropped = translation_step(sp.flow, pose, bound, input.frames[i].name, prev_name, sp.pr, sp.step, notes);
+  if (sp.dropped.empty()) sp.dropped = corner_misfit(p, pose, sp.step, size, bound, prev_name, sp.pr);
+  if (sp.dropped.empty() && (std::abs(sp.step.x) >= size.width || std::abs(sp.step.y) >= size.height))
+    sp.dropped = "no_overlap: placement moves the frame by more than its size";
+  return sp;
+}
+
 MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
   MosaicResult r;
   r.model = "translation";
@@ -193,44 +234,21 @@ MosaicResult register_seed(const MosaicInput& input, const MosaicOptions& o) {
   int prev = 0;
   double t_match = 0, t_pose = 0;
   for (int i = 1; i < n; ++i) {
-    auto tm = Clock::now();
-    const PointPairs p = match_frames(features[prev], features[i], o.features);
-    t_match += since(tm);
-    PairReport pr;
-    pr.i = prev;
-    pr.j = i;
-    pr.matches = int(p.a.size());
-    auto tp = Clock::now();
-    const RelativePose pose = estimate_relative_pose(p.a, p.b, K, 1.0 * px_scale);
-    t_pose += since(tp);
-    pr.inliers = pose.inliers;
-    if (!pose.ok || pose.inliers < o.min_inliers) {
-      r.dropped[i] = "too_few_inliers: " + std::to_string(pose.inliers) + " F inliers with " + input.frames[prev].name +
-                     " (need " + std::to_string(o.min_inliers) + ")";
-      pr.note = "no pose";
-      r.pairs.push_back(pr);
-      continue;
-    }
-    const std::vector<cv::Point2d> d = inlier_flow(p, pose);
-    cv::Point2d step;
-    std::string why = translation_step(d, pose, bound, input.frames[i].name, input.frames[prev].name, pr, step, r.notes);
-    if (why.empty()) why = corner_misfit(p, pose, step, size, bound, input.frames[prev].name, pr);
-    if (why.empty() && (std::abs(step.x) >= size.width || std::abs(step.y) >= size.height))
-      why = "no_overlap: placement moves the frame by more than its size";
-    if (!why.empty()) {
-      r.dropped[i] = why;
-      r.pairs.push_back(pr);
+    SeedPair sp = place_pair(input, features, prev, i, K, px_scale, bound, o, r.notes, t_match, t_pose);
+    if (!sp.dropped.empty()) {
+      r.dropped[i] = sp.dropped;
+      r.pairs.push_back(sp.pr);
       continue;
     }
     double pair_sq = 0;
-    for (const auto& dk : d) pair_sq += (dk - step).dot(dk - step);
-    pr.residual_px = std::sqrt(pair_sq / std::max<size_t>(1, d.size()));
+    for (const auto& dk : sp.flow) pair_sq += (dk - sp.step).dot(dk - sp.step);
+    sp.pr.residual_px = std::sqrt(pair_sq / std::max<size_t>(1, sp.flow.size()));
     sq_sum += pair_sq;
-    sq_n += long(d.size());
+    sq_n += long(sp.flow.size());
     // A pixel b of frame i sees what pixel b - step of frame prev sees.
-    offset[i] = offset[prev] - step;
+    offset[i] = offset[prev] - sp.step;
     r.to_ref[i] = translation(offset[i].x, offset[i].y);
-    r.pairs.push_back(pr);
+    r.pairs.push_back(sp.pr);
     prev = i;
   }
   r.times["matching"] = t_match;
