@@ -17,6 +17,7 @@
 #include "environment.h"
 #include "renderer.h"
 #include "uv_sphere.h"
+#include "bench.h"
 
 namespace fs = std::filesystem;
 
@@ -232,17 +233,6 @@ double peak_rss_mib(const Scene& base, long long triangles, int threads) {
   return ru.ru_maxrss / 1024.0;  // KiB on Linux
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n == 0 ? 0.0 : n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-double load_average() {
-  double load[1] = {0};
-  return getloadavg(load, 1) == 1 ? load[0] : -1.0;
-}
-
 // The best of each throughput figure over the rounds (rays per second; seconds: the fastest).
 struct Throughput {
   double raw_wall = 0, raw_cpu = 0, pt_wall_1t = 0, pt_cpu_1t = 0, pt_wall_2t = 0, pt_cpu_2t = 0, independent = 0;
@@ -271,7 +261,99 @@ double independent_renders_rays_per_second(const RenderScene& rs, uint64_t spp) 
   return (st[0].rays + st[1].rays) / since(t0);
 }
 
+}  // namespace
+
+namespace bench {
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n == 0 ? 0.0 : n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+double load_average() {
+  double load[1] = {0};
+  return getloadavg(load, 1) == 1 ? load[0] : -1.0;
+}
+
+ThroughputResult measure_throughput(const RenderScene& rs, uint64_t spp, int rounds, nlohmann::json& j) {
+  const Camera& cam = rs.scene.camera;
+  j["rounds"] = rounds;
+
+  // Throughput: `rounds` rounds of every measurement back to back. Rates: the best of the rounds;
+  // ratios and scalings: the median of each round's own, so that a burst of other work on a shared
+  // machine costs a round, not the figure, and neither side of a ratio gets a quieter moment.
+  Throughput best;
+  RenderStats mix;  // what the path tracer's rays are
+  Image full;
+  std::vector<double> ratio_cpu, ratio_wall, scaling, scaling_cpu, scaling_independent, efficiency;
+  for (int r = 0; r < rounds; ++r) {
+    // Raw Embree before and after the renders of the round: their mean is what the renders are
+    // compared with, under the same load.
+    double raw_wall[2], raw_cpu[2], pt_wall[3] = {0, 0, 0}, pt_cpu[3] = {0, 0, 0};
+    raw_embree_rays_per_second(rs, 1000000, raw_wall[0], raw_cpu[0]);
+    for (int t : {1, 2}) {
+      Film film(RenderKey{cam.width, cam.height, 1, 0, spp}, 0, spp);
+      RenderJob job;
+      job.threads = t;
+      double c0 = thread_cpu_seconds(), p0 = process_cpu_seconds();
+      RenderStats st = render_film(rs, film, job);
+      pt_cpu[t] = st.rays / (t == 1 ? thread_cpu_seconds() - c0 : process_cpu_seconds() - p0);
+      pt_wall[t] = st.rays / st.seconds;
+      if (t == 1) mix = st;
+      if (t == 2) {
+        best.seconds_2t = std::min(best.seconds_2t, st.seconds);
+        if (r == rounds - 1) full = film_image(film);
+      }
+    }
+    const double independent = independent_renders_rays_per_second(rs, spp);
+    raw_embree_rays_per_second(rs, 1000000, raw_wall[1], raw_cpu[1]);
+    best.raw_wall = std::max({best.raw_wall, raw_wall[0], raw_wall[1]});
+    best.raw_cpu = std::max({best.raw_cpu, raw_cpu[0], raw_cpu[1]});
+    best.pt_wall_1t = std::max(best.pt_wall_1t, pt_wall[1]);
+    best.pt_cpu_1t = std::max(best.pt_cpu_1t, pt_cpu[1]);
+    best.pt_wall_2t = std::max(best.pt_wall_2t, pt_wall[2]);
+    best.pt_cpu_2t = std::max(best.pt_cpu_2t, pt_cpu[2]);
+    best.independent = std::max(best.independent, independent);
+    ratio_cpu.push_back(pt_cpu[1] / (0.5 * (raw_cpu[0] + raw_cpu[1])));
+    ratio_wall.push_back(pt_wall[1] / (0.5 * (raw_wall[0] + raw_wall[1])));
+    scaling.push_back(pt_wall[2] / pt_wall[1]);
+    scaling_cpu.push_back(2.0 * pt_cpu[2] / pt_cpu[1]);
+    scaling_independent.push_back(independent / pt_wall[1]);
+    efficiency.push_back(pt_wall[2] / independent);
+  }
+  j["embree_rays_per_second"] = best.raw_wall;
+  j["embree_rays_per_cpu_second"] = best.raw_cpu;
+  j["pt_rays_per_second_1t"] = best.pt_wall_1t;
+  j["pt_rays_per_second_2t"] = best.pt_wall_2t;
+  j["pt_rays_per_cpu_second_1t"] = best.pt_cpu_1t;
+  // Ratios: the median over the rounds of each round's own (its measurements back to back).
+  j["pt_to_embree_ratio"] = median(ratio_cpu);  // CPU time: fair even when the machine is shared
+  j["pt_to_embree_ratio_wall"] = median(ratio_wall);
+  j["scaling_2t"] = median(scaling);
+  // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
+  // machine the wall-clock scaling above only shows how many cores the bench got.
+  j["scaling_2t_cpu_normalised"] = median(scaling_cpu);
+  // Two independent 1-thread renders at once (own films, own workers): what this machine gives two
+  // workers right now. The renderer's own loss is the gap between the two scalings.
+  j["independent_2x1t_rays_per_second"] = best.independent;
+  j["scaling_2x1t_independent"] = median(scaling_independent);
+  j["parallel_efficiency_2t"] = median(efficiency);
+  j["spp_bench"] = spp;
+  // The rays counted: camera rays (traced 16 to a packet; the AOV ray of every pixel included),
+  // bounce rays (one at a time) and shadow rays (occlusion, up to 4 to a packet from one point).
+  j["pt_rays_camera_fraction"] = double(mix.camera_rays) / mix.rays;
+  j["pt_rays_bounce_fraction"] = double(mix.rays - mix.camera_rays - mix.shadow_rays) / mix.rays;
+  j["pt_rays_shadow_fraction"] = double(mix.shadow_rays) / mix.rays;
+  return {full, best.seconds_2t};
+}
+
+}  // namespace bench
+
+namespace {
+
 int run_bench(Args& args) {
+  if (args.has("--peer")) return run_peer_bench(args);
   if (args.positional().size() != 1) throw Error("bench", "expected one SCENE.json (see --help)");
   const uint64_t spp = uint64_t(args.get_int("--spp", 4, 1, 1 << 16));
   const int crop = int(args.get_int("--crop", 32, 8, 512));
@@ -300,92 +382,17 @@ int run_bench(Args& args) {
 
   const int cx = std::max(0, cam.width / 2 - crop / 2), cy = std::max(0, cam.height / 2 - crop / 2);
   const int cs = std::min(crop, std::min(cam.width, cam.height));
-  j["load_average_1min"] = load_average();
+  j["load_average_1min"] = bench::load_average();
   if (!env_only) {
-    j["rounds"] = rounds;
-
-    // Throughput: `rounds` rounds of every measurement back to back. Rates: the best of the rounds;
-    // ratios and scalings: the median of each round's own, so that a burst of other work on a shared
-    // machine costs a round, not the figure, and neither side of a ratio gets a quieter moment.
-    Throughput best;
-    RenderStats mix;  // what the path tracer's rays are
-    Image full;
-    std::vector<double> ratio_cpu, ratio_wall, scaling, scaling_cpu, scaling_independent, efficiency;
-    for (int r = 0; r < rounds; ++r) {
-      // Raw Embree before and after the renders of the round: their mean is what the renders are
-      // compared with, under the same load.
-      double raw_wall[2], raw_cpu[2], pt_wall[3] = {0, 0, 0}, pt_cpu[3] = {0, 0, 0};
-      raw_embree_rays_per_second(*rs, 1000000, raw_wall[0], raw_cpu[0]);
-      for (int t : {1, 2}) {
-        Film film(RenderKey{cam.width, cam.height, 1, 0, spp}, 0, spp);
-        RenderJob job;
-        job.threads = t;
-        double c0 = thread_cpu_seconds(), p0 = process_cpu_seconds();
-        RenderStats st = render_film(*rs, film, job);
-        pt_cpu[t] = st.rays / (t == 1 ? thread_cpu_seconds() - c0 : process_cpu_seconds() - p0);
-        pt_wall[t] = st.rays / st.seconds;
-        if (t == 1) mix = st;
-        if (t == 2) {
-          best.seconds_2t = std::min(best.seconds_2t, st.seconds);
-          if (r == rounds - 1) full = film_image(film);
-        }
-      }
-      const double independent = independent_renders_rays_per_second(*rs, spp);
-      raw_embree_rays_per_second(*rs, 1000000, raw_wall[1], raw_cpu[1]);
-      best.raw_wall = std::max({best.raw_wall, raw_wall[0], raw_wall[1]});
-      best.raw_cpu = std::max({best.raw_cpu, raw_cpu[0], raw_cpu[1]});
-      best.pt_wall_1t = std::max(best.pt_wall_1t, pt_wall[1]);
-      best.pt_cpu_1t = std::max(best.pt_cpu_1t, pt_cpu[1]);
-      best.pt_wall_2t = std::max(best.pt_wall_2t, pt_wall[2]);
-      best.pt_cpu_2t = std::max(best.pt_cpu_2t, pt_cpu[2]);
-      best.independent = std::max(best.independent, independent);
-      ratio_cpu.push_back(pt_cpu[1] / (0.5 * (raw_cpu[0] + raw_cpu[1])));
-      ratio_wall.push_back(pt_wall[1] / (0.5 * (raw_wall[0] + raw_wall[1])));
-      scaling.push_back(pt_wall[2] / pt_wall[1]);
-      scaling_cpu.push_back(2.0 * pt_cpu[2] / pt_cpu[1]);
-      scaling_independent.push_back(independent / pt_wall[1]);
-      efficiency.push_back(pt_wall[2] / independent);
-    }
-    j["embree_rays_per_second"] = best.raw_wall;
-    j["embree_rays_per_cpu_second"] = best.raw_cpu;
-    j["pt_rays_per_second_1t"] = best.pt_wall_1t;
-    j["pt_rays_per_second_2t"] = best.pt_wall_2t;
-    j["pt_rays_per_cpu_second_1t"] = best.pt_cpu_1t;
-    // Ratios: the median over the rounds of each round's own (its measurements back to back).
-    j["pt_to_embree_ratio"] = median(ratio_cpu);  // CPU time: fair even when the machine is shared
-    j["pt_to_embree_ratio_wall"] = median(ratio_wall);
-    j["scaling_2t"] = median(scaling);
-    // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
-    // machine the wall-clock scaling above only shows how many cores the bench got.
-    j["scaling_2t_cpu_normalised"] = median(scaling_cpu);
-    // Two independent 1-thread renders at once (own films, own workers): what this machine gives two
-    // workers right now. The renderer's own loss is the gap between the two scalings.
-    j["independent_2x1t_rays_per_second"] = best.independent;
-    j["scaling_2x1t_independent"] = median(scaling_independent);
-    j["parallel_efficiency_2t"] = median(efficiency);
-    j["spp_bench"] = spp;
-    // The rays counted: camera rays (traced 16 to a packet; the AOV ray of every pixel included),
-    // bounce rays (one at a time) and shadow rays (occlusion, up to 4 to a packet from one point).
-    j["pt_rays_camera_fraction"] = double(mix.camera_rays) / mix.rays;
-    j["pt_rays_bounce_fraction"] = double(mix.rays - mix.camera_rays - mix.shadow_rays) / mix.rays;
-    j["pt_rays_shadow_fraction"] = double(mix.shadow_rays) / mix.rays;
-    j["scaling_2t"] = best.pt_wall_2t / best.pt_wall_1t;
-    // What 2 threads would give on 2 free cores: twice the per-CPU-second rate ratio. On a shared
-    // machine the wall-clock scaling above only shows how many cores the bench got.
-    j["scaling_2t_cpu_normalised"] = 2.0 * best.pt_cpu_2t / best.pt_cpu_1t;
-    // Two independent 1-thread renders at once (own films, own workers): what this machine gives two
-    // workers right now. The renderer's own loss is the gap between the two scalings.
-    j["independent_2x1t_rays_per_second"] = best.independent;
-    j["scaling_2x1t_independent"] = best.independent / best.pt_wall_1t;
-    j["parallel_efficiency_2t"] = best.pt_wall_2t / best.independent;
-    j["spp_bench"] = spp;
+    const bench::ThroughputResult tr = bench::measure_throughput(*rs, spp, rounds, j);
+    const Image& full = tr.full;
 
     // 1% relative RMSE: the variance of the pixel mean falls as 1/spp.
     const double mean = mean_radiance(full), rel_mse = mean_variance(full) / (mean * mean);
     const double spp_1pct = std::max(1.0, std::ceil(spp * rel_mse / 1e-4));
     j["rel_rmse_at_bench_spp"] = std::sqrt(rel_mse);
     j["spp_for_1pct"] = spp_1pct;
-    j["seconds_for_1pct"] = best.seconds_2t * spp_1pct / spp * 2.0 / threads;  // assumes linear scaling beyond 2
+    j["seconds_for_1pct"] = tr.seconds_2t * spp_1pct / spp * 2.0 / threads;  // assumes linear scaling beyond 2
     const uint64_t ref_spp = uint64_t(std::min(16.0 * spp_1pct, 4e6 / (cs * cs)));
     CropResult ref = render_crop(*rs, cx, cy, cs, 101, std::max<uint64_t>(ref_spp, 64), threads);
     CropResult test = render_crop(*rs, cx, cy, cs, 202, uint64_t(spp_1pct), threads);
@@ -499,15 +506,15 @@ int run_bench(Args& args) {
   j["env_cosine_only_rmse"] = rmse[2];
   j["env_is_gain"] = rmse[0] > 0 ? rmse[1] / rmse[0] : 0.0;
   j["env_is_gain_vs_cosine"] = rmse[0] > 0 ? rmse[2] / rmse[0] : 0.0;
-  j["load_average_1min_end"] = load_average();
+  j["load_average_1min_end"] = bench::load_average();
 
   j["threads"] = threads;
   std::cout << j.dump() << std::endl;
   return 0;
 }
 
-CommandRegistration reg{
-    {"bench", "path tracer throughput, scaling, convergence and memory (one JSON line)", kUsage, {"--env-only"}, run_bench}};
+CommandRegistration reg{{"bench", "path tracer throughput, scaling, convergence and memory (one JSON line)",
+                         std::string(kUsage) + "\n\n" + kPeerBenchUsage, {"--env-only"}, run_bench}};
 
 }  // namespace
 
