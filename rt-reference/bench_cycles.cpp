@@ -54,10 +54,14 @@ const char* const kPeerBenchUsage =
     "                           load (BVH, textures, environment tables; once) + render; Cycles = its\n"
     "                           render call (sync, BVH, textures, world map, samples), not Blender's\n"
     "                           start-up\n"
-    "  ours/cycles.seconds_to_target, spp_to_target: where rel reaches --target (default 0.01),\n"
-    "                           log-log interpolation of the medians (extrapolated: true outside the\n"
-    "                           list); abs_rmse_at_target: the absolute RMSE that target means here\n"
-    "  time_ratio               ours / Cycles seconds to the target (< 1: ours is faster)\n"
+    "  ours/cycles.spp_to_target where rel reaches --target (default 0.01): log-log interpolation\n"
+    "                           of the medians (extrapolated: true outside the list, from the last two);\n"
+    "                           seconds_to_target = fixed_seconds + seconds_per_spp x spp_to_target, a\n"
+    "                           least-squares line through the median runs' seconds;\n"
+    "                           abs_rmse_at_target: the absolute RMSE that the target means here\n"
+    "  time_ratio               ours / Cycles seconds to the target (< 1: ours is faster);\n"
+    "                           time_ratio_measured: the same at the lowest rel both reached in their\n"
+    "                           runs (interpolated in seconds, never extrapolated)\n"
     "  object, background       converged agreement: the mean of each renderer's two references\n"
     "                           against the other's; rel_rmse, abs_rmse, predicted_rel_noise (what\n"
     "                           the references' own noise alone gives), excess_rel_rmse (the part\n"
@@ -387,7 +391,21 @@ double at_error(const json& runs, const char* key, double err, bool& extrapolate
   return cross_at(x, e, err, extrapolated);
 }
 
-// Median seconds and errors per spp; seconds and spp to the target.
+// Seconds = a + b spp, least squares over the median runs: a renderer's fixed cost per render
+// (scene load, sync) and its cost per sample.
+void fit_seconds(const json& runs, double& a, double& b) {
+  double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (const json& r : runs) {
+    const double x = r["spp"], y = r["seconds"];
+    n += 1, sx += x, sy += y, sxx += x * x, sxy += x * y;
+  }
+  const double det = n * sxx - sx * sx;
+  b = det > 0 ? (n * sxy - sx * sy) / det : sy / sx;
+  a = det > 0 ? (sy - b * sx) / n : 0.0;
+}
+
+// Median seconds and errors per spp; spp to the target (log-log between the runs around it, else
+// from the nearest two), and the seconds that many samples take by the fit above.
 json summarize_runs(const std::vector<uint64_t>& spps, const std::vector<std::vector<double>>& seconds,
                     const std::vector<std::vector<double>>& rmse, const Reference& ref, double target) {
   json runs = json::array();
@@ -395,10 +413,12 @@ json summarize_runs(const std::vector<uint64_t>& spps, const std::vector<std::ve
     const double e = bench::median(rmse[k]) / ref.mean;
     runs.push_back({{"spp", double(spps[k])}, {"seconds", bench::median(seconds[k])}, {"rel", e}, {"abs", e * ref.mean}});
   }
-  bool ext_t = false, ext_s = false;
-  const double seconds_to = at_error(runs, "seconds", target, ext_t), spp_to = at_error(runs, "spp", target, ext_s);
-  return {{"runs", runs}, {"seconds_to_target", seconds_to}, {"spp_to_target", spp_to}, {"extrapolated", ext_t || ext_s},
-          {"reference_rel_noise", std::sqrt(ref.noise2) / ref.mean}};
+  bool extrapolated = false;
+  const double spp_to = at_error(runs, "spp", target, extrapolated);
+  double a, b;
+  fit_seconds(runs, a, b);
+  return {{"runs", runs}, {"seconds_to_target", a + b * spp_to}, {"spp_to_target", spp_to}, {"extrapolated", extrapolated},
+          {"fixed_seconds", a}, {"seconds_per_spp", b}, {"reference_rel_noise", std::sqrt(ref.noise2) / ref.mean}};
 }
 
 // The time ratio at the lowest error both renderers reached in their runs: measured, not
