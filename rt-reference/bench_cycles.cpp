@@ -400,8 +400,9 @@ void fit_seconds(const json& runs, double& a, double& b) {
     n += 1, sx += x, sy += y, sxx += x * x, sxy += x * y;
   }
   const double det = n * sxx - sx * sx;
-  b = det > 0 ? (n * sxy - sx * sy) / det : sy / sx;
-  a = det > 0 ? (sy - b * sx) / n : 0.0;
+  b = det > 0 ? (n * sxy - sx * sy) / det : 0.0;
+  a = (sy - b * sx) / n;
+  if (b <= 0 || a < 0) a = 0, b = sxy / sxx;  // timing noise above the per-sample cost (tiny images): through 0
 }
 
 // Median seconds and errors per spp; spp to the target (log-log between the runs around it, else

@@ -39,7 +39,7 @@ TEST(PeerBench, BadOptionsFailWithOneLineNamingThem) {
 
 TEST(PeerBench, MatchedScenesAgreeWithCyclesWithinTheirNoise) {
   E2E_REQUIRE("rt-reference", "bench");
-  if (e2e::run("command -v blender", 10).code != 0) GTEST_SKIP() << "blender is not installed (Debian package blender)";
+  if (e2e::run("sh -c 'command -v blender'", 10).code != 0) GTEST_SKIP() << "blender is not installed (Debian package blender)";
   const e2e::Result r =
       e2e::run(peer_bench("--scenes s1,s2 --resolution 32x32 --spp 4,16 --ref-spp 256 --rounds 1 --throughput-rounds 0"), 240);
   ASSERT_EQ(r.code, 0) << r.output;
