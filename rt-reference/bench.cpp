@@ -12,12 +12,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bench.h"
 #include "cli.h"
 #include "error.h"
 #include "environment.h"
 #include "renderer.h"
 #include "uv_sphere.h"
-#include "bench.h"
 
 namespace fs = std::filesystem;
 
