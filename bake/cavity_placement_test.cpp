@@ -169,12 +169,23 @@ TEST(BakeSceneCavity, FootageCubeInTheWorldAtADistanceAndRelit) {
   for (const auto& [args, expected] : std::vector<std::pair<std::string, std::string>>{
            {" --relight", "--relight"},
            {" --proxy box", "--proxy"},
+           {" --proxy liver --relight --ibl '" + d.string() + "'", "--ibl"},
        }) {
     r = bake_test::run_bake(cmd + args + " --out '" + (d / "x.json").string() + "'", d);
     EXPECT_NE(r.code, 0) << args;
     EXPECT_EQ(bake_test::line_count(r.err), 1) << r.err;
     EXPECT_NE(r.err.find(expected), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(d / "x.json") || fs::exists(d / "x.relit")) << args;
   }
+  // A scope light of no intensity (the cavity's own, which bake scene gives the scene) cannot stand
+  // for the filming scope: refused, no folder left.
+  nlohmann::json poses = read_json_file(d / "cav" / "poses.json");
+  poses["scene"]["light_intensity_w_sr"] = 0;
+  write_json_file(d / "cav" / "poses.json", poses);
+  r = bake_test::run_bake(cmd + " --proxy liver --relight --out '" + (d / "x.json").string() + "'", d);
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("no intensity"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(d / "x.json") || fs::exists(d / "x.relit"));
   r = bake_test::run_bake("scene '" + base.string() + "' --cavity '" + (d / "cav").string() + "' --cube '" +
                               (d / "cav" / "truth_lit").string() + "' --proxy liver --out '" + (d / "x.json").string() + "'", d);
   EXPECT_NE(r.code, 0);

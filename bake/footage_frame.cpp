@@ -11,6 +11,7 @@
 #include "image.h"
 #include "json_reader.h"
 #include "poses.h"
+#include "synth.h"
 
 namespace fs = std::filesystem;
 
@@ -40,7 +41,7 @@ glm::mat3 to_glm(const std::array<double, 9>& m) {
 }
 
 // The world points a frame's depth map sees (z > 0), every `step`-th pixel of every step-th row,
-// through the pinhole rays (distortion moves a ray's length by well under 1% at this field of view).
+// along the rays bake synth traced for them (its distortion model).
 void add_seen_points(const fs::path& depth_file, const Intrinsics& k, const FramePose& pose, int step, std::vector<glm::vec3>& out) {
   const Image depth = read_image(depth_file, {true, 1});
   const glm::mat3 Rt = glm::transpose(to_glm(pose.R));
@@ -49,7 +50,8 @@ void add_seen_points(const fs::path& depth_file, const Intrinsics& k, const Fram
     for (int x = step / 2; x < depth.width; x += step) {
       const float z = depth.at(x, y);
       if (!(z > 0.0f)) continue;
-      const glm::vec3 ray(float((x + 0.5 - k.cx) / k.fx), float((y + 0.5 - k.cy) / k.fy), 1.0f);
+      const cv::Vec3d r = pixel_to_ray(k, x, y);  // the ray synth traced for this pixel (z = 1)
+      const glm::vec3 ray(float(r[0] / r[2]), float(r[1] / r[2]), 1.0f);
       out.push_back(Rt * (z * ray - t));  // x_cam = R x_world + t
     }
 }

@@ -45,10 +45,12 @@ float texel_gain(const Scene& s, const glm::vec3& w) {
 
 CubeMap relight_for_scene(const CubeMap& cube, const Scene& scene) {
   if (!(scene.environment.proxy_radius > 0.0f)) throw Error(scene.file.string(), "environment: relighting needs a proxy sphere");
-  // The footage's scope: the scene's scope light, whose intensity therefore cancels per channel.
+  // The footage's scope: the scene's scope light, whose intensity (its channels' mean: the gain is
+  // grey) therefore cancels.
   const auto scope = std::find_if(scene.lights.begin(), scene.lights.end(), [](const LightDesc& l) { return l.type == LightType::kScope; });
   if (scope == scene.lights.end()) throw Error(scene.file.string(), "lights: relighting needs the scope light (the footage's own)");
   const float filmed_intensity = (scope->intensity.x + scope->intensity.y + scope->intensity.z) / 3.0f;
+  if (!(filmed_intensity > 0.0f)) throw Error(scene.file.string(), "lights: the scope light has no intensity (the footage's own light)");
   const glm::mat3 to_world = glm::transpose(environment_to_map(scene.environment));
   CubeMap out = cube;
   const int n = cube.size;

@@ -7,6 +7,8 @@
 #include <iostream>
 #include <system_error>
 
+#include <unistd.h>
+
 #include "cavity_placement.h"
 #include "cli.h"
 #include "error.h"
@@ -98,13 +100,28 @@ void place_footage_cube(nlohmann::json& j, const fs::path& cube, const fs::path&
 
 // The cube relit for the scene's lights (relight.h), written beside the new scene as
 // NEW.relit/, which the scene then names.
+// The folder is written under a temporary name and renamed into place, so that a failure leaves
+// no folder and a rerun never mixes old faces with new ones.
 void relight_json(nlohmann::json& j, const fs::path& cube, const fs::path& out, const fs::path& to_dir) {
   const Scene s = parse_scene(j.dump(), to_dir / out.filename());
-  const fs::path dir = to_dir / (out.stem().string() + ".relit");
+  const CubeMap relit = relight_for_scene(load_cubemap(cube), s);
+  const fs::path dir = to_dir / (out.stem().string() + ".relit"), tmp = dir.string() + ".tmp" + std::to_string(::getpid());
   std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (!fs::is_directory(dir)) throw Error(dir.string(), "cannot create the relit cube's folder");
-  save_cubemap(dir, relight_for_scene(load_cubemap(cube), s), false);
+  fs::remove_all(tmp, ec);
+  fs::create_directories(tmp, ec);
+  if (!fs::is_directory(tmp)) throw Error(dir.string(), "cannot create the relit cube's folder");
+  try {
+    save_cubemap(tmp, relit, false);
+  } catch (...) {
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+  fs::remove_all(dir, ec);
+  fs::rename(tmp, dir, ec);
+  if (ec) {
+    fs::remove_all(tmp, ec);
+    throw Error(dir.string(), "cannot move the relit cube into place");
+  }
   j["environment"]["cube"] = relative_to(dir, to_dir);
   std::cerr << "relit the cube for the scene's lights -> " << dir.string() << "\n";
 }
@@ -122,6 +139,7 @@ int run_scene(Args& args) {
   args.finish();
   if (!proxy.empty() && proxy != "camera" && proxy != "liver") throw Error("--proxy", "expected camera or liver, got '" + proxy + "'");
   if (relight && proxy.empty()) throw Error("--relight", "needs --proxy camera|liver (the texels' positions)");
+  if (relight && !ibl.empty()) throw Error("--ibl", "IBL data baked from the filmed cube does not fit the relit one: leave it out (the renderers compute it on load)");
   if (!proxy.empty() && (cavity.empty() || cube.empty())) throw Error("--proxy", "needs --cavity DIR and --cube CUBE (a cube baked from DIR's frames)");
   if (!cube.empty() && !equirect.empty()) throw Error("--equirect", "give --cube or --equirect, not both");
   if (enclosure && cavity.empty()) throw Error("--enclosure", "needs --cavity DIR (the enclosure is that cavity)");

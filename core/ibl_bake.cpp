@@ -150,8 +150,8 @@ std::vector<CubeMap> box_mip_chain(const CubeMap& cube) {
 std::vector<PrefilterSample> prefilter_samples(int level, int levels, int count, int face_size, int max_lod) {
   const float alpha = float(prefilter_alpha(level, levels));
   // The first levels hold most texels (level 1 three quarters of them) and the narrowest lobes,
-  // which the source mips filter: they need fewer samples than the wide lobes, which keep `count`
-  // from alpha 1/4 up.
+  // which the source mips filter: they need fewer samples than the wide lobes. A level draws
+  // 2048 alpha of them (all 512 of the default from alpha 1/4 up), at least 64.
   count = std::clamp(int(std::ceil(kSamplesPerAlpha * alpha)), std::min(count, kMinPrefilterSamples), count);
   const double texel_sr = 4.0 * M_PI / (6.0 * face_size * face_size);
   std::vector<PrefilterSample> samples;

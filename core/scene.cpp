@@ -114,7 +114,6 @@ LightDesc parse_light(const JsonObject& o) {
   return l;
 }
 
-// The placement keys of a mesh object (the mesh's own, or the enclosure's).
 // 9 numbers, row-major, that make a rotation (orthonormal to 1e-4, determinant +1).
 glm::mat3 parse_rotation(const JsonObject& o, const std::string& key) {
   const auto& a = o.array(key);
@@ -132,6 +131,7 @@ glm::mat3 parse_rotation(const JsonObject& o, const std::string& key) {
   return m;
 }
 
+// The placement keys of a mesh object (the mesh's own, or the enclosure's).
 MeshDesc parse_mesh(const JsonObject& o, const fs::path& base, const fs::path& scene_file) {
   MeshDesc m;
   m.obj = resolve(o, "obj", base, scene_file, Expect::kFile);

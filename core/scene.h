@@ -87,7 +87,7 @@ struct EnvironmentDesc {
   // the point `capture` (default: the centre) sees of a sphere of radius r (metres) about
   // `center`, not a view at infinity. Both renderers then look a ray up by the direction from the
   // capture point to where the ray leaves the sphere (a local reflection probe's parallax
-  // correction). radius 0: at infinity.
+  // correction). Without "proxy" (radius 0 here) the map is at infinity.
   glm::vec3 proxy_center{0.0f};
   glm::vec3 proxy_capture{0.0f};
   float proxy_radius = 0.0f;

@@ -280,7 +280,7 @@ void Renderer::prepare(Mode mode) {
   std::string missing = missing_ibl_data(data_, mode);
   if (!missing.empty()) throw Error(data_.scene.file.string(), missing);
   program(mode);
-  background_program(data_.scene.background);
+  background_program(data_.scene.environment.proxy_radius > 0.0f ? Background::kSkydome : data_.scene.background);
   if (mode == Mode::kIbl || mode == Mode::kIblNoAo) {
     const std::string lights = light_defines(data_.scene);
     if (!visibility_program_) visibility_program_ = std::make_unique<Program>("mesh.vert", "visibility.frag", lights);
@@ -461,6 +461,8 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, const glm::mat
 void Renderer::draw(Mode mode, const Camera& camera, Background background, int parts) {
   prepare(mode);
   const Scene& scene = data_.scene;
+  // The skybox draws the faces at infinity; a proxy sphere needs the dome, which looks it up.
+  if (scene.environment.proxy_radius > 0.0f) background = Background::kSkydome;
   glViewport(0, 0, camera.width, camera.height);
   glClearColor(0, 0, 0, 0);
   glClearDepth(1.0);

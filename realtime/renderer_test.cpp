@@ -557,6 +557,42 @@ TEST(Render, BackgroundWithAProxySphereMatchesCoreLookup) {
   EXPECT_GT(far, 0.05);
 }
 
+// The ibl mode through a proxy sphere far away (capture at its centre) is the ibl mode at infinity:
+// every lookup, the SH9 irradiance's included, must get a unit direction (an earlier env_lookup
+// handed the SH polynomial the exit point's offset, metres long, and this test fails on it).
+TEST(Render, IblThroughAFarProxyIsTheIblAtInfinity) {
+  fs::path dir = fresh_dir("ibl_far_proxy");
+  write_gradient_cube(dir / "cube", 32);
+  SceneSpec spec;
+  spec.mesh_extra = "";
+  spec.environment = R"({"cube": "cube"})";
+  // The IBL data computed on load (CPU prefilter), the same for both: only the lookup differs.
+  auto render_ibl = [&](const fs::path& scene) {
+    SceneData data = load_scene_data(load_scene(scene), true, PrefilterDevice::kCpu);
+    HeadlessContext context;
+    return render_image(data, Mode::kIbl, 0);
+  };
+  const Image far_away = render_ibl(write_scene(dir, spec, sphere_mesh(0.05f, 24)));
+  spec.environment = R"({"cube": "cube", "proxy": {"center": [0, 0, 0], "radius": 1000}})";
+  const Image proxied = render_ibl(write_scene(dir, spec, sphere_mesh(0.05f, 24)));
+  double worst = 0.0, mean = 0.0;
+  int n = 0;
+  for (int y = 0; y < far_away.height; ++y)
+    for (int x = 0; x < far_away.width; ++x) {
+      if (far_away.at(x, y, 3) < 0.5f) continue;  // the mesh's pixels
+      for (int k = 0; k < 3; ++k) {
+        const double d = std::abs(far_away.at(x, y, k) - proxied.at(x, y, k));
+        worst = std::max(worst, d);
+        mean += far_away.at(x, y, k);
+        ++n;
+      }
+    }
+  ASSERT_GT(n, 3 * 1000);
+  mean /= n;
+  // A proxy 1000 m off moves no direction by more than 0.25 m / 1000 m: well under a texel.
+  EXPECT_LT(worst, 0.01 * mean) << "mean " << mean;
+}
+
 // draw clears only depth when it draws the background: the skybox or the dome must then cover every
 // pixel the mesh leaves. A target filled with a sentinel beforehand keeps none of it (no sample of
 // it, under 4x MSAA), for both backgrounds, on the forward paths of every mode and on the deferred

@@ -24,9 +24,13 @@
 #                   (bake scene --relight)
 #   relit-complete  the same on the completed sphere
 set -euo pipefail
+usage() { echo "usage: rt-reference/fidelity.sh BIN_DIR OUT_DIR [--size N] [--truth-spp N] [--spp N] [--frames N] [--modes \"M ...\"]" >&2; exit 2; }
+[ $# -ge 2 ] || usage
+[ -d "$1" ] || { echo "fidelity.sh: $1: no such folder (the programs' bin/)" >&2; exit 2; }
 BIN="$(cd "$1" && pwd)"; OUT="$2"; shift 2
 SIZE=256 TRUTH_SPP=256 SPP=64 FRAMES=8 MODES="local seed ibl ibl-noao"
 while [ $# -gt 0 ]; do
+  [ $# -ge 2 ] || usage
   case "$1" in
     --size) SIZE="$2"; shift 2 ;;
     --truth-spp) TRUTH_SPP="$2"; shift 2 ;;
@@ -39,6 +43,11 @@ done
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 mkdir -p "$OUT"
 cd "$OUT"
+# A step that fails stops the script with one line; its own message is in OUT/logs/.
+mkdir -p logs
+trap 'echo "fidelity.sh: a step failed (line $LINENO); its messages are in $PWD/logs/" >&2' ERR
+# Every result comes from this run: a rerun with fewer frames must not mosaic the last run's.
+rm -rf cavity frames mosaic cube_* ./*.exr ./*.exr.json ./*.bench.json fidelity.csv fidelity.json
 log() { printf '== fidelity: %s\n' "$*" >&2; }
 now() { date +%s.%N; }
 field() { python3 -c "import json,sys; j=json.load(open(sys.argv[1])); print(eval(sys.argv[2]))" "$@"; }
@@ -56,18 +65,21 @@ print(json.dumps(j))
 PY
 
 log "footage: bake synth --cavity ($FRAMES frames), mosaic"
-"$BIN/bake" synth --cavity --frames "$FRAMES" --out cavity >/dev/null
+"$BIN/bake" synth --cavity --frames "$FRAMES" --out cavity >/dev/null 2>logs/synth.log
 mkdir -p frames && cp cavity/frame_*.png frames/
-"$BIN/bake" mosaic --camera cavity/camera.json --out mosaic frames >/dev/null
+"$BIN/bake" mosaic --camera cavity/camera.json --out mosaic frames >/dev/null 2>logs/mosaic.log
 
 log "truth: the liver inside the cavity, $TRUTH_SPP spp"
-"$BIN/bake" scene base.json --cavity cavity --enclosure --cube cavity/truth_lit --out truth.json 2>/dev/null >/dev/null
-"$BIN/rt-reference" render truth.json --out truth.exr --spp "$TRUTH_SPP" --seed 1 >/dev/null 2>&1
+"$BIN/bake" scene base.json --cavity cavity --enclosure --cube cavity/truth_lit --out truth.json >/dev/null 2>logs/truth.log
+"$BIN/rt-reference" render truth.json --out truth.exr --spp "$TRUTH_SPP" --seed 1 >/dev/null 2>>logs/truth.log
 
 log "environments"
-"$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping seed-crop --out cube_seed-crop >/dev/null
-"$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping sphere --fill mirror --out cube_sphere >/dev/null
-"$BIN/bake" cubemap mosaic/mosaic_inpainted.png --mapping sphere --fill complete --out cube_sphere-complete >/dev/null
+for c in "seed-crop --mapping seed-crop" "sphere --mapping sphere --fill mirror" "sphere-complete --mapping sphere --fill complete"; do
+  # shellcheck disable=SC2086  # name, then bake cubemap's options, as words
+  set -- $c
+  name="$1"; shift
+  "$BIN/bake" cubemap mosaic/mosaic_inpainted.png "$@" --out "cube_$name" >/dev/null 2>"logs/cube_$name.log"
+done
 WAYS=(seed-crop sphere sphere-complete distance relit relit-complete)
 declare -A SCENE_ARGS=([seed-crop]="--cube cube_seed-crop" [sphere]="--cube cube_sphere"
   [sphere-complete]="--cube cube_sphere-complete" [distance]="--cube cube_sphere --proxy liver"
@@ -75,18 +87,18 @@ declare -A SCENE_ARGS=([seed-crop]="--cube cube_seed-crop" [sphere]="--cube cube
 
 echo "environment,renderer,mode,flip_mean,rmse,seconds" > fidelity.csv.tmp
 row() {  # row WAY RENDERER MODE IMAGE SECONDS
-  "$BIN/rt-reference" compare truth.exr "$4" --mask-from "$1.reference.exr" --object-only --json "$4.json" >/dev/null || true
+  "$BIN/rt-reference" compare truth.exr "$4" --mask-from "$1.reference.exr" --object-only --json "$4.json" >/dev/null 2>>"logs/$1.log"
   echo "$1,$2,$3,$(field "$4.json" "round(j['flip']['mean'],5)"),$(field "$4.json" "'%.6g' % j['rmse']"),$5" >> fidelity.csv.tmp
 }
 for way in "${WAYS[@]}"; do
   log "$way"
   # shellcheck disable=SC2086  # the arguments are words
-  "$BIN/bake" scene base.json --cavity cavity ${SCENE_ARGS[$way]} --out "$way.json" 2>/dev/null >/dev/null
-  s=$(now); "$BIN/rt-reference" render "$way.json" --out "$way.reference.exr" --spp "$SPP" --seed 1 >/dev/null 2>&1; e=$(now)
+  "$BIN/bake" scene base.json --cavity cavity ${SCENE_ARGS[$way]} --out "$way.json" >/dev/null 2>"logs/$way.log"
+  s=$(now); "$BIN/rt-reference" render "$way.json" --out "$way.reference.exr" --spp "$SPP" --seed 1 >/dev/null 2>>"logs/$way.log"; e=$(now)
   row "$way" reference path-traced "$way.reference.exr" "$(printf '%.3f' "$(echo "$e - $s" | bc)")"
   for m in $MODES; do
-    "$BIN/realtime" render "$way.json" --mode "$m" --out "$way.$m.exr" >/dev/null 2>&1
-    "$BIN/realtime" bench "$way.json" --mode "$m" --frames 30 > "$way.$m.bench.json" 2>/dev/null
+    "$BIN/realtime" render "$way.json" --mode "$m" --out "$way.$m.exr" >/dev/null 2>>"logs/$way.log"
+    "$BIN/realtime" bench "$way.json" --mode "$m" --frames 30 > "$way.$m.bench.json" 2>>"logs/$way.log"
     row "$way" realtime "$m" "$way.$m.exr" "$(field "$way.$m.bench.json" "j['mean_ms'] / 1000")"
   done
 done
@@ -115,16 +127,23 @@ if command -v gnuplot >/dev/null; then
     echo "set terminal pngcairo size 900,560"; echo "set output 'fidelity.png'"; cat fidelity.plot; } > fidelity.full.gp
   gnuplot fidelity.full.gp 2>/dev/null || gnuplot <(sed '/pngcairo/,$d' fidelity.full.gp)
 fi
-python3 - > fidelity.json <<'PY'
+python3 - > fidelity.json.tmp <<'PY'
 import csv, json
 rows = list(csv.DictReader(open('fidelity.csv')))
 for r in rows:
     for k in ('flip_mean', 'rmse', 'seconds'): r[k] = float(r[k])
-best = min((r for r in rows if r['renderer'] == 'realtime'), key=lambda r: r['flip_mean'])
 seed = {r['environment']: r for r in rows if r['mode'] == 'seed'}
-out = {'rows': rows, 'best_realtime': best}
-if best['environment'] in seed:
-    out['best_realtime_frame_time_over_seed'] = best['seconds'] / seed[best['environment']]['seconds']
+realtime = [r for r in rows if r['renderer'] == 'realtime']
+for r in realtime:
+    if r['environment'] in seed: r['frame_time_over_seed'] = r['seconds'] / seed[r['environment']]['seconds']
+out = {'rows': rows}
+if realtime:
+    out['best_realtime'] = min(realtime, key=lambda r: r['flip_mean'])
+    # The goal: FLIP <= 0.05 at <= 1.5x the seed shader's frame time, by any realtime row.
+    timed = [r for r in realtime if 'frame_time_over_seed' in r]
+    out['goal'] = {'flip': 0.05, 'frame_time_over_seed': 1.5,
+                   'met': any(r['flip_mean'] <= 0.05 and r['frame_time_over_seed'] <= 1.5 for r in timed) if timed else None}
 print(json.dumps(out))
 PY
+mv fidelity.json.tmp fidelity.json
 log "wrote $OUT/fidelity.csv"

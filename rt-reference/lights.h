@@ -53,8 +53,9 @@ class EnvironmentLight {
   // The map's own bilinear lookup in the world direction (rotated into the map's frame).
   glm::vec3 radiance(const glm::vec3& world_dir) const;
   // The radiance arriving at `origin` along -world_dir: with the scene's proxy sphere, the map at
-  // the direction from the proxy's centre to where the ray leaves it (core proxy_direction); the
-  // sampling tables stay those of the view from the centre, which MIS keeps unbiased.
+  // the direction from the proxy's capture point to where the ray leaves it (core
+  // proxy_direction); the sampling tables stay those of the view from the capture point, which
+  // MIS keeps unbiased.
   glm::vec3 radiance(const glm::vec3& origin, const glm::vec3& world_dir) const;
   // A world direction for the (unit, world) shading normal, with its solid-angle pdf given that
   // normal. False when no lit cell lies above the horizon of the normal's bin centre (cells the

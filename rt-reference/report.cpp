@@ -298,7 +298,7 @@ int run_report(Args& args) {
   // real/ folder, made when ../shared is present).
   if (present(demo / "real" / "reference.exr"))
     section_renders(p, demo / "real",
-                    present(demo / "cube_video")
+                    present(demo / "mosaic_video")
                         ? "The liver inside the environment baked from real footage (endo.mp4, completed sphere)"
                         : "The liver inside the environment baked from the synthetic cavity's footage (no real footage here; relit, completed)",
                     "real_");

@@ -92,6 +92,21 @@ void pictures(Page& p, const fs::path& dir, const std::vector<Row>& rows) {
   p.html << "</div>\n";
 }
 
+// fidelity.json's verdict: the goal is met when any realtime row has FLIP <= 0.05 at <= 1.5x the
+// seed shader's frame time; the best row (lowest FLIP) is named beside it.
+void goal_line(Page& p, const nlohmann::json& j) {
+  if (!j.contains("best_realtime")) return;
+  const auto& best = j.at("best_realtime");
+  const auto& goal = j.value("goal", nlohmann::json::object());
+  const nlohmann::json met = goal.value("met", nlohmann::json());
+  p.html << "<p class=\"goal\">Goal (a realtime mode at &le; 0.05 mean FLIP against the in-cavity truth, at &le; 1.5&times; the "
+            "seed shader's frame time): <b>"
+         << (met.is_boolean() ? (met.get<bool>() ? "met" : "missed") : "not judged (no seed row)") << "</b> &mdash; best: "
+         << esc(best.value("environment", "")) << " / " << esc(best.value("mode", "")) << ", FLIP " << fmt(best.value("flip_mean", NAN));
+  if (best.contains("frame_time_over_seed")) p.html << ", frame time " << fmt(best["frame_time_over_seed"].get<double>(), "%.2f") << "&times; seed's";
+  p.html << ".</p>\n";
+}
+
 }  // namespace
 
 void section_fidelity(Page& p) {
@@ -109,16 +124,7 @@ void section_fidelity(Page& p) {
     const std::vector<Row> rows = read_rows(csv);
     p.figure(dir / "fidelity.svg", "mean FLIP against time: reference render time, realtime frame time", "wide");
     steps_list(p, rows);
-    if (present(dir / "fidelity.json")) {
-      const nlohmann::json j = read_json_file(dir / "fidelity.json");
-      const auto& best = j.at("best_realtime");
-      const double ratio = j.value("best_realtime_frame_time_over_seed", 0.0), flip = best.at("flip_mean").get<double>();
-      p.html << "<p class=\"goal\">Goal (the best realtime mode at &le; 0.05 mean FLIP against the in-cavity truth, at &le; 1.5&times; the "
-                "seed shader's frame time): <b>"
-             << (flip <= 0.05 && ratio > 0 && ratio <= 1.5 ? "met" : "missed") << "</b> &mdash; " << esc(best.value("environment", ""))
-             << " / " << esc(best.value("mode", "")) << ": FLIP " << fmt(flip) << ", frame time " << fmt(ratio, "%.2f")
-             << "&times; seed's.</p>\n";
-    }
+    if (present(dir / "fidelity.json")) goal_line(p, read_json_file(dir / "fidelity.json"));
     pictures(p, dir, rows);
     rows_table(p, rows);
   } catch (const std::exception& e) {

@@ -123,7 +123,8 @@ vec3 light_arriving(int i, vec3 p, out vec3 l) {
   return u_light_intensity[i] * (cone_falloff(i, dot(u_light_direction[i], -l)) / dist2);
 }
 
-// World direction -> environment frame (undoes rotation_deg, core environment_lookup_direction).
+// World direction -> environment frame (undoes rotation_deg and the orientation, core
+// environment_lookup_direction).
 uniform mat3 u_env_rotation;
 // The environment's proxy sphere (scene.json environment.proxy; radius 0: at infinity).
 uniform vec3 u_env_proxy_center;
@@ -139,7 +140,7 @@ vec3 env_lookup(vec3 p, vec3 d) {
     float b = dot(o, d), disc = b * b - (dot(o, o) - u_env_proxy_radius * u_env_proxy_radius);
     if (disc >= 0.0 && sqrt(disc) > b) d = p + (sqrt(disc) - b) * d - u_env_proxy_capture;  // the far root t > 0
   }
-  return u_env_rotation * d;
+  return u_env_rotation * normalize(d);  // unit: the SH9 polynomial needs it (cube lookups do not)
 }
 
 // The material's surface inputs, shared by the mesh modes.

@@ -164,8 +164,9 @@ TEST(Report, FidelityShowsTheStepsTheGoalAndEveryRow) {
                                        "sphere,realtime,seed,0.7339,0.08,0.025\n"
                                        "distance,reference,path-traced,0.3054,0.024,4.1\n"
                                        "distance,realtime,ibl,0.3064,0.024,0.041\n";
-  envmap::write_json_file(f / "fidelity.json", {{"best_realtime", {{"environment", "sphere"}, {"mode", "ibl"}, {"flip_mean", 0.3094}}},
-                                                {"best_realtime_frame_time_over_seed", 1.08}});
+  envmap::write_json_file(f / "fidelity.json", {{"best_realtime", {{"environment", "sphere"}, {"mode", "ibl"}, {"flip_mean", 0.3094},
+                                                                    {"frame_time_over_seed", 1.08}}},
+                                                {"goal", {{"met", false}}}});
   envmap::write_image(f / "truth.exr", gradient(16, 16, 3));
   envmap::write_image(f / "sphere.reference.exr", gradient(16, 16, 3));
   std::ofstream(f / "fidelity.svg") << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"></svg>\n";
@@ -175,7 +176,7 @@ TEST(Report, FidelityShowsTheStepsTheGoalAndEveryRow) {
   EXPECT_NE(html.find("src=\"fidelity/fidelity.svg\""), std::string::npos);
   EXPECT_NE(html.find("<b>distance</b> from sphere"), std::string::npos);
   EXPECT_NE(html.find("0.3144 &rarr; 0.3054 / 0.3094 &rarr; 0.3064"), std::string::npos);
-  EXPECT_NE(html.find("<b>missed</b> &mdash; sphere / ibl: FLIP 0.3094, frame time 1.08"), std::string::npos);
+  EXPECT_NE(html.find("<b>missed</b> &mdash; best: sphere / ibl, FLIP 0.3094, frame time 1.08"), std::string::npos);
   EXPECT_NE(html.find("<td>distance</td><td>realtime</td><td>ibl</td><td>0.3064</td>"), std::string::npos);
   // distance.reference.exr is missing: named, the rest of the page stands.
   EXPECT_NE(html.find("distance.reference.exr"), std::string::npos);
