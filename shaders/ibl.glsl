@@ -38,8 +38,8 @@ vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
   float view_transmission = 1.0 - fresnel_dielectric(n_dot_v, u_eta);
   // With a proxy the SH9 irradiance is looked up like the reflection, through the proxy along the
   // normal: the SH is the irradiance at the capture point, and a surface elsewhere faces a nearer or
-  // farther part of the wall (the relit cavity of rt-reference/fidelity.sh: FLIP 0.143 -> 0.117
-  // against the in-cavity truth, the path tracer in the same environment 0.115).
+  // farther part of the wall (the relit cavity of rt-reference/fidelity.sh: FLIP 0.143 -> 0.108
+  // against the in-cavity truth; the path tracer in the same environment, at 64 spp, 0.115).
   vec3 irradiance = max(sh9_irradiance(env_lookup(p, n)), vec3(0.0));
   vec3 diffuse = irradiance * albedo * ((view_transmission * u_coat_transmission) * (1.0 / PI));
 

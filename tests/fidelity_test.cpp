@@ -55,7 +55,7 @@ TEST(Fidelity, EveryWayIsMeasuredAndRelightingBeatsTheFilmedRadiance) {
       EXPECT_GT(it->second.flip, 0.0) << way << " " << mode;
       EXPECT_GT(it->second.seconds, 0.0) << way << " " << mode;
     }
-  // Measured at 96 px: relit 0.106 / 0.136 against the sphere's 0.315 / 0.307 (reference / ibl).
+  // Measured at 256 px: relit 0.115 / 0.108 against the sphere's 0.314 / 0.309 (reference / ibl).
   for (const char* mode : {"path-traced", "ibl"}) {
     const double relit = rows.at({"relit", mode}).flip, sphere = rows.at({"sphere", mode}).flip;
     EXPECT_LT(relit, 0.7 * sphere) << mode << ": relit " << relit << ", sphere " << sphere;
