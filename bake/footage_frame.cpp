@@ -11,6 +11,7 @@
 #include "image.h"
 #include "json_reader.h"
 #include "poses.h"
+#include "scene.h"
 #include "synth.h"
 
 namespace fs = std::filesystem;
@@ -18,17 +19,11 @@ namespace fs = std::filesystem;
 namespace envmap {
 namespace {
 
-// orientation.json's camera_from_cube and reference_frame.
+// orientation.json's camera_from_cube (a rotation) and reference_frame.
 glm::mat3 read_camera_from_cube(const fs::path& file, std::string& frame) {
   const nlohmann::json j = read_json_file(file);
   JsonObject o(j, file.string(), "");
-  const auto& m = o.array("camera_from_cube");
-  if (m.size() != 9) o.fail("camera_from_cube", "expected 9 numbers");
-  glm::mat3 a;
-  for (int i = 0; i < 9; ++i) {
-    if (!m[i].is_number()) o.fail("camera_from_cube", "expected 9 numbers");
-    a[i % 3][i / 3] = m[i].get<float>();  // row-major in the file, glm is m[column][row]
-  }
+  const glm::mat3 a = read_rotation(o, "camera_from_cube");
   frame = o.string("reference_frame");
   if (frame.empty()) o.fail("reference_frame", "empty: the mosaic's summary.json named no reference frame");
   return a;

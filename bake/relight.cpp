@@ -23,10 +23,10 @@ float point_irradiance(const glm::vec3& q, const glm::vec3& n, const glm::vec3& 
 // The gain of one texel seen along world direction w from the capture point.
 float texel_gain(const Scene& s, const glm::vec3& w) {
   const EnvironmentDesc& e = s.environment;
-  const glm::vec3 o = e.proxy_capture - e.proxy_center;
-  const float b = glm::dot(o, w), c = glm::dot(o, o) - e.proxy_radius * e.proxy_radius;
-  const float t = -b + std::sqrt(std::max(0.0f, b * b - c));  // the capture point lies inside
-  const glm::vec3 q = e.proxy_capture + t * w, n = -glm::normalize(q - e.proxy_center);
+  glm::vec3 q;
+  if (!proxy_exit(e, e.proxy_capture, w, q)) return 0.0f;  // never: the capture point lies inside
+  const glm::vec3 n = -glm::normalize(q - e.proxy_center);
+  const float t = glm::length(q - e.proxy_capture);
   // As filmed: the scope at the capturing camera. Its cone and vignetting are in the footage
   // already; a floor on the cosine keeps grazing texels from blowing up.
   const float filmed = std::max(point_irradiance(q, n, e.proxy_capture), 0.2f / std::max(t * t, 1e-8f));

@@ -38,15 +38,22 @@ glm::mat3 environment_to_map(const EnvironmentDesc& env) {
                    environment_lookup_direction(env, {0, 0, 1}));
 }
 
-glm::vec3 proxy_direction(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir) {
-  if (!(env.proxy_radius > 0.0f)) return dir;
+bool proxy_exit(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir, glm::vec3& exit) {
+  if (!(env.proxy_radius > 0.0f)) return false;
   const glm::vec3 o = origin - env.proxy_center;
   const float b = glm::dot(o, dir), c = glm::dot(o, o) - env.proxy_radius * env.proxy_radius;
   const float disc = b * b - c;
-  if (disc < 0.0f) return dir;
+  if (disc < 0.0f) return false;
   const float t = -b + std::sqrt(disc);  // the far root: where the ray leaves the sphere
-  if (!(t > 0.0f)) return dir;
-  const glm::vec3 q = o + t * dir + (env.proxy_center - env.proxy_capture);
+  if (!(t > 0.0f)) return false;
+  exit = origin + t * dir;
+  return true;
+}
+
+glm::vec3 proxy_direction(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir) {
+  glm::vec3 q;
+  if (!proxy_exit(env, origin, dir, q)) return dir;
+  q -= env.proxy_capture;
   const float len = glm::length(q);
   return len > 0.0f ? q / len : dir;
 }

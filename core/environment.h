@@ -24,5 +24,8 @@ glm::mat3 environment_to_map(const EnvironmentDesc& env);
 // leaves it (for an origin inside; outside, where it leaves after crossing it, or `dir` when it
 // misses).
 glm::vec3 proxy_direction(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir);
+// Where a ray from `origin` along unit `dir` leaves the proxy sphere (the far root, t > 0); false
+// when there is no proxy or the ray misses it.
+bool proxy_exit(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir, glm::vec3& exit);
 
 }  // namespace envmap

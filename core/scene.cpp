@@ -114,8 +114,9 @@ LightDesc parse_light(const JsonObject& o) {
   return l;
 }
 
-// 9 numbers, row-major, that make a rotation (orthonormal to 1e-4, determinant +1).
-glm::mat3 parse_rotation(const JsonObject& o, const std::string& key) {
+}  // namespace
+
+glm::mat3 read_rotation(const JsonObject& o, const std::string& key) {
   const auto& a = o.array(key);
   if (a.size() != 9) o.fail(key, "expected 9 numbers (a row-major 3x3 rotation)");
   glm::mat3 m;
@@ -130,6 +131,8 @@ glm::mat3 parse_rotation(const JsonObject& o, const std::string& key) {
   if (worst > 1e-4f || glm::determinant(m) < 0.0f) o.fail(key, "not a rotation (orthonormal, determinant +1)");
   return m;
 }
+
+namespace {
 
 // The placement keys of a mesh object (the mesh's own, or the enclosure's).
 MeshDesc parse_mesh(const JsonObject& o, const fs::path& base, const fs::path& scene_file) {
@@ -215,7 +218,7 @@ Scene parse_scene(const std::string& text, const fs::path& file) {
   s.environment.intensity = float(env.number_or("intensity", 1.0, 0.0, 1e6));
   s.environment.rotation_deg = float(env.number_or("rotation_deg", 0.0, -360.0, 360.0));
   if (env.has("ibl")) s.environment.ibl = resolve(env, "ibl", base, scene_file, Expect::kDir);
-  if (env.has("orientation")) s.environment.orientation = parse_rotation(env, "orientation");
+  if (env.has("orientation")) s.environment.orientation = read_rotation(env, "orientation");
   if (env.has("proxy")) {
     JsonObject proxy = env.object("proxy");
     s.environment.proxy_center = proxy.vec3("center");

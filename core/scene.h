@@ -110,6 +110,11 @@ struct Scene {
   glm::vec3 light_direction(const LightDesc& l) const;
 };
 
+class JsonObject;
+// o[key]: 9 numbers, row-major, that make a rotation (orthonormal to 1e-4, determinant +1); an
+// error names the file and the key (environment.orientation, a cube's orientation.json).
+glm::mat3 read_rotation(const JsonObject& o, const std::string& key);
+
 // Parses and validates a scene. Any problem throws Error("<file>", "<json.path>: <reason>").
 Scene load_scene(const std::filesystem::path& file);
 Scene parse_scene(const std::string& json_text, const std::filesystem::path& file);

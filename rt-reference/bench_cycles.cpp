@@ -226,6 +226,7 @@ json camera_json(const Camera& c) {
 json export_scene(const RenderScene& rs, const PeerOptions& o, const fs::path& dir) {
   const Scene& s = rs.scene;
   if (s.enclosure) throw Error(s.file.string(), "bench --peer cycles does not export an enclosure");
+  if (s.environment.proxy_radius > 0.0f) throw Error(s.file.string(), "bench --peer cycles does not export an environment proxy (Cycles' world is at infinity)");
   if (s.environment.kind == EnvironmentKind::kCube)
     throw Error(s.file.string(), "bench --peer cycles exports equirect and constant environments only (Cycles has no cube-map world)");
   const Mesh& m = rs.mesh;
