@@ -555,6 +555,14 @@ TEST(Render, BackgroundWithAProxySphereMatchesCoreLookup) {
     far = std::max(far, double(std::abs(img.at(x, y, 0) - cube.sample(environment_lookup_direction(s.environment, s.camera.ray_direction(x + 0.5f, y + 0.5f))).x)));
   }
   EXPECT_GT(far, 0.05);
+  // A camera outside a small proxy: rays that cross it are looked up where they leave it, the
+  // others by their own direction (both branches of env_lookup against core's).
+  spec.environment = R"({"cube": "cube", "intensity": 1.5, "orientation": [0, 0, 1, 0, 1, 0, -1, 0, 0],
+                         "proxy": {"center": [0, 0, 0], "radius": 0.08, "capture": [0.02, 0, 0]}})";
+  const LookupError outside = background_lookup_error(write_scene(dir, spec, sphere_mesh(0.01f, 8)));
+  EXPECT_GT(outside.n, 3 * 128 * 100);
+  EXPECT_LT(outside.mean, 1e-3);
+  EXPECT_LT(outside.max, 0.019 + 2e-3);
 }
 
 // The ibl mode through a proxy sphere far away (capture at its centre) is the ibl mode at infinity:
