@@ -140,11 +140,14 @@ echo "start \$SLURM_ARRAY_TASK_ID \${R:-fresh}"
 EOF
   JOB="$(sbatch --parsable "$W/shards.sbatch")"
   JOB="${JOB%%;*}"
+  # True while the array has tasks left, and also when squeue itself fails (a busy controller on a
+  # loaded machine): an empty answer from a failed query is not "finished".
+  array_left() { local out; out="$(squeue -h -j "$JOB" -o %i 2>/dev/null)" || return 0; [ -n "$out" ]; }
   # Kill task 1 mid-way: once its checkpoint holds a third of its samples and while it still runs,
   # requeue it (Slurm kills it and runs it again; the script then resumes from the checkpoint).
   local victim=1 requeued=0 state="" progress
   for _ in $(seq 3000); do
-    state="$(squeue -h -j "${JOB}_$victim" -o %t 2>/dev/null || true)"
+    state="$(squeue -h -j "${JOB}_$victim" -o %t 2>/dev/null)" || { sleep 0.05; continue; }  # a failed query says nothing
     # The checkpoint's header (rt-reference/film.cpp): first, end and done samples at byte 48.
     progress="$(od -An -t u8 -j 48 -N 24 "$W/shards/s$victim.exr.accum" 2>/dev/null || true)"
     if [ "$state" = R ] && [ -n "$progress" ] && awk -v p="$progress" 'BEGIN { split(p, a, " "); exit !(3 * a[3] >= a[2] - a[1]) }'; then
@@ -164,10 +167,10 @@ EOF
   done
   # Wait for the whole array.
   for _ in $(seq 600); do
-    [ -z "$(squeue -h -j "$JOB" -o %i 2>/dev/null)" ] && break
+    array_left || break
     sleep 0.2
   done
-  [ -z "$(squeue -h -j "$JOB" -o %i 2>/dev/null)" ] || fail "the array did not finish: $(squeue -j "$JOB")"
+  ! array_left || fail "the array did not finish: $(squeue -j "$JOB" 2>&1)"
   grep -q "start $victim fresh" "$W/task_$victim.log" && grep -q "start $victim --resume" "$W/task_$victim.log" ||
     { cat "$W"/task_*.log; fail "task $victim did not run fresh and then resumed"; }
   # Mid-way: the resumed run traced rays (the first was killed before the end) but fewer than an
