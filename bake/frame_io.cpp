@@ -36,14 +36,16 @@ QuietStderr::~QuietStderr() {
   }
 }
 
-cv::Mat3b read_frame(const fs::path& path) {
+Image read_image_quietly(const fs::path& path, int channels) {
   ReadOptions ro;
   ro.decode_srgb = false;
-  ro.channels = 3;
-  const Image img = [&] {
-    QuietStderr quiet;
-    return read_image(path, ro);
-  }();
+  ro.channels = channels;
+  QuietStderr quiet;
+  return read_image(path, ro);
+}
+
+cv::Mat3b read_frame(const fs::path& path) {
+  const Image img = read_image_quietly(path, 3);
   if (img.width < 32 || img.height < 32)
     throw Error(path.string(), "frame is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
                                    ", too small for features (at least 32x32)");

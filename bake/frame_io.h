@@ -5,6 +5,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "image.h"
+
 namespace envmap {
 
 // The decoders (libpng, libjpeg, FFmpeg) print their own complaints on stderr; while one of these
@@ -19,6 +21,10 @@ class QuietStderr {
  private:
   int saved_ = -1;
 };
+
+// core read_image with the sRGB values as stored (no decoding) and `channels` channels, the
+// decoders' own stderr complaints silenced (QuietStderr): the read of frames and masks.
+Image read_image_quietly(const std::filesystem::path& path, int channels);
 
 // 8-bit sRGB BGR (OpenCV's order) from any image core read_image accepts; EXR (linear) is
 // encoded to sRGB. Frames smaller than 32x32 are refused: no feature detector works on them.

@@ -34,13 +34,7 @@ static bool is_image(const fs::path& p) {
 }
 
 static cv::Mat1b read_mask(const fs::path& path, cv::Size size) {
-  ReadOptions ro;
-  ro.decode_srgb = false;
-  ro.channels = 1;
-  const Image img = [&] {
-    QuietStderr quiet;
-    return read_image(path, ro);
-  }();
+  const Image img = read_image_quietly(path, 1);
   if (img.width != size.width || img.height != size.height)
     throw Error(path.string(), "mask is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
                                    ", its frame is " + std::to_string(size.width) + "x" + std::to_string(size.height));

@@ -270,6 +270,11 @@ Program& Renderer::program(Mode mode) {
   return *mesh_programs_[k];
 }
 
+// The skybox draws the faces at infinity; a proxy sphere needs the dome, which looks it up.
+static Background drawn_background(const Scene& scene, Background asked) {
+  return scene.environment.proxy_radius > 0.0f ? Background::kSkydome : asked;
+}
+
 Program& Renderer::background_program(Background b) {
   auto& p = b == Background::kSkybox ? skybox_program_ : skydome_program_;
   if (!p) p = b == Background::kSkybox ? std::make_unique<Program>("skybox.vert", "skybox.frag") : std::make_unique<Program>("skydome.vert", "background.frag");
@@ -280,7 +285,7 @@ void Renderer::prepare(Mode mode) {
   std::string missing = missing_ibl_data(data_, mode);
   if (!missing.empty()) throw Error(data_.scene.file.string(), missing);
   program(mode);
-  background_program(data_.scene.environment.proxy_radius > 0.0f ? Background::kSkydome : data_.scene.background);
+  background_program(drawn_background(data_.scene, data_.scene.background));
   if (mode == Mode::kIbl || mode == Mode::kIblNoAo) {
     const std::string lights = light_defines(data_.scene);
     if (!visibility_program_) visibility_program_ = std::make_unique<Program>("mesh.vert", "visibility.frag", lights);
@@ -461,8 +466,7 @@ void Renderer::draw_ibl_deferred(Mode mode, const Camera& camera, const glm::mat
 void Renderer::draw(Mode mode, const Camera& camera, Background background, int parts) {
   prepare(mode);
   const Scene& scene = data_.scene;
-  // The skybox draws the faces at infinity; a proxy sphere needs the dome, which looks it up.
-  if (scene.environment.proxy_radius > 0.0f) background = Background::kSkydome;
+  background = drawn_background(scene, background);
   glViewport(0, 0, camera.width, camera.height);
   glClearColor(0, 0, 0, 0);
   glClearDepth(1.0);
