@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iostream>
 #include <functional>
+#include <random>
 #include <sstream>
 #include <string>
 #include <tuple>
@@ -448,6 +449,72 @@ TEST(IblDfg, FastIsAsAccurateAsTheSampledTable) {
             << old_max << " mean " << old_sum / n << "\n";
   EXPECT_LE(fast_max, old_max);
   EXPECT_LE(fast_sum, old_sum);
+}
+
+// int coat_specular(l, v) n.l dl by a midpoint grid over the hemisphere of l (brdf.h's lobe as it
+// is, no sampling); good to 0.1% where the grid resolves the lobe (alpha >= 0.1).
+double coat_albedo_by_grid(double nv, float alpha, float eta) {
+  const glm::dvec3 v(std::sqrt(1.0 - nv * nv), 0.0, nv);
+  const int nt = 1024, np = 1024;
+  double e = 0.0;
+  for (int it = 0; it < nt; ++it) {
+    const double th = (it + 0.5) / nt * M_PI / 2, st = std::sin(th), ct = std::cos(th);
+    for (int ip = 0; ip < np; ++ip) {
+      const double ph = (ip + 0.5) / np * 2 * M_PI;
+      const glm::dvec3 l(st * std::cos(ph), st * std::sin(ph), ct), h = glm::normalize(l + v);
+      e += coat_specular(float(ct), float(nv), float(h.z), float(glm::dot(v, h)), alpha, eta) * ct * st *
+           (M_PI / 2 / nt) * (2 * M_PI / np);
+    }
+  }
+  return e;
+}
+
+// The same by 2^18 visible-normal samples on a random (seeded) point set: for lobes too narrow for
+// the grid. The weight f n.l / pdf of that sampler is F(v.h) G2 / G1(v).
+double coat_albedo_by_sampling(double nv, float alpha, float eta) {
+  const glm::vec3 v(float(std::sqrt(1.0 - nv * nv)), 0.0f, float(nv));
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  const int n = 1 << 18;
+  double e = 0.0;
+  for (int k = 0; k < n; ++k) {
+    const glm::vec3 h = sample_ggx_vndf(v, alpha, u(rng), u(rng));
+    const float vh = glm::dot(v, h);
+    const glm::vec3 l = 2.0f * vh * h - v;
+    if (l.z <= 0.0f || vh <= 0.0f) continue;
+    e += fresnel_dielectric(vh, eta) * ggx_g2(l.z, v.z, alpha) / ggx_g1(v.z, alpha);
+  }
+  return e / n;
+}
+
+TEST(IblDfg, CoatSpecularAlbedoIsTheIntegralOfTheCoatsLobe) {
+  // The realtime ibl mode's specular weight, int coat_specular(l, v) n.l dl with brdf.h's exact
+  // Fresnel, against two integrations that share nothing with the table's product rule. The DFG's
+  // Schlick split F0 R + F90 G (F90 = 1 here) is off by more than 10% at mid angles, so the test
+  // tells the two apart.
+  const float eta = 1.38f, f0 = std::pow((eta - 1.0f) / (eta + 1.0f), 2.0f);
+  const Image dfg = dfg_lut(128, 1);
+  for (float alpha : {0.0225f, 0.1f, 0.4f}) {
+    const std::vector<float> table = coat_specular_albedo(alpha, eta, 64);
+    ASSERT_EQ(table.size(), 64u);
+    for (int i : {2, 12, 32, 44, 63}) {
+      const double nv = (i + 0.5) / 64;
+      if (alpha >= 0.1f) {
+        const double e = coat_albedo_by_grid(nv, alpha, eta);
+        EXPECT_NEAR(table[i], e, 2e-3 * e + 1e-4) << "grid: alpha " << alpha << " n.v " << nv;
+      }
+      // 2^18 samples of a weight in [0, 1]: a standard error under 2e-3 of the mean (at most 0.001 absolute).
+      const double s = coat_albedo_by_sampling(nv, alpha, eta);
+      EXPECT_NEAR(table[i], s, 4 * std::sqrt(s / (1 << 18)) + 1e-5) << "sampled: alpha " << alpha << " n.v " << nv;
+      if (alpha == 0.1f && i == 44) {  // n.v = 0.70
+        const int col = int(nv * 128), row = int(std::sqrt(alpha) * 128);
+        const double schlick = f0 * dfg.at(col, row, 0) + dfg.at(col, row, 1);
+        std::cout << "n.v 0.70, alpha 0.1: exact " << s << ", Schlick split " << schlick << "\n";
+        EXPECT_GT(std::abs(schlick - s), 0.1 * s);
+      }
+    }
+  }
+  for (float a : coat_specular_albedo(0.1f, 1.0f, 16)) EXPECT_LT(a, 1e-9f);  // no coat reflects nothing
 }
 
 // ---------------------------------------------------------------- AO

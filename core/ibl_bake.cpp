@@ -319,25 +319,21 @@ void gauss_legendre(int n, double a, double b, std::vector<double>& x, std::vect
   }
 }
 
-}  // namespace
-
-// The same visible-normal integral as dfg_lut_reference, DFG = int (G2 / G1(v)) [1 - Fc, Fc] dP over
-// the projected disk of Heitz's sampler (uniform density 1 / pi), by a product rule instead of a
-// point set. The disk is parametrised as p = (sin t cos phi, sin t sin phi): the hemisphere normal
-// of the sampler is then cos t, smooth up to the rim (in u1 = r^2 it has a square root there, which
-// is what limits plain sampling), so Gauss-Legendre in t converges fast; in phi the integrand is
-// periodic, where the midpoint rule converges fast, and symmetric about the plane of v (phi ->
-// pi - phi mirrors y, which leaves l.z and v.h alone), so half the circle is enough. Where l dips
-// below the horizon G2 falls to zero continuously, so the cut costs accuracy only as a kink.
-Image dfg_lut(int size, int threads) {
-  // 256 evaluations per entry against the reference's 1024 samples, and more accurate (measured in
-  // IblDfg.FastIsAsAccurateAsTheSampledTable: worst entry 3.4e-4 against 9.6e-4, mean 5.6e-5
-  // against 1.2e-4; 12 + 12 nodes in t missed, 8 nodes in phi are already past what t allows).
-  constexpr int kInner = 16, kOuter = 16, kPhi = 8;
-  struct Node { float p1, p2; double w; };
-  Image lut(size, size, 3);
-  parallel_for(size, threads, [&](int j) {
-    const float s = (j + 0.5f) / size, alpha = s * s;
+// The same visible-normal integral as dfg_lut_reference, int (G2 / G1(v)) w(v.h) dP over the
+// projected disk of Heitz's sampler (uniform density 1 / pi), by a product rule instead of a point
+// set. The disk is parametrised as p = (sin t cos phi, sin t sin phi): the hemisphere normal of the
+// sampler is then cos t, smooth up to the rim (in u1 = r^2 it has a square root there, which is what
+// limits plain sampling), so Gauss-Legendre in t converges fast; in phi the integrand is periodic,
+// where the midpoint rule converges fast, and symmetric about the plane of v (phi -> pi - phi
+// mirrors y, which leaves l.z and v.h alone), so half the circle is enough. Where l dips below the
+// horizon G2 falls to zero continuously, so the cut costs accuracy only as a kink.
+// 256 evaluations per entry against the reference's 1024 samples, and more accurate (measured in
+// IblDfg.FastIsAsAccurateAsTheSampledTable: worst entry 3.4e-4 against 9.6e-4, mean 5.6e-5 against
+// 1.2e-4; 12 + 12 nodes in t missed, 8 nodes in phi are already past what t allows).
+class VisibleNormalRule {
+ public:
+  explicit VisibleNormalRule(float alpha) : alpha_(alpha) {
+    constexpr int kInner = 16, kOuter = 16, kPhi = 8;
     // Two Gauss-Legendre panels in t, split where alpha tan t = 1 (the microfacet normal at 45
     // degrees for a normal view): the outer one holds the rim, where the normal tilts from 45 to
     // 90 degrees within a sliver of t and where the reflected ray leaves below the horizon.
@@ -347,41 +343,70 @@ Image dfg_lut(int size, int threads) {
     gauss_legendre(kOuter, t_split, M_PI / 2, ox, ow);
     tx.insert(tx.end(), ox.begin(), ox.end());
     tw.insert(tw.end(), ow.begin(), ow.end());
-    std::vector<Node> nodes;
-    nodes.reserve(tx.size() * kPhi);
+    nodes_.reserve(tx.size() * kPhi);
     for (size_t a = 0; a < tx.size(); ++a)
       for (int b = 0; b < kPhi; ++b) {
         double phi = M_PI * ((b + 0.5) / kPhi - 0.5), r = std::sin(tx[a]);
         // dP = r dr dphi = sin t cos t dt dphi over the disk's area pi, doubled for the mirrored half.
-        nodes.push_back({float(r * std::cos(phi)), float(r * std::sin(phi)), 2.0 * tw[a] * r * std::cos(tx[a]) * (M_PI / kPhi) / M_PI});
+        nodes_.push_back({float(r * std::cos(phi)), float(r * std::sin(phi)), 2.0 * tw[a] * r * std::cos(tx[a]) * (M_PI / kPhi) / M_PI});
       }
+  }
+
+  // The integral of (G2 / G1(v)) weight(v.h) for a view at n.v = nv; weight returns a glm::dvec2.
+  template <class Weight>
+  glm::dvec2 integrate(float nv, Weight weight) const {
+    const float alpha = alpha_;
+    const glm::vec3 v(std::sqrt(1.0f - nv * nv), 0.0f, nv);
+    const float g1v = ggx_g1(nv, alpha);
+    // sample_ggx_vndf's frame and warp, with the disk point given instead of drawn.
+    const glm::vec3 vh = glm::normalize(glm::vec3(alpha * v.x, alpha * v.y, v.z));
+    const float lensq = vh.x * vh.x + vh.y * vh.y;
+    const glm::vec3 t1 = lensq > 0.0f ? glm::vec3(-vh.y, vh.x, 0.0f) / std::sqrt(lensq) : glm::vec3(1.0f, 0.0f, 0.0f);
+    const glm::vec3 t2 = glm::cross(vh, t1);
+    const float sw = 0.5f * (1.0f + vh.z);
+    glm::dvec2 sum(0.0);
+    for (const Node& q : nodes_) {
+      const float p2 = (1.0f - sw) * std::sqrt(std::max(0.0f, 1.0f - q.p1 * q.p1)) + sw * q.p2;
+      const glm::vec3 nh = q.p1 * t1 + p2 * t2 + std::sqrt(std::max(0.0f, 1.0f - q.p1 * q.p1 - p2 * p2)) * vh;
+      const glm::vec3 h = glm::normalize(glm::vec3(alpha * nh.x, alpha * nh.y, std::max(1e-7f, nh.z)));
+      const float vdh = glm::dot(v, h), lz = 2.0f * vdh * h.z - v.z;
+      if (lz <= 0.0f || vdh <= 0.0f) continue;
+      sum += (q.w * double(ggx_g2(lz, nv, alpha)) / g1v) * weight(vdh);
+    }
+    return sum;
+  }
+
+ private:
+  struct Node { float p1, p2; double w; };
+  float alpha_;
+  std::vector<Node> nodes_;
+};
+
+}  // namespace
+
+Image dfg_lut(int size, int threads) {
+  Image lut(size, size, 3);
+  parallel_for(size, threads, [&](int j) {
+    const float s = (j + 0.5f) / size;
+    const VisibleNormalRule rule(s * s);
     for (int i = 0; i < size; ++i) {
-      const float nv = (i + 0.5f) / size;
-      const glm::vec3 v(std::sqrt(1.0f - nv * nv), 0.0f, nv);
-      const float g1v = ggx_g1(nv, alpha);
-      // sample_ggx_vndf's frame and warp, with the disk point given instead of drawn.
-      const glm::vec3 vh = glm::normalize(glm::vec3(alpha * v.x, alpha * v.y, v.z));
-      const float lensq = vh.x * vh.x + vh.y * vh.y;
-      const glm::vec3 t1 = lensq > 0.0f ? glm::vec3(-vh.y, vh.x, 0.0f) / std::sqrt(lensq) : glm::vec3(1.0f, 0.0f, 0.0f);
-      const glm::vec3 t2 = glm::cross(vh, t1);
-      const float sw = 0.5f * (1.0f + vh.z);
-      double a = 0.0, b = 0.0;
-      for (const Node& q : nodes) {
-        const float p2 = (1.0f - sw) * std::sqrt(std::max(0.0f, 1.0f - q.p1 * q.p1)) + sw * q.p2;
-        const glm::vec3 nh = q.p1 * t1 + p2 * t2 + std::sqrt(std::max(0.0f, 1.0f - q.p1 * q.p1 - p2 * p2)) * vh;
-        const glm::vec3 h = glm::normalize(glm::vec3(alpha * nh.x, alpha * nh.y, std::max(1e-7f, nh.z)));
-        const float vdh = glm::dot(v, h), lz = 2.0f * vdh * h.z - v.z;
-        if (lz <= 0.0f || vdh <= 0.0f) continue;
-        const double w = q.w * double(ggx_g2(lz, nv, alpha)) / g1v;
+      const glm::dvec2 e = rule.integrate((i + 0.5f) / size, [](float vdh) {
         const double x = 1.0 - vdh, x2 = x * x, fc = x2 * x2 * x;
-        a += (1.0 - fc) * w;
-        b += fc * w;
-      }
-      lut.at(i, j, 0) = float(a);
-      lut.at(i, j, 1) = float(b);
+        return glm::dvec2(1.0 - fc, fc);
+      });
+      lut.at(i, j, 0) = float(e.x);
+      lut.at(i, j, 1) = float(e.y);
     }
   });
   return lut;
+}
+
+std::vector<float> coat_specular_albedo(float alpha, float eta, int size) {
+  const VisibleNormalRule rule(alpha);
+  std::vector<float> out(size);
+  for (int i = 0; i < size; ++i)
+    out[i] = float(rule.integrate((i + 0.5f) / size, [eta](float vdh) { return glm::dvec2(fresnel_dielectric(vdh, eta), 0.0); }).x);
+  return out;
 }
 
 std::vector<float> vertex_ao(const Mesh& mesh, const AoOptions& options) {

@@ -73,6 +73,12 @@ Image dfg_lut_reference(int size, int samples, int threads);
 // One entry of it (R, G) at any n.v and alpha: the tests' converged reference with many samples.
 glm::dvec2 dfg_reference_entry(float n_dot_v, float alpha, int samples);
 Image dfg_lut(int size, int threads);
+// The coat's specular albedo E(n.v) = int f_spec cos dl of core/brdf.h's GGX lobe with its exact
+// dielectric Fresnel, for one alpha and IOR: entry i at n.v = (i + 0.5) / size. The realtime ibl
+// mode scales its prefiltered reflection by it. The DFG table's Schlick F0/F90 split is exact only
+// at normal incidence: at IOR 1.38 and alpha 0.1 it gives 0.0288 at n.v = 0.7 where the lobe
+// reflects 0.0356 (IblDfg.CoatSpecularAlbedoIsTheIntegralOfTheCoatsLobe).
+std::vector<float> coat_specular_albedo(float alpha, float eta, int size);
 
 struct AoOptions {
   int rays = 128;

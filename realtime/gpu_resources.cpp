@@ -207,6 +207,10 @@ void Program::set(const char* name, const std::vector<glm::vec3>& v) {
   if (!v.empty()) glUniform3fv(location(name), GLsizei(v.size()), glm::value_ptr(v[0]));
 }
 
+void Program::set(const char* name, const std::vector<float>& v) {
+  if (!v.empty()) glUniform1fv(location(name), GLsizei(v.size()), v.data());
+}
+
 // ---------------------------------------------------------------------------------------------
 // Textures
 

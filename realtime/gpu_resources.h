@@ -43,6 +43,7 @@ class Program {
   void set(const char* name, const glm::mat3& v);
   void set(const char* name, const glm::mat4& v);
   void set(const char* name, const std::vector<glm::vec3>& v);
+  void set(const char* name, const std::vector<float>& v);
 
  private:
   GLint location(const char* name);

@@ -253,20 +253,26 @@ Renderer::~Renderer() {
   glDeleteVertexArrays(2, vaos);
 }
 
+// Entries of the coat's specular albedo table (ibl.glsl's u_coat_albedo): linear interpolation
+// between 64 entries is within 1e-3 of the integral except in the last entry's grazing sliver.
+constexpr int kCoatAlbedoSize = 64;
+
 // The scene's lights as compile-time constants: their count (so the light loops unroll) and which
-// of them sit at the camera (the scope light, bit i for light i), whose BRDF takes the l = v form.
-static std::string light_defines(const Scene& scene) {
+// of them sit at the camera (the scope light, bit i for light i), whose BRDF takes the l = v form;
+// and the size of the coat's albedo table.
+static std::string shader_defines(const Scene& scene) {
   unsigned camera_lights = 0;
   for (size_t i = 0; i < scene.lights.size(); ++i)
     if (scene.lights[i].type == LightType::kScope) camera_lights |= 1u << i;
-  return "#define LIGHT_COUNT " + std::to_string(scene.lights.size()) + "\n#define CAMERA_LIGHTS " + std::to_string(camera_lights);
+  return "#define LIGHT_COUNT " + std::to_string(scene.lights.size()) + "\n#define CAMERA_LIGHTS " + std::to_string(camera_lights) +
+         "\n#define COAT_ALBEDO_SIZE " + std::to_string(kCoatAlbedoSize);
 }
 
 Program& Renderer::program(Mode mode) {
   int k = mode == Mode::kLocal ? 0 : mode == Mode::kSeed ? 1 : 2;
   static const char* frags[3] = {"local.frag", "seed.frag", "ibl.frag"};
   if (!mesh_programs_[k])
-    mesh_programs_[k] = std::make_unique<Program>("mesh.vert", frags[k], light_defines(data_.scene));
+    mesh_programs_[k] = std::make_unique<Program>("mesh.vert", frags[k], shader_defines(data_.scene));
   return *mesh_programs_[k];
 }
 
@@ -287,7 +293,7 @@ void Renderer::prepare(Mode mode) {
   program(mode);
   background_program(drawn_background(data_.scene, data_.scene.background));
   if (mode == Mode::kIbl || mode == Mode::kIblNoAo) {
-    const std::string lights = light_defines(data_.scene);
+    const std::string lights = shader_defines(data_.scene);
     if (!visibility_program_) visibility_program_ = std::make_unique<Program>("mesh.vert", "visibility.frag", lights);
     if (!deferred_program_) deferred_program_ = std::make_unique<Program>("fullscreen.vert", "ibl_deferred.frag", lights);
   }
@@ -354,7 +360,8 @@ void Renderer::set_ibl(Program& p, Mode mode, const Camera& camera) {
   p.set("u_alpha", alpha);
   p.set("u_eta", eta);
   p.set("u_f0", f0);
-  p.set("u_f90", std::clamp(50.0f * f0, 0.0f, 1.0f));
+  if (coat_albedo_.empty()) coat_albedo_ = coat_specular_albedo(alpha, eta, kCoatAlbedoSize);
+  p.set("u_coat_albedo", coat_albedo_);
   p.set("u_coat_transmission", coat_diffuse_transmission(eta));
   p.set("u_use_ao", mode == Mode::kIbl ? 1 : 0);
   p.set("u_multiscatter", multiscatter_ ? 1 : 0);

@@ -121,6 +121,7 @@ class Renderer {
   bool deferred_ = true, deferred_possible_ = true, last_deferred_ = false;
   bool culling_ = true, last_culled_ = false;
   bool multiscatter_ = false;
+  std::vector<float> coat_albedo_;  // core's coat_specular_albedo for the material, made on first use
   GLuint empty_vao_ = 0, dome_vao_ = 0, dome_vbo_ = 0;
   GLuint level0_sampler_ = 0;  // bilinear, no mip levels: the background when it is magnified
   GLsizei dome_vertices_ = 0;

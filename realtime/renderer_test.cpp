@@ -103,9 +103,11 @@ TEST(Render, IblFurnaceReadsOne) {
 
 // With the coat on, each pixel of the white furnace reads the directional albedo of the brdf.h
 // material at its n.v: the exact-Fresnel GGX lobe (integrated here) plus (1 - F(n.v)) T for the
-// base. The split sum is exact for a constant environment, so what differs is Schlick's Fresnel
-// against the exact one (bounded per pixel by their gap at n.v, the lobe being narrow), plus 0.01
-// for the DFG table and the tessellated sphere.
+// base. The split sum is exact for a constant environment and the mode's specular weight is the
+// exact-Fresnel lobe's albedo (core's coat_specular_albedo), so at n.v >= 0.4 only 0.002 is
+// allowed (measured: under 0.001), which the Schlick split of the DFG table used before misses by
+// up to about 0.007 at n.v 0.5-0.8. Nearer the rim the 32-segment sphere's interpolated normals
+// part from the ideal sphere's enough to move the albedo by up to 0.056 at n.v 0.1: not checked.
 TEST(Render, IblFurnaceWithCoatMatchesTheMaterialAlbedo) {
   fs::path dir = fresh_dir("furnace_coat");
   SceneSpec spec;
@@ -115,9 +117,10 @@ TEST(Render, IblFurnaceWithCoatMatchesTheMaterialAlbedo) {
   fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 32), 1.0f, glm::vec3(1.0f));
   Image img = render(scene, Mode::kIbl);
   const Camera cam = load_scene(scene).camera;
-  const float eta = 1.38f, alpha = 0.15f, f0 = std::pow((eta - 1) / (eta + 1), 2.0f), t = coat_diffuse_transmission(eta);
+  const float eta = 1.38f, alpha = 0.15f, t = coat_diffuse_transmission(eta);
   int checked = 0;
   float hi = 0.0f;
+  double worst = 0.0;
   for (int y = 0; y < img.height; ++y)
     for (int x = 0; x < img.width; ++x) {
       if (img.at(x, y, 3) < 0.5f) continue;
@@ -128,15 +131,16 @@ TEST(Render, IblFurnaceWithCoatMatchesTheMaterialAlbedo) {
       if (disc <= 0.0f) continue;
       glm::vec3 n = glm::normalize(o + (-b - std::sqrt(disc)) * d);
       float nv = -glm::dot(n, d);
-      if (nv < 0.1f) continue;  // the silhouette: the polygon and the sphere part ways
+      if (nv < 0.4f) continue;  // towards the silhouette the polygon and the sphere part ways
       double spec_albedo = ggx_albedo(nv, alpha, 1024, [&](float vh) { return fresnel_dielectric(vh, eta); });
       double expect = spec_albedo + (1.0 - fresnel_dielectric(nv, eta)) * t;
-      double schlick_gap = std::abs(f0 + (1 - f0) * std::pow(1.0f - nv, 5.0f) - fresnel_dielectric(nv, eta));
-      EXPECT_NEAR(img.at(x, y, 0), expect, schlick_gap + 0.01) << "pixel " << x << "," << y << " n.v " << nv;
+      EXPECT_NEAR(img.at(x, y, 0), expect, 0.002) << "pixel " << x << "," << y << " n.v " << nv;
+      worst = std::max(worst, std::abs(img.at(x, y, 0) - expect));
       ++checked;
     }
   EXPECT_GT(checked, 1000);
   EXPECT_LE(hi, 1.01f);  // never more light out than in
+  std::cout << "coated furnace: worst pixel off by " << worst << " (n.v >= 0.4)\n";
 }
 
 // The same furnace with the data the real baker writes (`bake ibl` on a white cube, AO traced on

@@ -5,9 +5,11 @@
 //    coat's hemispherical diffuse transmission (brdf.h coat_diffuse_transmission) standing in for
 //    the (1 - F(n.l)) factor averaged over the incoming light (u_sh9 is already times the
 //    environment intensity);
-//  - environment specular: split sum, prefiltered mip at lod sqrt(alpha) (L - 1) times the DFG
-//    table: Schlick with F0 from the IOR and F90 = clamp(50 F0) (Filament's convention), so that an
-//    IOR of 1 (no coat) reflects nothing, as the exact Fresnel of brdf.h does;
+//  - environment specular: split sum, prefiltered mip at lod sqrt(alpha) (L - 1) times the coat's
+//    specular albedo E(n.v) with brdf.h's exact Fresnel (core's coat_specular_albedo, a table per
+//    material: an IOR of 1, no coat, reflects nothing). The DFG table's Schlick split (F0 R + F90 G)
+//    is exact only at normal incidence: against the reference in a constant environment it left
+//    the coat's reflection 11% dark over most of the liver and 7-10% bright at grazing views;
 //  - point, spot and scope lights: the full brdf.h BRDF with exact Fresnel, evaluated analytically
 //    (for the scope light, at the camera, in its l = v form);
 //  - optional multiscatter energy compensation of the environment's specular term (u_multiscatter);
@@ -26,10 +28,17 @@ uniform float u_env_intensity;
 uniform float u_alpha;
 uniform float u_eta;
 uniform float u_f0;
-uniform float u_f90;
+uniform float u_coat_albedo[COAT_ALBEDO_SIZE];  // E(n.v) at n.v = (i + 0.5) / COAT_ALBEDO_SIZE
 uniform float u_coat_transmission;
 uniform bool u_use_ao;
 uniform bool u_multiscatter;
+
+// The coat's specular albedo at n.v, linear between the table's entries.
+float coat_albedo(float n_dot_v) {
+  float x = clamp(n_dot_v * float(COAT_ALBEDO_SIZE) - 0.5, 0.0, float(COAT_ALBEDO_SIZE - 1));
+  int i = int(x);
+  return mix(u_coat_albedo[i], u_coat_albedo[min(i + 1, COAT_ALBEDO_SIZE - 1)], x - float(i));
+}
 
 // n: shading normal (unit, facing the viewer), p: world position, v: unit direction to the camera.
 vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
@@ -45,14 +54,16 @@ vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
 
   vec3 r = env_lookup(p, reflect(-v, n));
   vec3 prefiltered = textureLod(u_prefiltered, r, u_prefiltered_lod).rgb * u_env_intensity;
-  vec2 dfg = texture(u_dfg, vec2(n_dot_v, u_dfg_v)).rg;
-  vec3 specular = prefiltered * (u_f0 * dfg.x + u_f90 * dfg.y);
+  vec3 specular = prefiltered * coat_albedo(n_dot_v);
   // Multiscatter energy compensation (Fdez-Aguera 2019, Filament's): the single-scattering lobe keeps
   // E = dfg.x + dfg.y of the energy for F = 1; what it loses comes back, scaled by F0. Off by default:
   // the reference (core/brdf.h) is single-scattering, so this moves the image away from it (the liver
   // at roughness 0.7, rt-reference 128 spp, masked: FLIP 0.0185 -> 0.0186, RMSE 5.357e-3 -> 5.358e-3;
   // with F0 = 0.026 at IOR 1.38 the gain is under 1% of the specular term).
-  if (u_multiscatter) specular *= 1.0 + u_f0 * (1.0 / max(dfg.x + dfg.y, 1e-4) - 1.0);
+  if (u_multiscatter) {
+    vec2 dfg = texture(u_dfg, vec2(n_dot_v, u_dfg_v)).rg;
+    specular *= 1.0 + u_f0 * (1.0 / max(dfg.x + dfg.y, 1e-4) - 1.0);
+  }
 
   vec3 color = (diffuse + specular) * (u_use_ao ? ao : 1.0);
   ViewTerms view = view_terms(dot(n, v), u_alpha, view_transmission);
