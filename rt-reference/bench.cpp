@@ -435,6 +435,7 @@ int run_bench(Args& args) {
     } else if (scene.environment.kind == EnvironmentKind::kConstant) {
       e->env = std::make_unique<EnvironmentLight>(synthetic_environment(), scene.environment);
     }
+    e->settings.env_sampling = settings.env_sampling;  // the map is no longer the scene's constant
   }
   {  // What the sampler's tables cost: built again from the same map, timed (1 thread).
     EnvironmentMap map = estimators[0]->env->map();

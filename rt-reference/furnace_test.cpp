@@ -154,6 +154,38 @@ TEST_F(Furnace, WhiteSphereInUniformEnvironmentReadsOne) {
   check_furnace(render_scene(f, 1024, 8), 1.0, "white sphere, constant environment");
 }
 
+// In a constant environment the renderer samples no light (make_render_scene turns environment
+// sampling off): no shadow rays, and a convex white Lambertian, every BSDF sample of which escapes
+// with weight albedo x radiance, reads exactly 1 with zero variance. With environment sampling and
+// MIS, as before, every sample cast a shadow ray and no pixel on the sphere was exact.
+TEST_F(Furnace, ConstantEnvironmentIsReachedByBsdfSamplesAlone) {
+  auto f = scene("white_nee.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 32, "{\"base_color\": [1, 1, 1], \"ior\": 1.0}",
+                                              "[]", "{\"constant\": [1, 1, 1]}"));
+  Scene scene = load_scene(f);
+  RenderSettings settings;
+  settings.max_depth = 8;
+  auto rs = load_render_scene(scene, settings);
+  EXPECT_FALSE(rs->settings.env_sampling);
+  Film film(RenderKey{scene.camera.width, scene.camera.height, 7, 0, 64}, 0, 64);
+  RenderJob job;
+  job.seed = 7;
+  job.threads = 2;
+  const RenderStats stats = render_film(*rs, film, job);
+  EXPECT_EQ(stats.shadow_rays, 0u);
+  const Image img = film_image(film);
+  size_t exact = 0, n = size_t(img.width) * img.height;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      bool one = true;
+      for (int c = 0; c < 3; ++c) one = one && std::abs(img.at(x, y, c) - 1.0f) < 1e-5f && img.at(x, y, 10 + c) < 1e-10f;
+      exact += one;
+    }
+  // The rest lose a sample now and then where the tessellated sphere's interpolated normal sends a
+  // cosine sample below its facet (the path ends there, as pbrt's does).
+  std::printf("constant environment: %zu of %zu pixels 1 with zero variance (to float rounding)\n", exact, n);
+  EXPECT_GT(double(exact), 0.98 * double(n));
+}
+
 // The bench's cosine-only baseline (no environment sampling, the coat never sampled by its lobe) is
 // unbiased too: on a coated sphere, where the coat's highlight matters, it agrees pixel by pixel
 // with the full estimator within their joint standard error.

@@ -156,6 +156,11 @@ std::unique_ptr<RenderScene> make_render_scene(const Scene& scene, Mesh mesh, co
   auto rs = std::make_unique<RenderScene>();
   rs->scene = scene;
   rs->settings = settings;
+  // A constant environment needs no light sampling: BSDF sampling alone then carries an unoccluded
+  // lobe's radiance exactly (for the Lambertian base every such sample weighs albedo x radiance),
+  // where the uniform light samples MIS mixes in only add variance, and each costs a shadow ray.
+  // Measured on Cycles bench S1 (the liver in white, Lambertian): see rt-reference/README.md.
+  if (scene.environment.kind == EnvironmentKind::kConstant) rs->settings.env_sampling = false;
   rs->mesh = std::move(mesh);
   rs->liver_triangles = uint32_t(rs->mesh.triangle_count());
   const bool liver_uvs = !rs->mesh.uvs.empty();
