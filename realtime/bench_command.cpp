@@ -39,7 +39,7 @@ int run_bench(Args& args) {
   if (path != "deferred" && path != "forward") throw Error("--ibl-path", "expected deferred or forward, got '" + path + "'");
   if (format != "rgba16f" && format != "rgba32f") throw Error("--format", "expected rgba16f or rgba32f, got '" + format + "'");
 
-  SceneData data = load_scene_data(load_scene(scene_file), mode == Mode::kIbl || mode == Mode::kIblNoAo, prefilter);
+  SceneData data = load_scene_data(load_scene(scene_file), is_ibl(mode), prefilter);
   std::string missing = missing_ibl_data(data, mode);
   if (!missing.empty()) throw Error(scene_file, missing);
   HeadlessContext context;
@@ -72,7 +72,7 @@ int run_bench(Args& args) {
   }
   const double cpu_ms = (cpu_now() - cpu0) / frames;
   // The path the frames took (deferred falls back to forward where the target or the mesh does not allow it).
-  const std::string path_taken = mode != Mode::kIbl && mode != Mode::kIblNoAo ? "forward" : renderer.last_draw_deferred() ? "deferred" : "forward";
+  const std::string path_taken = !is_ibl(mode) ? "forward" : renderer.last_draw_deferred() ? "deferred" : "forward";
   // The share of pixels the mesh covers (alpha 1): what the background pass leaves to early depth.
   double coverage = 0.0;
   if (parts != Renderer::kClearOnly) {
@@ -93,7 +93,7 @@ int run_bench(Args& args) {
 }
 
 CommandRegistration reg{{"bench", "frame time of one mode at 1280x720, headless: one JSON line",
-                         "SCENE.json --mode local|seed|ibl|ibl-noao [--frames N] [--width W --height H] [--msaa N]\n"
+                         "SCENE.json --mode local|seed|ibl|ibl-noao|ibl-sampled [--frames N] [--width W --height H] [--msaa N]\n"
                          "           [--format rgba16f|rgba32f]   (the colour target; render writes rgba32f)\n"
                          "           [--part frame|mesh|background|clear]   (cost split: default the whole frame)\n"
                          "           [--ibl-path deferred|forward]   (ibl modes: visibility buffer then shading, the default, or one pass)\n"

@@ -15,7 +15,7 @@ int one_line(const std::string& err) { return int(std::count(err.begin(), err.en
 TEST(RenderCommand, WritesLinearExrAndPng) {
   fs::path dir = fresh_dir("cmd_render");
   fs::path scene = write_scene(dir, SceneSpec(), sphere_mesh(0.05f, 16), 0.9f);
-  for (const char* mode : {"local", "seed", "ibl", "ibl-noao"}) {
+  for (const char* mode : {"local", "seed", "ibl", "ibl-noao", "ibl-sampled"}) {
     std::string out, err;
     fs::path exr = dir / (std::string(mode) + ".exr"), png = dir / (std::string(mode) + ".png");
     ASSERT_EQ(run_realtime("render " + scene.string() + " --mode " + mode + " --out " + exr.string() + " --png " + png.string(), out, err), 0) << err;
@@ -111,7 +111,7 @@ TEST(RenderCommand, DefaultSceneRendersEveryModeWithoutABake) {
   const fs::path scene = dir / "scene.json";
   ASSERT_FALSE(fs::exists(dir / ".envmap-cache"));
   std::string out, err;
-  for (const char* mode : {"ibl", "ibl-noao", "seed", "local"}) {
+  for (const char* mode : {"ibl", "ibl-noao", "ibl-sampled", "seed", "local"}) {
     const fs::path exr = dir / (std::string(mode) + ".exr");
     ASSERT_EQ(run_realtime("render " + scene.string() + " --mode " + mode + " --msaa 0 --out " + exr.string(), out, err), 0) << mode << ": " << err;
     if (std::string(mode) == "ibl") {

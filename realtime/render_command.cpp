@@ -42,7 +42,7 @@ int run_render(Args& args) {
   require_writable_parent(out);
   if (!png.empty()) require_writable_parent(png);
 
-  SceneData data = load_scene_data(load_scene(scene_file), mode == Mode::kIbl || mode == Mode::kIblNoAo, prefilter);
+  SceneData data = load_scene_data(load_scene(scene_file), is_ibl(mode), prefilter);
   refuse_overwriting_inputs(out, data.scene);
   if (!png.empty()) refuse_overwriting_inputs(png, data.scene);
   std::string missing = missing_ibl_data(data, mode);
@@ -61,12 +61,12 @@ int run_render(Args& args) {
 }
 
 CommandRegistration reg{{"render", "headless render of the scene's view (EGL): linear EXR, optional sRGB PNG",
-                         "SCENE.json --mode local|seed|ibl|ibl-noao --out IMAGE.exr [--png IMAGE.png] [--msaa N] [--multiscatter]\n"
+                         "SCENE.json --mode local|seed|ibl|ibl-noao|ibl-sampled --out IMAGE.exr [--png IMAGE.png] [--msaa N] [--multiscatter]\n"
                          "  Same view and resolution as rt-reference render, linear radiance, no tone mapping.\n"
                          "  --msaa N   multisample anti-aliasing samples (default 4, 0 = off)\n"
                          "  --multiscatter  ibl modes: multiscatter energy compensation of the environment specular\n"
                          "             (off by default: the path-traced reference's BSDF is single-scattering)\n"
-                         "  ibl and ibl-noao read environment.ibl (and ibl mesh.ao) from `bake ibl`; a scene without them\n"
+                         "  ibl, ibl-noao and ibl-sampled read environment.ibl (and all but ibl-noao mesh.ao) from `bake ibl`; a scene without them\n"
                          "  gets them computed on load with bake ibl's defaults, cached in SCENE_DIR/.envmap-cache/.\n"
                          "  --prefilter cpu|gpu  where that computes the prefiltered levels (default gpu: a fragment\n"
                          "             shader, faster than the CPU loop even on llvmpipe; cached apart from cpu's)\n"

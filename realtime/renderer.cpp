@@ -25,14 +25,15 @@ const char* to_string(Mode m) {
     case Mode::kLocal: return "local";
     case Mode::kSeed: return "seed";
     case Mode::kIbl: return "ibl";
-    default: return "ibl-noao";
+    case Mode::kIblNoAo: return "ibl-noao";
+    default: return "ibl-sampled";
   }
 }
 
 Mode parse_mode(const std::string& name) {
   for (Mode m : kModes)
     if (name == to_string(m)) return m;
-  throw Error("--mode", "expected local, seed, ibl or ibl-noao, got '" + name + "'");
+  throw Error("--mode", "expected local, seed, ibl, ibl-noao or ibl-sampled, got '" + name + "'");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -129,11 +130,11 @@ int closed_winding(const Mesh& mesh) {
 }
 
 std::string missing_ibl_data(const SceneData& d, Mode mode) {
-  if (mode != Mode::kIbl && mode != Mode::kIblNoAo) return "";
+  if (!is_ibl(mode)) return "";
   if (!d.ibl)
     return "mode " + std::string(to_string(mode)) + " needs environment.ibl (the `bake ibl` output folder); run `bake ibl CUBE_DIR --out DIR` and set environment.ibl";
-  if (mode == Mode::kIbl && d.ao.empty())
-    return "mode ibl needs mesh.ao (per-vertex AO); run `bake ibl CUBE_DIR --mesh OBJ --out DIR` and set mesh.ao, or use --mode ibl-noao";
+  if (mode != Mode::kIblNoAo && d.ao.empty())
+    return "mode " + std::string(to_string(mode)) + " needs mesh.ao (per-vertex AO); run `bake ibl CUBE_DIR --mesh OBJ --out DIR` and set mesh.ao, or use --mode ibl-noao";
   return "";
 }
 
@@ -292,7 +293,7 @@ void Renderer::prepare(Mode mode) {
   if (!missing.empty()) throw Error(data_.scene.file.string(), missing);
   program(mode);
   background_program(drawn_background(data_.scene, data_.scene.background));
-  if (mode == Mode::kIbl || mode == Mode::kIblNoAo) {
+  if (is_ibl(mode)) {
     const std::string lights = shader_defines(data_.scene);
     if (!visibility_program_) visibility_program_ = std::make_unique<Program>("mesh.vert", "visibility.frag", lights);
     if (!deferred_program_) deferred_program_ = std::make_unique<Program>("fullscreen.vert", "ibl_deferred.frag", lights);
@@ -353,6 +354,12 @@ void Renderer::set_ibl(Program& p, Mode mode, const Camera& camera) {
   prefiltered_.bind(2);
   p.set("u_dfg", 3);
   dfg_.bind(3);
+  // ibl-sampled's lobe samples: 32 reach FLIP 0.0187 against the path tracer on the default scene
+  // (16: 0.0233, 64: 0.0165; the split sum 0.0360), at 4x the split sum's frame time on llvmpipe.
+  p.set("u_lobe_samples", mode == Mode::kIblSampled ? 32 : 0);
+  p.set("u_env_base", 6);  // units 4 and 5 are the deferred pass's
+  environment_.bind(6);
+  p.set("u_env_base_size", float(data_.environment.size));
   const float alpha = roughness_to_alpha(scene.material.roughness);
   const float eta = scene.material.ior, f0 = coat_f0(eta);
   p.set("u_prefiltered_lod", std::sqrt(alpha) * float(ibl.prefiltered.size() - 1));
@@ -363,7 +370,7 @@ void Renderer::set_ibl(Program& p, Mode mode, const Camera& camera) {
   if (coat_albedo_.empty()) coat_albedo_ = coat_specular_albedo(alpha, eta, kCoatAlbedoSize);
   p.set("u_coat_albedo", coat_albedo_);
   p.set("u_coat_transmission", coat_diffuse_transmission(eta));
-  p.set("u_use_ao", mode == Mode::kIbl ? 1 : 0);
+  p.set("u_use_ao", mode != Mode::kIblNoAo ? 1 : 0);
   p.set("u_multiscatter", multiscatter_ ? 1 : 0);
 }
 
@@ -514,7 +521,7 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   // The mesh first, so that the background shades only the pixels it leaves (early depth test).
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
-  const bool ibl = mode == Mode::kIbl || mode == Mode::kIblNoAo;
+  const bool ibl = is_ibl(mode);
   GLint target_fbo = 0;
   glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &target_fbo);
   const GLuint depth = ibl && deferred_ && deferred_possible_ && (parts & kMesh) ? deferrable_depth() : 0;

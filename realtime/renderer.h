@@ -21,8 +21,12 @@
 
 namespace envmap {
 
-enum class Mode { kLocal, kSeed, kIbl, kIblNoAo };
-constexpr std::array<Mode, 4> kModes = {Mode::kLocal, Mode::kSeed, Mode::kIbl, Mode::kIblNoAo};
+// ibl-sampled is ibl with the environment's specular lobe sampled instead of the split sum's one
+// prefiltered lookup: slower, closer to the path tracer at grazing views (shaders/ibl.glsl).
+enum class Mode { kLocal, kSeed, kIbl, kIblNoAo, kIblSampled };
+constexpr std::array<Mode, 5> kModes = {Mode::kLocal, Mode::kSeed, Mode::kIbl, Mode::kIblNoAo, Mode::kIblSampled};
+// The modes that shade with the IBL data (SH9, prefiltered mips, DFG, and all but ibl-noao the AO).
+inline bool is_ibl(Mode m) { return m == Mode::kIbl || m == Mode::kIblNoAo || m == Mode::kIblSampled; }
 const char* to_string(Mode m);
 Mode parse_mode(const std::string& name);  // throws Error("--mode", ...)
 
@@ -110,7 +114,7 @@ class Renderer {
   const SceneData& data_;
   MeshBuffers mesh_;
   Texture base_texture_, environment_, environment_faces_, prefiltered_, dfg_;
-  std::array<std::unique_ptr<Program>, 3> mesh_programs_;  // local, seed, ibl (ibl-noao shares ibl)
+  std::array<std::unique_ptr<Program>, 3> mesh_programs_;  // local, seed, ibl (ibl-noao and ibl-sampled share ibl)
   std::unique_ptr<Program> skybox_program_, skydome_program_;
   std::unique_ptr<Program> visibility_program_, deferred_program_;
   // The deferred ibl path: a visibility buffer (R32UI: triangle + 1), sized on use, and the mesh's

@@ -16,8 +16,8 @@ namespace {
 
 using namespace rt_test;
 
-Image render(const fs::path& scene_file, Mode mode, int msaa = 0) {
-  SceneData data = load_scene_data(load_scene(scene_file));
+Image render(const fs::path& scene_file, Mode mode, int msaa = 0, bool ibl_on_load = false) {
+  SceneData data = load_scene_data(load_scene(scene_file), ibl_on_load);
   HeadlessContext context;
   return render_image(data, mode, msaa);
 }
@@ -141,6 +141,68 @@ TEST(Render, IblFurnaceWithCoatMatchesTheMaterialAlbedo) {
   EXPECT_GT(checked, 1000);
   EXPECT_LE(hi, 1.01f);  // never more light out than in
   std::cout << "coated furnace: worst pixel off by " << worst << " (n.v >= 0.4)\n";
+}
+
+// ibl-sampled against the lobe integral itself, where the split sum is weakest: a black-based coated
+// sphere (so only the coat's reflection shows), no lights, under a smooth sky L(d) = ((1 + d.y) / 2)^4
+// that changes most across the horizon, which grazing lobes reach. Per pixel of the rim band
+// (n.v 0.15-0.5), the expected radiance is int f_spec cos L dl over the ideal sphere's normal, by
+// D-sampling (not the shader's visible-normal sampling). The sampled mode must be at least twice
+// as close as the split sum there, and within 3% of the integral on average.
+TEST(Render, IblSampledFollowsTheLobeAtGrazingViews) {
+  fs::path dir = fresh_dir("lobe_sampled");
+  auto sky = [](const glm::vec3& d) { return std::pow(0.5f * (1.0f + d.y), 4.0f); };
+  fs::create_directories(dir / "cube");
+  for (int f = 0; f < 6; ++f) {
+    Image img(64, 64, 3);
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64; ++x) img.set_rgb(x, y, glm::vec3(sky(cube_texel_direction(f, x, y, 64))));
+    write_image(dir / "cube" / (std::string(kFaceNames[f]) + ".exr"), img);
+  }
+  SceneSpec spec;
+  spec.material = R"({"base_color": [0, 0, 0], "roughness": 0.3, "ior": 1.38})";
+  spec.lights = "[]";
+  spec.environment = R"({"cube": "cube"})";  // the IBL data computed on load
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 64));
+  const Image sampled = render(scene, Mode::kIblSampled, 0, true), split = render(scene, Mode::kIbl, 0, true);
+  const Camera cam = load_scene(scene).camera;
+  const float eta = 1.38f, alpha = 0.3f;
+  double err_sampled = 0.0, err_split = 0.0, sum_expected = 0.0;
+  int n = 0;
+  for (int y = 0; y < sampled.height; ++y)
+    for (int x = 0; x < sampled.width; ++x) {
+      if (sampled.at(x, y, 3) < 0.5f) continue;
+      glm::vec3 d = cam.ray_direction(x + 0.5f, y + 0.5f), o = cam.position;
+      float b = glm::dot(o, d), c = glm::dot(o, o) - 0.05f * 0.05f, disc = b * b - c;
+      if (disc <= 0.0f) continue;
+      const glm::vec3 nrm = glm::normalize(o + (-b - std::sqrt(disc)) * d), v = -d;
+      const float nv = glm::dot(nrm, v);
+      if (nv < 0.15f || nv > 0.5f) continue;
+      const glm::vec3 t = glm::normalize(v - nv * nrm), bt = glm::cross(nrm, t);  // v = (sin, 0, nv) in (t, bt, n)
+      const int samples = 4096;
+      double expected = 0.0;
+      for (int k = 0; k < samples; ++k) {
+        const float u1 = (k + 0.5f) / samples, u2 = std::fmod(k * 0.618034f, 1.0f);
+        const float cos_h = std::sqrt((1.0f - u1) / (1.0f + (alpha * alpha - 1.0f) * u1)), sin_h = std::sqrt(1.0f - cos_h * cos_h);
+        const float phi = 2.0f * kPi * u2;
+        const glm::vec3 h = sin_h * std::cos(phi) * t + sin_h * std::sin(phi) * bt + cos_h * nrm;
+        const float vh = glm::dot(v, h);
+        const glm::vec3 l = 2.0f * vh * h - v;
+        const float nl = glm::dot(nrm, l);
+        if (nl <= 0.0f || vh <= 0.0f) continue;
+        expected += fresnel_dielectric(vh, eta) * ggx_g2(nl, nv, alpha) * vh / (cos_h * nv) * sky(l);
+      }
+      expected /= samples;
+      err_sampled += std::abs(sampled.at(x, y, 1) - expected);
+      err_split += std::abs(split.at(x, y, 1) - expected);
+      sum_expected += expected;
+      ++n;
+    }
+  ASSERT_GT(n, 500);
+  std::cout << "rim band (" << n << " pixels): mean expected " << sum_expected / n << ", mean |error| sampled " << err_sampled / n
+            << ", split sum " << err_split / n << "\n";
+  EXPECT_LT(err_sampled, 0.5 * err_split);
+  EXPECT_LT(err_sampled, 0.03 * sum_expected);
 }
 
 // The same furnace with the data the real baker writes (`bake ibl` on a white cube, AO traced on
@@ -782,6 +844,7 @@ TEST(BadInput, IblModesNeedTheirData) {
   write_text(scene, scene_text(spec));
   data = load_scene_data(load_scene(scene));
   EXPECT_NE(missing_ibl_data(data, Mode::kIbl).find("mesh.ao"), std::string::npos);
+  EXPECT_NE(missing_ibl_data(data, Mode::kIblSampled).find("mesh.ao"), std::string::npos);
   EXPECT_EQ(missing_ibl_data(data, Mode::kIblNoAo), "");
 }
 

@@ -21,7 +21,7 @@ namespace {
 
 const char* kKeys =
     "realtime view keys:\n"
-    "  1 2 3 4        mode local / seed / ibl / ibl-noao\n"
+    "  1 2 3 4 5      mode local / seed / ibl / ibl-noao / ibl-sampled\n"
     "  B              background skybox <-> skydome\n"
     "  left drag      orbit about the target (fly mode: look around)\n"
     "  right/middle   pan\n"
@@ -49,7 +49,7 @@ ViewState& state(GLFWwindow* w) { return *static_cast<ViewState*>(glfwGetWindowU
 void on_key(GLFWwindow* w, int key, int, int action, int) {
   if (action != GLFW_PRESS) return;
   ViewState& s = state(w);
-  if (key >= GLFW_KEY_1 && key <= GLFW_KEY_4) {
+  if (key >= GLFW_KEY_1 && key <= GLFW_KEY_5) {
     Mode m = kModes[key - GLFW_KEY_1];
     std::string missing = missing_ibl_data(*s.data, m);
     if (!missing.empty()) std::cerr << "realtime view: " << missing << "\n";
@@ -213,7 +213,7 @@ int run_view(Args& args) {
 }
 
 CommandRegistration reg{{"view", "interactive window (GLFW): orbit/pan/zoom/fly, keys switch mode and background",
-                         "SCENE.json [--mode local|seed|ibl|ibl-noao] [--screenshot FILE.png|.exr --frames N]\n"
+                         "SCENE.json [--mode local|seed|ibl|ibl-noao|ibl-sampled] [--screenshot FILE.png|.exr --frames N]\n"
                          "  --screenshot F --frames N   draw N frames (default 1), save the last to F and exit\n"
                          "  The keys are printed at start (H prints them again).",
                          {}, run_view}};

@@ -24,7 +24,7 @@ namespace envmap {
 namespace {
 
 const char* kUsage =
-    "SCENE.json --out DIR [--truth-spp N] [--spp-list 1,4,16,64,256] [--modes local,seed,ibl,ibl-noao]\n"
+    "SCENE.json --out DIR [--truth-spp N] [--spp-list 1,4,16,64,256] [--modes local,seed,ibl,ibl-noao,ibl-sampled]\n"
     "                   [--bench-frames N] [--threads T]\n"
     "  --truth-spp N     samples per pixel of the truth (default 512: about 4 minutes for the 512^2\n"
     "                    default scene on 2 idle cores. Measured there against a 1024-spp truth, a\n"
@@ -32,7 +32,7 @@ const char* kUsage =
     "                    several times below the errors compared (ibl 0.033, seed 0.69); raise it for a study)\n"
     "  --spp-list L      the path tracer's curve (default 1,4,16,64,256; seed 2, the truth uses 1).\n"
     "                    The full study: --truth-spp 4096 --spp-list 1,4,16,64,256,1024\n"
-    "  --modes L         realtime modes, each rendered and benched (default local,seed,ibl,ibl-noao)\n"
+    "  --modes L         realtime modes, each rendered and benched (default local,seed,ibl,ibl-noao,ibl-sampled)\n"
     "  --bench-frames N  frames per realtime bench (default 30)\n"
     "Writes DIR/truth.exr, pt_<spp>.exr, realtime_<mode>.exr, a tone-mapped PNG and a FLIP map PNG of\n"
     "each, chart.csv, chart.json, chart.svg and chart.png (FLIP), chart_rmse.svg and chart_rmse.png.";
@@ -161,7 +161,7 @@ int run_chart(Args& args) {
   const fs::path dir = fs::absolute(args.require("--out"));
   const long long truth_spp = args.get_int("--truth-spp", 512, 1, 1LL << 24);
   const auto spp_text = split_list(args.get("--spp-list", "1,4,16,64,256"), "--spp-list");
-  const auto modes = split_list(args.get("--modes", "local,seed,ibl,ibl-noao"), "--modes");
+  const auto modes = split_list(args.get("--modes", "local,seed,ibl,ibl-noao,ibl-sampled"), "--modes");
   const long long frames = args.get_int("--bench-frames", 30, 1, 100000);
   const std::string threads = std::to_string(thread_count(args));
   args.finish();

@@ -2,7 +2,7 @@
 # The environment from footage, several ways, against the liver inside the cavity (issue 16 §2).
 #
 #   rt-reference/fidelity.sh BIN_DIR OUT_DIR [--size N] [--truth-spp N] [--spp N] [--frames N]
-#                            [--modes "local seed ibl ibl-noao"]
+#                            [--modes "local seed ibl ibl-noao ibl-sampled"]
 #
 # A `bake synth --cavity` sequence is the footage and its cavity is the truth: the liver placed in
 # it and path traced with the cavity as geometry (all bounces, the scope light). From the footage
@@ -28,7 +28,7 @@ usage() { echo "usage: rt-reference/fidelity.sh BIN_DIR OUT_DIR [--size N] [--tr
 [ $# -ge 2 ] || usage
 [ -d "$1" ] || { echo "fidelity.sh: $1: no such folder (the programs' bin/)" >&2; exit 2; }
 BIN="$(cd "$1" && pwd)"; OUT="$2"; shift 2
-SIZE=256 TRUTH_SPP=256 SPP=64 FRAMES=8 MODES="local seed ibl ibl-noao"
+SIZE=256 TRUTH_SPP=256 SPP=64 FRAMES=8 MODES="local seed ibl ibl-noao ibl-sampled"
 while [ $# -gt 0 ]; do
   [ $# -ge 2 ] || usage
   case "$1" in

@@ -33,7 +33,7 @@ const char* kUsage =
     "             are reported\n"
     "  --out F    the page; its images are linked relative to it, new ones are written to F_files/";
 
-const char* kModes[] = {"local", "seed", "ibl", "ibl-noao"};
+const char* kModes[] = {"local", "seed", "ibl", "ibl-noao", "ibl-sampled"};
 
 void section_calibration(Page& p) {
   p.html << "<section><h2>Calibration</h2>\n";

@@ -155,6 +155,33 @@ vec3 base_albedo(vec2 uv) {
   return u_has_texture ? texture(u_base_texture, vec2(uv.x, 1.0 - uv.y)).rgb : u_base_color;
 }
 
+// The base texture over the pixel's footprint, given uv's screen derivatives: ANISO_TAPS trilinear
+// taps spread along the footprint's long axis over its excess length, each filtered for the short
+// axis (and for its share of the long one). A single trilinear tap picks its mip from the long
+// axis and blurs grazing views (the ibl modes, default scene, against the path tracer, which
+// averages the footprint: FLIP 0.0387 -> 0.0360, RMSE 0.0075 -> 0.0063 with 4 taps). The spread and
+// the taps' filters are continuous in the derivatives, so that the deferred pass, whose derivatives
+// differ from the rasteriser's by rounding, gives the same image. OpenGL's own anisotropic filtering
+// does as well on a GPU, but llvmpipe's takes 15x the frame time.
+const int ANISO_TAPS = 4;
+vec3 base_albedo_footprint(vec2 uv, vec2 dx, vec2 dy) {
+  if (!u_has_texture) return u_base_color;
+  vec2 t = vec2(uv.x, 1.0 - uv.y);  // rows run top-down in the texture
+  dx.y = -dx.y;
+  dy.y = -dy.y;
+  bool x_longer = dot(dx, dx) >= dot(dy, dy);
+  vec2 major = x_longer ? dx : dy, minor = x_longer ? dy : dx;
+  float long_len = length(major), short_len = length(minor);
+  if (long_len <= 0.0) return textureGrad(u_base_texture, t, dx, dy).rgb;
+  vec2 axis = major / long_len;
+  vec2 spread = axis * (long_len - short_len);
+  vec2 tap_major = axis * max(short_len, long_len / float(ANISO_TAPS));
+  vec3 sum = vec3(0.0);
+  for (int i = 0; i < ANISO_TAPS; ++i)
+    sum += textureGrad(u_base_texture, t + spread * ((float(i) + 0.5) / float(ANISO_TAPS) - 0.5), tap_major, minor).rgb;
+  return sum * (1.0 / float(ANISO_TAPS));
+}
+
 // Interpolated normal, turned to the viewer's side of the triangle, as rt-reference does it: the side
 // comes from the triangle's own plane (screen derivatives of the position), not from its winding;
 // a shading normal that still faces away from the viewer gives way to the geometric one.

@@ -14,5 +14,5 @@ out vec4 out_color;
 void main() {
   vec3 n = shading_normal(v_normal, v_position);
   vec3 v = normalize(u_camera_position - v_position);
-  out_color = vec4(ibl_shade(n, v_position, v, base_albedo(v_uv), v_ao), 1.0);
+  out_color = vec4(ibl_shade(n, v_position, v, base_albedo_footprint(v_uv, dFdx(v_uv), dFdy(v_uv)), v_ao), 1.0);
 }

@@ -12,6 +12,8 @@
 //    the coat's reflection 11% dark over most of the liver and 7-10% bright at grazing views;
 //  - point, spot and scope lights: the full brdf.h BRDF with exact Fresnel, evaluated analytically
 //    (for the scope light, at the camera, in its l = v form);
+//  - ibl-sampled (u_lobe_samples > 0): the prefiltered lookup replaced by the lobe itself, sampled
+//    (lobe_radiance below);
 //  - optional multiscatter energy compensation of the environment's specular term (u_multiscatter);
 //  - per-vertex ambient occlusion multiplies the environment terms only (u_use_ao false: ibl-noao).
 // Needs brdf.glsl first, and LIGHT_COUNT and CAMERA_LIGHTS defined (the renderer's light_defines).
@@ -31,6 +33,9 @@ uniform float u_f0;
 uniform float u_coat_albedo[COAT_ALBEDO_SIZE];  // E(n.v) at n.v = (i + 0.5) / COAT_ALBEDO_SIZE
 uniform float u_coat_transmission;
 uniform bool u_use_ao;
+uniform int u_lobe_samples;     // 0: the split sum's prefiltered lookup; N: lobe_radiance's N samples
+uniform samplerCube u_env_base; // the environment itself, with box-filtered mips
+uniform float u_env_base_size;  // its face size
 uniform bool u_multiscatter;
 
 // The coat's specular albedo at n.v, linear between the table's entries.
@@ -38,6 +43,51 @@ float coat_albedo(float n_dot_v) {
   float x = clamp(n_dot_v * float(COAT_ALBEDO_SIZE) - 0.5, 0.0, float(COAT_ALBEDO_SIZE - 1));
   int i = int(x);
   return mix(u_coat_albedo[i], u_coat_albedo[min(i + 1, COAT_ALBEDO_SIZE - 1)], x - float(i));
+}
+
+// A visible-normal sample of the GGX lobe for a view v in the frame where n = z (Heitz 2018, as
+// core/brdf.h's sample_ggx_vndf).
+vec3 sample_ggx_vndf(vec3 v, float alpha, float u1, float u2) {
+  vec3 vh = normalize(vec3(alpha * v.x, alpha * v.y, v.z));
+  float lensq = vh.x * vh.x + vh.y * vh.y;
+  vec3 t1 = lensq > 0.0 ? vec3(-vh.y, vh.x, 0.0) / sqrt(lensq) : vec3(1.0, 0.0, 0.0);
+  vec3 t2 = cross(vh, t1);
+  float r = sqrt(u1), phi = 2.0 * PI * u2;
+  float p1 = r * cos(phi), p2 = r * sin(phi);
+  float s = 0.5 * (1.0 + vh.z);
+  p2 = (1.0 - s) * sqrt(1.0 - p1 * p1) + s * p2;
+  vec3 nh = p1 * t1 + p2 * t2 + sqrt(max(0.0, 1.0 - p1 * p1 - p2 * p2)) * vh;
+  return normalize(vec3(alpha * nh.x, alpha * nh.y, max(1e-6, nh.z)));
+}
+
+// The coat lobe's mean radiance, sum w L / sum w over u_lobe_samples visible-normal samples with
+// weights w = F(v.h) G2 / G1(v) (each sample's f cos / pdf), L from the environment's mip whose
+// texel subtends the sample's share of the lobe, 1 / (N pdf) (filtered importance sampling,
+// Krivanek and Colbert 2008, without their +1 level: one more level blurred the default scene's
+// liver, FLIP 0.0210 -> 0.0372 at 64 samples). The points are one Fibonacci lattice for every pixel:
+// no noise, and the image stays deterministic. The split sum assumes the lobe is round about the
+// mirror direction; at grazing views it is stretched and cut by the horizon, and there the
+// prefiltered lookup was 20-30% off the reference over the liver's outline.
+vec3 lobe_radiance(vec3 n, vec3 v, vec3 p, float n_dot_v) {
+  vec3 up = abs(n.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
+  vec3 tx = normalize(cross(up, n)), ty = cross(n, tx);
+  vec3 vl = vec3(dot(v, tx), dot(v, ty), n_dot_v);
+  float g1v = 1.0 / (1.0 + ggx_lambda(n_dot_v, u_alpha));
+  float texel = 4.0 * PI / (6.0 * u_env_base_size * u_env_base_size);
+  vec3 sum = vec3(0.0);
+  float weights = 0.0;
+  for (int k = 0; k < u_lobe_samples; ++k) {
+    vec3 h = sample_ggx_vndf(vl, u_alpha, (float(k) + 0.5) / float(u_lobe_samples), fract(float(k) * 0.6180339887));
+    float vh = dot(vl, h);
+    vec3 l = 2.0 * vh * h - vl;
+    if (l.z <= 0.0 || vh <= 0.0) continue;
+    float w = fresnel_dielectric(vh, u_eta) * ggx_g2(l.z, n_dot_v, u_alpha) / g1v;
+    float pdf = g1v * ggx_d(h.z, u_alpha) / (4.0 * n_dot_v);  // solid-angle pdf of l
+    float lod = max(0.0, 0.5 * log2(1.0 / (float(u_lobe_samples) * pdf * texel)));
+    sum += w * textureLod(u_env_base, env_lookup(p, l.x * tx + l.y * ty + l.z * n), lod).rgb;
+    weights += w;
+  }
+  return weights > 0.0 ? sum / weights : vec3(0.0);
 }
 
 // n: shading normal (unit, facing the viewer), p: world position, v: unit direction to the camera.
@@ -52,8 +102,8 @@ vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
   vec3 irradiance = max(sh9_irradiance(env_lookup(p, n)), vec3(0.0));
   vec3 diffuse = irradiance * albedo * ((view_transmission * u_coat_transmission) * (1.0 / PI));
 
-  vec3 r = env_lookup(p, reflect(-v, n));
-  vec3 prefiltered = textureLod(u_prefiltered, r, u_prefiltered_lod).rgb * u_env_intensity;
+  vec3 prefiltered = u_lobe_samples > 0 ? lobe_radiance(n, v, p, n_dot_v) * u_env_intensity
+                                        : textureLod(u_prefiltered, env_lookup(p, reflect(-v, n)), u_prefiltered_lod).rgb * u_env_intensity;
   vec3 specular = prefiltered * coat_albedo(n_dot_v);
   // Multiscatter energy compensation (Fdez-Aguera 2019, Filament's): the single-scattering lobe keeps
   // E = dfg.x + dfg.y of the energy for F = 1; what it loses comes back, scaled by F0. Off by default:

@@ -4,8 +4,9 @@
 // rasteriser makes them: the pixel centre's ray meets the triangle's plane at barycentric weights
 // that are exactly perspective-correct interpolation, so position, normal, uv and AO follow; the
 // plane's normal is what cross(dFdx(p), dFdy(p)) points along; and the texture's derivatives are
-// the differences across the pixel's 2x2 quad from its first pixel (the coarse ones, as llvmpipe's
-// dFdx takes them). Then ibl.glsl shades it.
+// the differences along the pixel's own row and column of its 2x2 quad (the "fine" ones, as
+// llvmpipe's dFdx takes them: the forward pass hands dFdx(uv) to the footprint filter, whose taps
+// move with them). Then ibl.glsl shades it.
 #include "brdf.glsl"
 #include "ibl.glsl"
 
@@ -56,13 +57,14 @@ void main() {
   vec3 albedo = u_base_color;
   if (u_has_texture) {
     vec2 quad = floor(gl_FragCoord.xy * 0.5) * 2.0 + 0.5;  // the quad's first pixel centre
-    vec2 b00 = plane_weights(u_pixel_to_ray * vec3(quad, 1.0), e1, e2, s);
-    vec2 b10 = plane_weights(u_pixel_to_ray * vec3(quad + vec2(1.0, 0.0), 1.0), e1, e2, s);
-    vec2 b01 = plane_weights(u_pixel_to_ray * vec3(quad + vec2(0.0, 1.0), 1.0), e1, e2, s);
+    vec2 row = vec2(quad.x, gl_FragCoord.y), column = vec2(gl_FragCoord.x, quad.y);
+    vec2 bx0 = plane_weights(u_pixel_to_ray * vec3(row, 1.0), e1, e2, s);
+    vec2 bx1 = plane_weights(u_pixel_to_ray * vec3(row + vec2(1.0, 0.0), 1.0), e1, e2, s);
+    vec2 by0 = plane_weights(u_pixel_to_ray * vec3(column, 1.0), e1, e2, s);
+    vec2 by1 = plane_weights(u_pixel_to_ray * vec3(column + vec2(0.0, 1.0), 1.0), e1, e2, s);
     mat2 duv = mat2(uvs[1] - uvs[0], uvs[2] - uvs[0]);  // d uv / d (b1, b2)
-    vec2 dx = duv * (b10 - b00), dy = duv * (b01 - b00);
-    // Rows run top-down in the texture (base_albedo): t = 1 - v.
-    albedo = textureGrad(u_base_texture, vec2(uv.x, 1.0 - uv.y), vec2(dx.x, -dx.y), vec2(dy.x, -dy.y)).rgb;
+    vec2 dx = duv * (bx1 - bx0), dy = duv * (by1 - by0);
+    albedo = base_albedo_footprint(uv, dx, dy);
   }
   out_color = vec4(ibl_shade(n, p, normalize(v_ray), albedo, ao), 1.0);
 }

@@ -77,7 +77,7 @@ TEST_P(RealtimeGolden, MatchesTheStoredGolden) {
                   << " (bound 0.001); images kept in " << keep_failure("realtime_" + mode, out, golden, map);
 }
 
-INSTANTIATE_TEST_SUITE_P(Modes, RealtimeGolden, ::testing::Values("local", "seed", "ibl", "ibl-noao"),
+INSTANTIATE_TEST_SUITE_P(Modes, RealtimeGolden, ::testing::Values("local", "seed", "ibl", "ibl-noao", "ibl-sampled"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)

@@ -35,7 +35,7 @@ rm -rf "$SMALL/ibl"
 "$BIN/bake" ibl "$SMALL/cube" --mesh "$SMALL/blob.obj" --ao-out "$SMALL/blob.ao.json" --out "$SMALL/ibl" --seed 1
 fi
 
-for m in local seed ibl ibl-noao; do
+for m in local seed ibl ibl-noao ibl-sampled; do
   "$BIN/realtime" render "$SMALL/scene.json" --mode "$m" --out "$GOLD/realtime_$m.exr"
 done
 [ "$REALTIME_ONLY" = 1 ] && { echo "regenerated the realtime goldens with $BIN" >&2; exit 0; }
