@@ -229,8 +229,8 @@ TrueDirection pose_truth(const SequenceTruth& truth, int reference, const std::v
   };
 }
 
-double flagged_fraction(const MosaicInput& in, const MosaicResult& r, const std::vector<FrameMaps>& maps,
-                        const std::vector<cv::Mat1b>& flags) {
+cv::Mat1b flagged_map(const MosaicInput& in, const MosaicResult& r, const std::vector<FrameMaps>& maps,
+                      const std::vector<cv::Mat1b>& flags) {
   cv::Mat1b hit(r.raw.size(), 0);
   for (const FrameMaps& m : maps) {
     cv::Mat1b valid = inner_mask(in.frames[m.frame].mask) & (flags[m.frame] > 0), wv;
@@ -238,8 +238,26 @@ double flagged_fraction(const MosaicInput& in, const MosaicResult& r, const std:
     cv::Mat1b h = hit(m.roi);
     h |= wv;
   }
+  return hit;
+}
+
+double flagged_fraction(const MosaicInput& in, const MosaicResult& r, const std::vector<FrameMaps>& maps,
+                        const std::vector<cv::Mat1b>& flags) {
   const int covered = cv::countNonZero(r.coverage);
-  return covered ? double(cv::countNonZero(hit & r.coverage)) / covered : 0.0;
+  return covered ? double(cv::countNonZero(flagged_map(in, r, maps, flags) & r.coverage)) / covered : 0.0;
+}
+
+cv::Mat1b differing_pixels(const cv::Mat3b& raw, const cv::Mat1b& coverage, const cv::Mat3b& oracle,
+                           const cv::Mat1b& oracle_coverage, int threshold) {
+  cv::Mat1b out(raw.size(), 0);
+  for (int y = 0; y < raw.rows; ++y)
+    for (int x = 0; x < raw.cols; ++x) {
+      if (!coverage(y, x)) continue;
+      const cv::Vec3b a = raw(y, x), b = oracle(y, x);
+      const int d = std::max({std::abs(a[0] - b[0]), std::abs(a[1] - b[1]), std::abs(a[2] - b[2])});
+      if (!oracle_coverage(y, x) || d > threshold) out(y, x) = 255;
+    }
+  return out;
 }
 
 }  // namespace envmap

@@ -103,5 +103,14 @@ TrueDirection pose_truth(const SequenceTruth& truth, int reference, const std::v
 // outliers per pixel; exact for the blending the global method does today.
 double flagged_fraction(const MosaicInput& in, const MosaicResult& r, const std::vector<FrameMaps>& maps,
                         const std::vector<cv::Mat1b>& flags);
+// The canvas pixels flagged_fraction counts (255), on r.raw's canvas.
+cv::Mat1b flagged_map(const MosaicInput& in, const MosaicResult& r, const std::vector<FrameMaps>& maps,
+                      const std::vector<cv::Mat1b>& flags);
+
+// Where a fused mosaic shows something other than an oracle fusion of the same frames on the same
+// canvas (e.g. with the true instrument masks left out): 255 where `coverage` is set and the
+// oracle is uncovered or differs by more than `threshold` levels of 255 in some channel.
+cv::Mat1b differing_pixels(const cv::Mat3b& raw, const cv::Mat1b& coverage, const cv::Mat3b& oracle,
+                           const cv::Mat1b& oracle_coverage, int threshold);
 
 }  // namespace envmap

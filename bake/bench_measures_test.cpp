@@ -267,7 +267,7 @@ TEST(BenchCavity, TinySequencePrintsTheTruthMeasures) {
     EXPECT_GT(e["samples"].get<long long>(), 1000);
     EXPECT_GE(e["median_deg"].get<double>(), 0);
     EXPECT_LE(e["median_deg"].get<double>(), e["p95_deg"].get<double>());
-    for (const char* k : {"instrument_pixels_left", "highlight_pixels_left"}) {
+    for (const char* k : {"instrument_pixels_left", "instrument_reach", "highlight_reach"}) {
       EXPECT_GE(run[k].get<double>(), 0);
       EXPECT_LE(run[k].get<double>(), 1);
     }

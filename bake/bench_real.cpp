@@ -25,6 +25,7 @@
 #include "frames.h"
 #include "image.h"
 #include "mosaic.h"
+#include "mosaic_blend.h"
 #include "synth_cavity.h"
 
 namespace fs = std::filesystem;
@@ -532,6 +533,73 @@ nlohmann::json angles_json(const AngleStats& a) {
   return {{"samples", a.samples}, {"median_deg", a.median_deg}, {"p95_deg", a.p95_deg}, {"max_deg", a.max_deg}};
 }
 
+// The kept frames fused again from the registration in `r` (same maps, fields, gains and canvas),
+// with or without the instrument removal and leaving out `exclude` (per frame, frame pixels).
+BlendedMosaic refuse(const MosaicInput& in, const MosaicResult& r, bool remove, const std::vector<cv::Mat1b>& exclude) {
+  MosaicOptions o;
+  o.method = MosaicMethod::kGlobal;
+  o.remove_instruments = remove;
+  std::vector<bool> active;
+  for (const std::string& d : r.dropped) active.push_back(d.empty());
+  return blend_frames(in, {r.to_ref, r.local, active, r.channel_gains, exclude}, o);
+}
+
+// What is left of the instruments in the output: the mosaic against an oracle fusion of the same
+// kept frames with the true instrument masks (dilated 2 px: the undistortion's and the warp's
+// interpolation mix an instrument's edge into its neighbours) left out, for the default (removal
+// on) and with the removal off. Only pixels within 4 px of where an instrument pixel lands
+// (`reach`) can show one; a difference farther away is the removal's harm to the rest of the
+// mosaic, counted apart, and there apart again on the true highlights' reach (`highlights`; a
+// moving highlight removed is no harm, but there is no truth for it here).
+nlohmann::json instruments_left(const MosaicInput& in, const MosaicResult& r, const std::vector<cv::Mat1b>& instruments,
+                                const cv::Mat1b& reach, const cv::Mat1b& highlights) {
+  constexpr int kThreshold = 8;  // levels of 255: sRGB-coded, a difference a viewer sees on tissue
+  std::vector<cv::Mat1b> exclude;
+  for (const cv::Mat1b& m : instruments) {
+    cv::Mat1b d;
+    cv::dilate(m, d, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+    exclude.push_back(d);
+  }
+  const BlendedMosaic oracle = refuse(in, r, false, exclude);
+  cv::Mat1b near;
+  cv::dilate(reach, near, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(9, 9)));
+  const cv::Mat1b elsewhere = ~near, off_highlights = elsewhere & ~highlights;
+  auto share = [](const cv::Mat1b& part, const cv::Mat1b& whole) {
+    const int n = cv::countNonZero(whole);
+    return n ? double(cv::countNonZero(part & whole)) / n : 0.0;
+  };
+  auto measures = [&](const cv::Mat3b& raw, const cv::Mat1b& coverage) {
+    nlohmann::json m = nlohmann::json::object();
+    for (int t : {4, kThreshold, 16, 32})
+      m["left_at_" + std::to_string(t)] = share(differing_pixels(raw, coverage, oracle.raw, oracle.coverage, t) & near, coverage);
+    m["left"] = m["left_at_" + std::to_string(kThreshold)];
+    const cv::Mat1b differs = differing_pixels(raw, coverage, oracle.raw, oracle.coverage, kThreshold);
+    m["changed_elsewhere"] = share(differs, coverage & elsewhere);
+    m["changed_elsewhere_off_highlights"] = share(differs, coverage & off_highlights);
+    m["holes"] = share(oracle.coverage & ~coverage, oracle.coverage);
+    return m;
+  };
+  const BlendedMosaic keep = refuse(in, r, false, {});
+  if (const char* dbg = std::getenv("INSTR_DEBUG")) {  // TEMP
+    const std::string d = dbg;
+    cv::imwrite(d + "/oracle.png", oracle.raw); cv::imwrite(d + "/default.png", r.raw); cv::imwrite(d + "/keep.png", keep.raw);
+    cv::imwrite(d + "/diff_default.png", differing_pixels(r.raw, r.coverage, oracle.raw, oracle.coverage, kThreshold));
+    cv::imwrite(d + "/diff_keep.png", differing_pixels(keep.raw, keep.coverage, oracle.raw, oracle.coverage, kThreshold));
+    cv::imwrite(d + "/reach.png", reach);
+  }
+  nlohmann::json j;
+  j["instrument_pixels_left"] = measures(r.raw, r.coverage)["left"];
+  j["instruments_left"] = {{"default", measures(r.raw, r.coverage)}, {"removal_off", measures(keep.raw, keep.coverage)},
+                           {"threshold", kThreshold}, {"removed_frame_pixels", r.instrument_pixels},
+                           {"from", "left: share of the mosaic's covered pixels (raw canvas) within 4 px of where an instrument pixel "
+                                    "lands, where it is covered and the oracle (the same kept frames, maps, gains and canvas, fused with the "
+                                    "true instrument masks dilated 2 px left out) is not, or differs by more than `threshold` levels of 255 in "
+                                    "a channel; changed_elsewhere: share of the covered pixels farther away that differ so (the removal's "
+                                    "harm), _off_highlights: of those also off the true highlights' reach; holes: share of the oracle's "
+                                    "coverage left uncovered (inpainted from the surrounding tissue)"}};
+  return j;
+}
+
 struct CavityRun {
   CavitySequence seq;
   MosaicInput input;
@@ -565,9 +633,14 @@ nlohmann::json run_cavity(const CavityRun& c) {
   j["direction_error_rotation"] = angles_json(direction_error(c.input, r, K, pose_truth(c.seq.truth, r.reference, nullptr, nullptr), 1));
   j["direction_error_rotation_from"] = "the same pixels against the frame's own ray rotated into the reference camera (parallax-free)";
   const std::vector<FrameMaps> maps = frame_maps(r, c.input.frames[0].image.size());
-  j["instrument_pixels_left"] = flagged_fraction(c.input, r, maps, undistort_masks(cam, inst_masks));
-  j["highlight_pixels_left"] = flagged_fraction(c.input, r, maps, undistort_masks(cam, high_masks));
-  j["pixels_left_from"] = "share of the mosaic's covered pixels onto which a kept frame's valid pixel lands from a masked pixel";
+  const std::vector<cv::Mat1b> inst_undistorted = undistort_masks(cam, inst_masks);
+  const cv::Mat1b reach = flagged_map(c.input, r, maps, inst_undistorted);
+  j["instrument_reach"] = flagged_fraction(c.input, r, maps, inst_undistorted);
+  const cv::Mat1b highlight_reach = flagged_map(c.input, r, maps, undistort_masks(cam, high_masks));
+  j["highlight_reach"] = flagged_fraction(c.input, r, maps, undistort_masks(cam, high_masks));
+  j["reach_from"] = "share of the mosaic's covered pixels onto which a kept frame's valid pixel lands from a masked pixel (an upper bound of what is left)";
+  const nlohmann::json left = instruments_left(c.input, r, inst_undistorted, reach, highlight_reach);
+  for (const auto& [k, v] : left.items()) j[k] = v;
   j["truth_s"] = since(t0);
   return j;
 }

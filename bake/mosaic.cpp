@@ -78,6 +78,10 @@ static MosaicOptions parse_mosaic_options(Args& args) {
   const std::string fusion = args.get("--fusion", "robust");
   if (fusion != "robust" && fusion != "mean") throw Error("--fusion", "expected robust or mean, got '" + fusion + "'");
   o.robust_fusion = fusion == "robust";
+  const std::string instruments = args.get("--instruments", "remove");
+  if (instruments != "remove" && instruments != "keep")
+    throw Error("--instruments", "expected remove or keep, got '" + instruments + "'");
+  o.remove_instruments = instruments == "remove";
   o.local_refine = args.get_on_off("--local", true);
   o.max_placement_px = args.get_double("--max-placement", o.max_placement_px, 0.01, 1000);
   return o;
@@ -187,6 +191,10 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (global = bundle-adj
     "  --fusion F        global, feather: robust (default: each frame's pixels re-weighted by their\n"
     "                    agreement with the fused colour, so a moving instrument or highlight that\n"
     "                    other frames see past fades out) | mean (plain feathered mean)\n"
+    "  --instruments I   global, feather: remove (default: grey, unsaturated regions that other\n"
+    "                    frames contradict with tissue colour at the same place, i.e. instruments\n"
+    "                    moving against the camera's motion, are left out before the fusion; what\n"
+    "                    no other frame sees is inpainted from the surrounding tissue) | keep\n"
     "  --min-inliers N   fewer inliers between two frames: no registration between them (20)\n"
     "  --max-residual PX residual bound, px at 640 px width (1): global with --local on, each frame's\n"
     "                    RMS with its field over its matches within 3x the bound (at most 30% beyond);\n"

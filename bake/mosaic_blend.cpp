@@ -67,19 +67,25 @@ static cv::Mat3b gain_corrected(const cv::Mat3b& image, const cv::Vec3d& gain, c
   return corrected;
 }
 
-// A frame and its feather weights warped into `roi` of the canvas by H (canvas from frame) and its field.
+// A frame and its feather weights warped into `roi` of the canvas by H (canvas from frame) and its
+// field; the weights are zero where `exclude` (optional, frame pixels) reaches, through the
+// interpolation's footprint too.
 static FusionFrame warp_frame(const cv::Mat3b& image, const cv::Mat1f& dist, const cv::Matx33d& H, const LocalWarp& w,
-                              cv::Rect roi) {
+                              cv::Rect roi, const cv::Mat1b* exclude) {
   FusionFrame f{roi, {}, {}};
-  if (w.empty()) {
-    const cv::Matx33d Hroi = translation(-roi.x, -roi.y) * H;
-    cv::warpPerspective(image, f.img, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
-    cv::warpPerspective(dist, f.w, Hroi, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
-  } else {
-    cv::Mat1f map_x, map_y;
-    local_warp_maps(H, w, roi, map_x, map_y);
-    cv::remap(image, f.img, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REFLECT);
-    cv::remap(dist, f.w, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  cv::Mat1f map_x, map_y;
+  if (!w.empty()) local_warp_maps(H, w, roi, map_x, map_y);
+  const cv::Matx33d Hroi = translation(-roi.x, -roi.y) * H;
+  auto warp = [&](const cv::Mat& src, cv::Mat& dst, int border) {
+    if (w.empty()) cv::warpPerspective(src, dst, Hroi, roi.size(), cv::INTER_LINEAR, border, cv::Scalar::all(0));
+    else cv::remap(src, dst, map_x, map_y, cv::INTER_LINEAR, border, cv::Scalar::all(0));
+  };
+  warp(image, f.img, cv::BORDER_REFLECT);
+  warp(dist, f.w, cv::BORDER_CONSTANT);
+  if (exclude && !exclude->empty()) {
+    cv::Mat1b e;
+    warp(*exclude, e, cv::BORDER_CONSTANT);
+    f.w.setTo(0, e > 0);
   }
   return f;
 }
@@ -99,7 +105,7 @@ BlendedMosaic blend_frames(const MosaicInput& input, const BlendInput& in, const
     mb = cv::makePtr<cv::detail::MultiBandBlender>(false, 5);
     mb->prepare(cv::Rect(0, 0, canvas.width, canvas.height));
   } else {
-    fusion.emplace(canvas, o.robust_fusion, kInside);
+    fusion.emplace(canvas, o.robust_fusion, kInside, o.remove_instruments);
   }
   FeatherDistance feather;
   for (size_t i = 0; i < in.active.size(); ++i) {
@@ -111,7 +117,7 @@ BlendedMosaic blend_frames(const MosaicInput& input, const BlendInput& in, const
     // kInside): nearer the edge the warp mixes in the black rim (a dark line along the mosaic's
     // border, through the inpainting too).
     FusionFrame f = warp_frame(gain_corrected(input.frames[i].image, in.gains[i], lut), feather.of(input.frames[i].mask), H,
-                               in.local[i], roi);
+                               in.local[i], roi, in.exclude.empty() ? nullptr : &in.exclude[i]);
     if (mb) {
       cv::Mat1b wm = f.w > kInside;
       cv::Mat3s s16;
@@ -123,6 +129,8 @@ BlendedMosaic blend_frames(const MosaicInput& input, const BlendInput& in, const
   }
   if (fusion) {
     fusion->resolve(out.raw, out.coverage);
+    out.instrument_pixels = fusion->removed_pixels();
+    out.instrument_regions = fusion->removed_regions();
     return out;
   }
   out.raw = zeroed_canvas<cv::Vec3b>(canvas);

@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "mosaic_instruments.h"
+
 namespace envmap {
 
 // This VM takes about 11 us per 4 KiB page on first touch: for the 35 MB accumulators of an
@@ -56,16 +58,27 @@ static void accumulate(const FusionFrame& f, cv::Mat3f& sum, cv::Mat1f& wsum, co
   });
 }
 
-FeatherFusion::FeatherFusion(cv::Size canvas, bool robust, float inside)
-    : canvas_(canvas), robust_(robust), inside_(inside), sum_(zeroed_canvas<cv::Vec3f>(canvas)),
+FeatherFusion::FeatherFusion(cv::Size canvas, bool robust, float inside, bool remove_instruments)
+    : canvas_(canvas), robust_(robust), inside_(inside), remove_(remove_instruments), sum_(zeroed_canvas<cv::Vec3f>(canvas)),
       wsum_(zeroed_canvas<float>(canvas)) {}
 
 void FeatherFusion::add(FusionFrame f) {
-  accumulate(f, sum_, wsum_, nullptr, inside_);
-  if (robust_) kept_.push_back(std::move(f));
+  // With instrument removal the sums wait for resolve: a frame's pixels may still be left out.
+  if (!remove_) accumulate(f, sum_, wsum_, nullptr, inside_);
+  if (robust_ || remove_) kept_.push_back(std::move(f));
 }
 
 void FeatherFusion::resolve(cv::Mat3b& raw, cv::Mat1b& coverage) {
+  if (remove_) {
+    const InstrumentRemoval removal = find_moving_instruments(kept_, inside_);
+    removed_pixels_ = removal.pixels;
+    removed_regions_ = removal.regions;
+    for (size_t i = 0; i < kept_.size(); ++i) {
+      kept_[i].w.setTo(0, removal.masks[i]);
+      accumulate(kept_[i], sum_, wsum_, nullptr, inside_);
+    }
+    if (!robust_) kept_.clear();
+  }
   // Robust fusion: each frame's pixel re-weighted by its agreement with the fused value, a few
   // times over (iteratively re-weighted least squares, Cauchy weights). What moves on its own
   // between frames (an instrument, a sliding highlight) differs from the others where three or

@@ -24,16 +24,23 @@ struct FusionFrame {
 // robust re-weighting.
 class FeatherFusion {
  public:
-  // `inside`: the feather weight below which a pixel is left out.
-  FeatherFusion(cv::Size canvas, bool robust, float inside);
+  // `inside`: the feather weight below which a pixel is left out. `remove_instruments`: before
+  // fusing, leave out what mosaic_instruments.h finds in each frame.
+  FeatherFusion(cv::Size canvas, bool robust, float inside, bool remove_instruments = false);
   void add(FusionFrame f);
   // The fused canvas and where any frame contributed (255).
   void resolve(cv::Mat3b& raw, cv::Mat1b& coverage);
+  // After resolve, with remove_instruments: the frame pixels left out, and the regions found.
+  long long removed_pixels() const { return removed_pixels_; }
+  int removed_regions() const { return removed_regions_; }
 
  private:
   cv::Size canvas_;
   bool robust_;
   float inside_;
+  bool remove_;
+  long long removed_pixels_ = 0;
+  int removed_regions_ = 0;
   cv::Mat3f sum_;
   cv::Mat1f wsum_;
   std::vector<FusionFrame> kept_;

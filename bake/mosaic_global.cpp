@@ -391,7 +391,8 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   // 6. Canvas and blending.
   t = Clock::now();
   r.local.resize(n);
-  BlendedMosaic b = blend_frames(input, {r.to_ref, r.local, a.active, gains}, o);
+  r.channel_gains = gains;
+  BlendedMosaic b = blend_frames(input, {r.to_ref, r.local, a.active, gains, {}}, o);
   if (!b.failure.empty()) {
     r.failure = b.failure;
     return r;
@@ -399,6 +400,10 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   r.canvas_from_ref = b.canvas_from_ref;
   r.raw = b.raw;
   r.coverage = b.coverage;
+  if (o.remove_instruments && o.blend == BlendMode::kFeather) {
+    r.instrument_pixels = b.instrument_pixels;
+    r.instrument_regions = b.instrument_regions;
+  }
   r.times["composite"] = since(t);
   r.ok = true;
   return r;

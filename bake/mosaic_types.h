@@ -46,6 +46,9 @@ struct MosaicOptions {
   // global, feathered: frames re-weighted by their agreement with the fused colour, so that what
   // moves on its own between frames (instruments, highlights) fades out where others see the tissue.
   bool robust_fusion = true;
+  // global, feathered: moving instruments (grey regions other frames contradict with tissue
+  // colour) are left out before the fusion (mosaic_instruments.h).
+  bool remove_instruments = true;
   double max_placement_px = 6.0;
   double max_warp_fraction = 0.05;  // the field moves no pixel by more than this part of the width
   // With the field, a frame's matches beyond 3 max_residual_px are things that move on their own
@@ -94,6 +97,9 @@ struct MosaicResult {
   cv::Rect crop;                        // of raw, giving cropped/inpainted
   cv::Matx33d canvas_from_ref = cv::Matx33d::eye();  // reference pixels -> raw canvas pixels
   std::vector<double> gains;            // global: per-frame exposure gain
+  std::vector<cv::Vec3d> channel_gains; // global: per frame and channel, as the blend applied them
+  long long instrument_pixels = -1;     // global, feathered: frame pixels the instrument removal left out (-1: off)
+  int instrument_regions = 0;
   std::vector<LocalWarp> local;         // global: per-frame field (empty: the global map alone)
   double residual_global_px = -1;       // global: RMS under the global maps, before the fields
 

@@ -1,0 +1,129 @@
+// Mosaic stage 7a, instrument removal: grey regions that other frames contradict with tissue
+// colour, left out of the fusion (mosaic_instruments.h).
+#include "mosaic_instruments.h"
+
+#include <algorithm>
+#include <cstdlib>
+
+#include <opencv2/imgproc.hpp>
+
+namespace envmap {
+
+namespace {
+
+// Levels of 255 (largest channel difference): a grey pixel this far from another frame's tissue
+// colour at the same place is contradicted by it; within kAgree of another frame's pixel it is
+// confirmed. The scope light moves with the camera, so the same tissue differs between frames by
+// more than the sensor noise; what tells metal from tissue is mostly the saturation test.
+constexpr int kContradict = 24;
+constexpr int kAgree = 24;
+constexpr int kOpenRadius = 2;    // px: contradicted slivers thinner than ~5 px are parallax at edges, not objects
+constexpr int kDilateRadius = 4;  // px: the region's edge, mixed with the tissue by the warps' interpolation
+constexpr double kMinSeedShare = 2e-4;  // of the frame's valid pixels (at least kMinSeedPixels)
+constexpr int kMinSeedPixels = 16;
+
+int max_difference(const cv::Vec3b& a, const cv::Vec3b& b) {
+  return std::max({std::abs(a[0] - b[0]), std::abs(a[1] - b[1]), std::abs(a[2] - b[2])});
+}
+
+// Per pixel of frame i's roi, what the other frames say about it (only its grey pixels are looked at).
+struct Evidence {
+  cv::Mat1b grey;        // 255: frame i's pixel is valid and instrument-like
+  cv::Mat1b contra;      // 255: another frame sees tissue colour, far from it, at the same place
+  cv::Mat1b confirmed;   // 255: another frame sees about the same colour there (and is not flagged there)
+  int valid = 0;         // frame i's valid pixels
+};
+
+// `flagged` (optional, per frame, roi-sized): a frame's pixels already taken for an instrument do
+// not confirm anything (two frames that both show the instrument at one place do not make it scenery).
+Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, const std::vector<cv::Mat1b>* flagged) {
+  const FusionFrame& f = frames[i];
+  Evidence e{cv::Mat1b(f.roi.size(), 0), cv::Mat1b(f.roi.size(), 0), cv::Mat1b(f.roi.size(), 0), 0};
+  std::vector<int> valid_rows(f.roi.height, 0);
+  cv::parallel_for_(cv::Range(0, f.roi.height), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y)
+      for (int x = 0; x < f.roi.width; ++x) {
+        if (f.w(y, x) <= inside) continue;
+        ++valid_rows[y];
+        const cv::Vec3b p = f.img(y, x);
+        if (!instrument_like(p)) continue;
+        e.grey(y, x) = 255;
+        const cv::Point c(x + f.roi.x, y + f.roi.y);
+        for (size_t j = 0; j < frames.size(); ++j) {
+          const FusionFrame& g = frames[j];
+          if (j == i || !g.roi.contains(c)) continue;
+          const int gx = c.x - g.roi.x, gy = c.y - g.roi.y;
+          if (g.w(gy, gx) <= inside) continue;
+          const cv::Vec3b q = g.img(gy, gx);
+          const int d = max_difference(p, q);
+          if (d > kContradict && tissue_like(q)) e.contra(y, x) = 255;
+          else if (d <= kAgree && !(flagged && (*flagged)[j](gy, gx))) e.confirmed(y, x) = 255;
+        }
+      }
+  });
+  for (int v : valid_rows) e.valid += v;
+  return e;
+}
+
+// The frame's instrument regions: connected grey pixels, each region kept when it holds enough
+// contradicted pixels left after an opening. `all_grey`: over every grey pixel, else only over
+// those contradicted or unconfirmed.
+cv::Mat1b regions_of(const Evidence& e, bool all_grey, int& regions) {
+  cv::Mat1b seeds, growable = all_grey ? e.grey : e.grey & (e.contra | ~e.confirmed);
+  const cv::Mat open = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kOpenRadius + 1, 2 * kOpenRadius + 1));
+  cv::morphologyEx(e.contra, seeds, cv::MORPH_OPEN, open);
+  cv::Mat1i labels;
+  const int n = cv::connectedComponents(growable, labels, 8, CV_32S);
+  std::vector<int> seeded(n, 0);
+  for (int y = 0; y < labels.rows; ++y)
+    for (int x = 0; x < labels.cols; ++x)
+      if (seeds(y, x)) ++seeded[labels(y, x)];
+  const int min_seed = std::max(kMinSeedPixels, int(kMinSeedShare * e.valid));
+  cv::Mat1b out(labels.size(), 0);
+  regions = 0;
+  for (int k = 1; k < n; ++k) regions += seeded[k] >= min_seed;
+  for (int y = 0; y < labels.rows; ++y)
+    for (int x = 0; x < labels.cols; ++x)
+      if (labels(y, x) > 0 && seeded[labels(y, x)] >= min_seed) out(y, x) = 255;
+  return out;
+}
+
+}  // namespace
+
+bool instrument_like(const cv::Vec3b& p) {
+  const int hi = std::max({p[0], p[1], p[2]}), lo = std::min({p[0], p[1], p[2]});
+  return hi >= 24 && 5 * (hi - lo) < hi;
+}
+
+bool tissue_like(const cv::Vec3b& p) {
+  const int hi = std::max({p[0], p[1], p[2]}), lo = std::min({p[0], p[1], p[2]});
+  return hi >= 24 && 10 * (hi - lo) >= 3 * hi;
+}
+
+InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames, float inside) {
+  // Two passes. The first takes, in each frame, every grey region connected to contradicted
+  // pixels. The second grows the contradicted pixels only over grey pixels that no frame confirms
+  // from outside its own first-pass regions: where the instrument lies at one place in two frames
+  // (its shaft, pivoting about its port) each frame's pixels "confirm" the other's, but both lie
+  // in regions that move elsewhere; a still grey thing beside the instrument is confirmed by
+  // frames in which it is not joined to one, and stays.
+  InstrumentRemoval out;
+  std::vector<cv::Mat1b> first(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    int unused = 0;
+    first[i] = regions_of(gather(frames, i, inside, nullptr), true, unused);
+  }
+  const cv::Mat grow = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kDilateRadius + 1, 2 * kDilateRadius + 1));
+  for (size_t i = 0; i < frames.size(); ++i) {
+    int regions = 0;
+    cv::Mat1b m = regions_of(gather(frames, i, inside, &first), false, regions);
+    cv::dilate(m, m, grow);
+    m.setTo(0, frames[i].w <= inside);
+    out.pixels += cv::countNonZero(m);
+    out.regions += regions;
+    out.masks.push_back(m);
+  }
+  return out;
+}
+
+}  // namespace envmap
