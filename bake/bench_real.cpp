@@ -573,6 +573,7 @@ nlohmann::json instruments_left(const MosaicInput& in, const MosaicResult& r, co
     for (int t : {4, kThreshold, 16, 32})
       m["left_at_" + std::to_string(t)] = share(differing_pixels(raw, coverage, oracle.raw, oracle.coverage, t) & near, coverage);
     m["left"] = m["left_at_" + std::to_string(kThreshold)];
+    m["left_unseen"] = share(coverage & ~oracle.coverage & near, coverage);
     const cv::Mat1b differs = differing_pixels(raw, coverage, oracle.raw, oracle.coverage, kThreshold);
     m["changed_elsewhere"] = share(differs, coverage & elsewhere);
     m["changed_elsewhere_off_highlights"] = share(differs, coverage & off_highlights);
@@ -580,13 +581,6 @@ nlohmann::json instruments_left(const MosaicInput& in, const MosaicResult& r, co
     return m;
   };
   const BlendedMosaic keep = refuse(in, r, false, {});
-  if (const char* dbg = std::getenv("INSTR_DEBUG")) {  // TEMP
-    const std::string d = dbg;
-    cv::imwrite(d + "/oracle.png", oracle.raw); cv::imwrite(d + "/default.png", r.raw); cv::imwrite(d + "/keep.png", keep.raw);
-    cv::imwrite(d + "/diff_default.png", differing_pixels(r.raw, r.coverage, oracle.raw, oracle.coverage, kThreshold));
-    cv::imwrite(d + "/diff_keep.png", differing_pixels(keep.raw, keep.coverage, oracle.raw, oracle.coverage, kThreshold));
-    cv::imwrite(d + "/reach.png", reach);
-  }
   nlohmann::json j;
   j["instrument_pixels_left"] = measures(r.raw, r.coverage)["left"];
   j["instruments_left"] = {{"default", measures(r.raw, r.coverage)}, {"removal_off", measures(keep.raw, keep.coverage)},
@@ -596,7 +590,8 @@ nlohmann::json instruments_left(const MosaicInput& in, const MosaicResult& r, co
                                     "true instrument masks dilated 2 px left out) is not, or differs by more than `threshold` levels of 255 in "
                                     "a channel; changed_elsewhere: share of the covered pixels farther away that differ so (the removal's "
                                     "harm), _off_highlights: of those also off the true highlights' reach; holes: share of the oracle's "
-                                    "coverage left uncovered (inpainted from the surrounding tissue)"}};
+                                    "coverage left uncovered (inpainted from the surrounding tissue); left_unseen: the part of `left` where "
+                                    "the oracle is uncovered (an instrument no frame sees past)"}};
   return j;
 }
 

@@ -21,6 +21,13 @@ constexpr int kOpenRadius = 2;    // px: contradicted slivers thinner than ~5 px
 constexpr int kDilateRadius = 4;  // px: the region's edge, mixed with the tissue by the warps' interpolation
 constexpr double kMinSeedShare = 2e-4;  // of the frame's valid pixels (at least kMinSeedPixels)
 constexpr int kMinSeedPixels = 16;
+// A grey region that no other frame sees at all has no motion to contradict it. It is taken for
+// an instrument when it enters across the frame's outer edge (instruments come in from outside
+// the view; a grey patch of scenery lies anywhere), is large (this share of the frame's valid
+// pixels) and lies mostly (kAloneShare) where the frame alone sees.
+constexpr double kMinAloneRegionShare = 0.005;
+constexpr double kAloneShare = 0.8;
+constexpr int kEdgeWidth = 3;  // px inside the frame's outer edge that count as touching it
 
 int max_difference(const cv::Vec3b& a, const cv::Vec3b& b) {
   return std::max({std::abs(a[0] - b[0]), std::abs(a[1] - b[1]), std::abs(a[2] - b[2])});
@@ -31,14 +38,27 @@ struct Evidence {
   cv::Mat1b grey;        // 255: frame i's pixel is valid and instrument-like
   cv::Mat1b contra;      // 255: another frame sees tissue colour, far from it, at the same place
   cv::Mat1b confirmed;   // 255: another frame sees about the same colour there (and is not flagged there)
+  cv::Mat1b alone;       // 255: grey, and no other frame's valid pixel lands there
+  cv::Mat1b edge;        // 255: within kEdgeWidth of the frame's outer edge (not of holes in its mask)
   int valid = 0;         // frame i's valid pixels
 };
+
+// The band just inside the outer contour of the frame's valid pixels: the field stop and the
+// frame's border, not the holes the highlight mask cuts.
+cv::Mat1b outer_edge(const cv::Mat1b& valid) {
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(valid.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  cv::Mat1b edge(valid.size(), 0);
+  cv::drawContours(edge, contours, -1, cv::Scalar(255), 2 * kEdgeWidth + 1);
+  return edge & valid;
+}
 
 // `flagged` (optional, per frame, roi-sized): a frame's pixels already taken for an instrument do
 // not confirm anything (two frames that both show the instrument at one place do not make it scenery).
 Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, const std::vector<cv::Mat1b>* flagged) {
   const FusionFrame& f = frames[i];
-  Evidence e{cv::Mat1b(f.roi.size(), 0), cv::Mat1b(f.roi.size(), 0), cv::Mat1b(f.roi.size(), 0), 0};
+  const cv::Mat1b none(f.roi.size(), 0);
+  Evidence e{none.clone(), none.clone(), none.clone(), none.clone(), outer_edge(f.w > inside), 0};
   std::vector<int> valid_rows(f.roi.height, 0);
   cv::parallel_for_(cv::Range(0, f.roi.height), [&](const cv::Range& rows) {
     for (int y = rows.start; y < rows.end; ++y)
@@ -49,16 +69,19 @@ Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, 
         if (!instrument_like(p)) continue;
         e.grey(y, x) = 255;
         const cv::Point c(x + f.roi.x, y + f.roi.y);
+        bool seen = false;
         for (size_t j = 0; j < frames.size(); ++j) {
           const FusionFrame& g = frames[j];
           if (j == i || !g.roi.contains(c)) continue;
           const int gx = c.x - g.roi.x, gy = c.y - g.roi.y;
           if (g.w(gy, gx) <= inside) continue;
+          seen = true;
           const cv::Vec3b q = g.img(gy, gx);
           const int d = max_difference(p, q);
           if (d > kContradict && tissue_like(q)) e.contra(y, x) = 255;
           else if (d <= kAgree && !(flagged && (*flagged)[j](gy, gx))) e.confirmed(y, x) = 255;
         }
+        if (!seen) e.alone(y, x) = 255;
       }
   });
   for (int v : valid_rows) e.valid += v;
@@ -66,25 +89,37 @@ Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, 
 }
 
 // The frame's instrument regions: connected grey pixels, each region kept when it holds enough
-// contradicted pixels left after an opening. `all_grey`: over every grey pixel, else only over
-// those contradicted or unconfirmed.
+// contradicted pixels left after an opening, or when it is a large region the frame alone sees
+// that enters across its edge. `all_grey`: over every grey pixel, else only over those
+// contradicted or unconfirmed.
 cv::Mat1b regions_of(const Evidence& e, bool all_grey, int& regions) {
   cv::Mat1b seeds, growable = all_grey ? e.grey : e.grey & (e.contra | ~e.confirmed);
   const cv::Mat open = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kOpenRadius + 1, 2 * kOpenRadius + 1));
   cv::morphologyEx(e.contra, seeds, cv::MORPH_OPEN, open);
   cv::Mat1i labels;
   const int n = cv::connectedComponents(growable, labels, 8, CV_32S);
-  std::vector<int> seeded(n, 0);
+  std::vector<int> seeded(n, 0), alone(n, 0), area(n, 0);
+  std::vector<bool> at_edge(n, false);
   for (int y = 0; y < labels.rows; ++y)
-    for (int x = 0; x < labels.cols; ++x)
-      if (seeds(y, x)) ++seeded[labels(y, x)];
+    for (int x = 0; x < labels.cols; ++x) {
+      const int k = labels(y, x);
+      seeded[k] += seeds(y, x) != 0;
+      alone[k] += e.alone(y, x) != 0;
+      ++area[k];
+      if (e.edge(y, x)) at_edge[k] = true;
+    }
   const int min_seed = std::max(kMinSeedPixels, int(kMinSeedShare * e.valid));
-  cv::Mat1b out(labels.size(), 0);
+  std::vector<bool> keep(n, false);
   regions = 0;
-  for (int k = 1; k < n; ++k) regions += seeded[k] >= min_seed;
+  for (int k = 1; k < n; ++k) {
+    keep[k] = seeded[k] >= min_seed ||
+              (at_edge[k] && area[k] >= kMinAloneRegionShare * e.valid && alone[k] >= kAloneShare * area[k]);
+    regions += keep[k];
+  }
+  cv::Mat1b out(labels.size(), 0);
   for (int y = 0; y < labels.rows; ++y)
     for (int x = 0; x < labels.cols; ++x)
-      if (labels(y, x) > 0 && seeded[labels(y, x)] >= min_seed) out(y, x) = 255;
+      if (keep[labels(y, x)]) out(y, x) = 255;
   return out;
 }
 

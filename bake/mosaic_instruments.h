@@ -7,7 +7,8 @@
 // pixels that no other frame confirms and dilated; the fusion then fills it from the frames that
 // see the tissue, and what none sees is left uncovered (inpainted from the surrounding tissue by
 // the crop stage). A grey thing that every frame sees in one place (fascia, a still object) is
-// confirmed by the others and kept.
+// confirmed by the others and kept. A grey region that no other frame sees has no motion to go
+// by: it is taken for an instrument only when it is large and enters across the frame's outer edge.
 #include <vector>
 
 #include <opencv2/core.hpp>
