@@ -271,6 +271,19 @@ TEST(BenchCavity, TinySequencePrintsTheTruthMeasures) {
       EXPECT_GE(run[k].get<double>(), 0);
       EXPECT_LE(run[k].get<double>(), 1);
     }
+    // The oracle measure: the goal figure is the default's, and a stricter threshold finds at
+    // least as much; what nothing sees past is part of what is left.
+    const auto& left = run["instruments_left"];
+    EXPECT_EQ(run["instrument_pixels_left"], left["default"]["left"]);
+    for (const char* v : {"default", "removal_off"}) {
+      const auto& m = left[v];
+      EXPECT_LE(m["left_at_32"].get<double>(), m["left"].get<double>()) << v;
+      EXPECT_LE(m["left"].get<double>(), m["left_at_4"].get<double>()) << v;
+      EXPECT_LE(m["left_unseen"].get<double>(), m["left"].get<double>()) << v;
+      EXPECT_GE(m["holes"].get<double>(), 0) << v;
+    }
+    // Without the removal nothing is left uncovered that the oracle covers: its frames are a superset.
+    EXPECT_EQ(left["removal_off"]["holes"].get<double>(), 0.0);
   }
   fs::remove_all(dir);
 }

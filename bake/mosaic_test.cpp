@@ -481,18 +481,20 @@ namespace envmap {
 namespace {
 
 // A grey bar (an instrument) in one frame of five whose neighbours see the tissue behind it: the
-// robust fusion leaves the tissue, the plain mean a ghost of the bar.
+// robust fusion leaves the tissue, the plain mean a ghost of the bar (both without the instrument
+// removal), and the removal takes it out of the plain mean too.
 TEST(MosaicFusion, AnInstrumentInOneFrameFadesOutWhereOthersSeeTheTissue) {
   const PanSequence clean = make_pan_sequence(5, 320, 240, 0.15);
   PanSequence bar = clean;
   const cv::Rect rect(140, 100, 50, 30);
   for (int y = rect.y; y < rect.br().y; ++y)
     for (int x = rect.x; x < rect.br().x; ++x) bar.frames[2].set_rgb(x, y, glm::vec3(0.45f));
-  auto mosaic = [](const PanSequence& s, bool robust) {
+  auto mosaic = [](const PanSequence& s, bool robust, bool remove = false) {
     MosaicInput in = input_from_images(s.frames, &s.camera);
     MosaicOptions o;
     o.method = MosaicMethod::kGlobal;
     o.robust_fusion = robust;
+    o.remove_instruments = remove;
     return build_mosaic(in, o);
   };
   const MosaicResult ref = mosaic(clean, true);
@@ -512,13 +514,15 @@ TEST(MosaicFusion, AnInstrumentInOneFrameFadesOutWhereOthersSeeTheTissue) {
       }
     return sum / n;
   };
-  const MosaicResult robust = mosaic(bar, true), mean = mosaic(bar, false);
-  ASSERT_TRUE(robust.ok && mean.ok);
-  const double g_robust = ghost(robust), g_mean = ghost(mean);
+  const MosaicResult robust = mosaic(bar, true), mean = mosaic(bar, false), removed = mosaic(bar, false, true);
+  ASSERT_TRUE(robust.ok && mean.ok && removed.ok);
+  const double g_robust = ghost(robust), g_mean = ghost(mean), g_removed = ghost(removed);
   std::cout << "[ figures ] bar footprint, mean |difference| from the clean mosaic: robust " << g_robust << ", mean "
-            << g_mean << " levels\n";
+            << g_mean << ", mean after the instrument removal " << g_removed << " levels\n";
   EXPECT_GT(g_mean, 15.0);  // the mean really shows a ghost
   EXPECT_LT(g_robust, 0.25 * g_mean);
+  EXPECT_LT(g_removed, 0.25 * g_mean);
+  EXPECT_GT(removed.instrument_regions, 0);
 }
 
 }  // namespace
