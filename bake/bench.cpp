@@ -370,7 +370,9 @@ CommandRegistration reg{{"bench", "mosaic speed, memory and registration error a
     "bake bench --cavity [--frames 8,25] [--size 640x480] [--instruments 2] [--seed 1] [--out DIR]\n"
     "The global method on `bake synth --cavity` sequences (made in memory, not timed): frames kept,\n"
     "median and p95 angular error of each mosaic pixel's direction from the reference camera\n"
-    "against the truth, instrument and highlight pixels left (fraction of the mosaic), overlap NCC.",
+    "against the truth, instrument pixels left (share of the mosaic that differs from an oracle fusion\n"
+    "of the same frames with the true instrument masks left out; with and without the instrument\n"
+    "removal; see bake/README.md), instrument and highlight reach (upper bounds), overlap NCC.",
     {"--no-stitcher", "--cavity"}, run_bench}};
 
 }  // namespace
