@@ -23,7 +23,16 @@ glm::mat3 environment_to_map(const EnvironmentDesc& env);
 // itself at infinity; with a proxy sphere, the direction from its capture point to where the ray
 // leaves it (for an origin inside; outside, where it leaves after crossing it, or `dir` when it
 // misses).
+// With the proxy's distance cube, the direction from the capture point to where the ray meets that
+// surface instead (distance_proxy_point).
 glm::vec3 proxy_direction(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir);
+// The distance cube's surface, capture + D(w) w: where a ray from `origin` (inside it) along unit
+// `dir` meets it, in kProxyDistanceSteps steps (two fixed-point, then secant; shaders/brdf.glsl
+// takes the same).
+constexpr int kProxyDistanceSteps = 6;
+glm::vec3 distance_proxy_point(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir);
+// The distance D(w) the proxy's cube holds for world direction w.
+float proxy_distance_at(const EnvironmentDesc& env, const glm::vec3& world_dir);
 // Where a ray from `origin` along unit `dir` leaves the proxy sphere (the far root, t > 0); false
 // when there is no proxy or the ray misses it.
 bool proxy_exit(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir, glm::vec3& exit);

@@ -226,6 +226,16 @@ Scene parse_scene(const std::string& text, const fs::path& file) {
     s.environment.proxy_capture = proxy.vec3_or("capture", s.environment.proxy_center);
     if (glm::length(s.environment.proxy_capture - s.environment.proxy_center) >= s.environment.proxy_radius)
       proxy.fail("capture", "must lie inside the proxy sphere");
+    if (proxy.has("distance")) {
+      s.environment.proxy_distance = resolve(proxy, "distance", base, scene_file, Expect::kDir);
+      auto cube = std::make_shared<CubeMap>(load_cubemap(s.environment.proxy_distance));
+      for (const Image& f : cube->faces)
+        for (int y = 0; y < f.height; ++y)
+          for (int x = 0; x < f.width; ++x)
+            if (!(f.at(x, y, 0) > 0.0f) || !std::isfinite(f.at(x, y, 0)))
+              proxy.fail("distance", s.environment.proxy_distance.string() + ": a distance is not a positive number");
+      s.environment.proxy_distance_map = std::move(cube);
+    }
     proxy.finish();
   }
   env.finish();

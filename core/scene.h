@@ -18,6 +18,7 @@
 // is a second mesh with its own material, in one object: {"obj", "translate", "rotate_deg",
 // "scale", "base_texture" | "base_color", "roughness", "ior"}.
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -27,6 +28,7 @@
 #include <glm/vec3.hpp>
 
 #include "camera.h"
+#include "cubemap.h"
 
 namespace envmap {
 
@@ -91,6 +93,11 @@ struct EnvironmentDesc {
   glm::vec3 proxy_center{0.0f};
   glm::vec3 proxy_capture{0.0f};
   float proxy_radius = 0.0f;
+  // Optional proxy "distance": a cube folder (px ... nz) whose first channel is the distance in
+  // metres from `capture` to what it saw, per map direction. The proxy is then that surface, not
+  // the sphere (core proxy_direction); the sphere stays its bound. Loaded with the scene.
+  std::filesystem::path proxy_distance;
+  std::shared_ptr<const CubeMap> proxy_distance_map;
 };
 
 enum class Background { kSkybox, kSkydome };

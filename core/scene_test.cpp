@@ -203,6 +203,49 @@ TEST_F(SceneTest, EnvironmentOrientationAndProxy) {
   bad(R"("proxy": {"center": [0, 0, 0], "radius": 1, "shape": "box"})", "environment.proxy.shape: unknown key");
 }
 
+// The proxy's distance cube: a surface known in closed form (a sphere of radius 1 about the
+// origin, seen from a capture point 0.4 off its centre) written as distances from the capture
+// point; rays from points inside meet it where the closed form says, to what the cube's bilinear
+// texels allow (0.5% of the radius at 64 px), and a bad distance is refused by name.
+TEST_F(SceneTest, ProxyDistanceCubeIsTheSurfaceItHolds) {
+  const glm::vec3 c(0.4f, 0.0f, 0.0f);
+  auto exit_of_unit_sphere = [](const glm::vec3& o, const glm::vec3& d) {
+    const float b = glm::dot(o, d), cc = glm::dot(o, o) - 1.0f;
+    return o + (-b + std::sqrt(b * b - cc)) * d;
+  };
+  CubeMap cube;
+  cube.size = 64;
+  for (int f = 0; f < 6; ++f) {
+    cube.faces[f] = Image(64, 64, 3);
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64; ++x) {
+        const float dist = glm::length(exit_of_unit_sphere(c, cube_texel_direction(f, x, y, 64)) - c);
+        cube.faces[f].set_rgb(x, y, glm::vec3(dist));
+      }
+  }
+  save_cubemap(dir_ / "dist", cube, false);
+  const std::string env = R"("rotation_deg": 0, "proxy": {"center": [0.4, 0, 0], "radius": 2, "capture": [0.4, 0, 0], "distance": "dist"}})";
+  Scene s = parse(replace(valid(), "\"rotation_deg\": 30}", env));
+  ASSERT_TRUE(s.environment.proxy_distance_map);
+  double worst = 0.0;
+  const glm::vec3 origins[] = {c, glm::vec3(0.0f), glm::vec3(-0.3f, 0.2f, 0.1f), glm::vec3(0.5f, -0.4f, 0.3f)};
+  for (const glm::vec3& o : origins)
+    for (int k = 0; k < 200; ++k) {
+      const float z = 1.0f - 2.0f * (k + 0.5f) / 200.0f, phi = 2.39996f * k, r = std::sqrt(1.0f - z * z);
+      const glm::vec3 d(r * std::cos(phi), r * std::sin(phi), z);
+      const glm::vec3 expected = exit_of_unit_sphere(o, d);
+      worst = std::max(worst, double(glm::length(distance_proxy_point(s.environment, o, d) - expected)));
+      const glm::vec3 w = proxy_direction(s.environment, o, d);
+      EXPECT_LT(glm::length(w - glm::normalize(expected - c)), 0.02f) << "origin " << o.x << "," << o.y << "," << o.z;
+    }
+  std::printf("distance proxy: worst point off by %.4f of the radius\n", worst);
+  EXPECT_LT(worst, 0.005);
+
+  cube.faces[2].set_rgb(3, 3, glm::vec3(-1.0f));
+  save_cubemap(dir_ / "dist", cube, false);
+  expect_error(replace(valid(), "\"rotation_deg\": 30}", env), "environment.proxy.distance");
+}
+
 TEST_F(SceneTest, PathCyclesAreRejected) {
   // A symbolic link that points at itself.
   fs::create_symlink(dir_ / "loop.obj", dir_ / "loop.obj");

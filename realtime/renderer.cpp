@@ -185,6 +185,7 @@ Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.a
   }
   environment_ = Texture::from_cube(data.environment, true);
   environment_faces_ = Texture::from_cube_faces(data.environment, true);
+  if (data.scene.environment.proxy_distance_map) proxy_distance_ = Texture::from_cube(*data.scene.environment.proxy_distance_map, false);
   if (data.ibl) {
     prefiltered_ = Texture::from_cube_levels(data.ibl->prefiltered);
     dfg_ = Texture::from_image(data.ibl->dfg, false, true);
@@ -302,11 +303,17 @@ void Renderer::prepare(Mode mode) {
 
 // How the shaders' env_lookup (brdf.glsl) turns a world ray into a map direction: the rotation and
 // the proxy sphere.
-static void set_environment_frame(Program& p, const EnvironmentDesc& env) {
+void Renderer::set_environment_frame(Program& p) {
+  const EnvironmentDesc& env = data_.scene.environment;
   p.set("u_env_rotation", environment_to_map(env));
   p.set("u_env_proxy_center", env.proxy_center);
   p.set("u_env_proxy_capture", env.proxy_capture);
   p.set("u_env_proxy_radius", env.proxy_radius);
+  p.set("u_env_proxy_has_distance", proxy_distance_.id() ? 1 : 0);
+  // Always a cube on the unit (the environment when there is no distance cube): a sampler left
+  // at its default unit 0 could meet a 2D texture there.
+  p.set("u_env_proxy_distance", 7);
+  (proxy_distance_.id() ? proxy_distance_ : environment_).bind(7);
 }
 
 void Renderer::set_lights(Program& p, const Camera& camera) {
@@ -332,7 +339,7 @@ void Renderer::set_lights(Program& p, const Camera& camera) {
 
 void Renderer::set_surface(Program& p, const Camera& camera) {
   p.set("u_camera_position", camera.position);
-  set_environment_frame(p, data_.scene.environment);
+  set_environment_frame(p);
   p.set("u_has_texture", base_texture_.id() != 0 ? 1 : 0);
   p.set("u_base_color", data_.scene.material.base_color);
   p.set("u_base_texture", 1);
@@ -564,7 +571,7 @@ void Renderer::draw(Mode mode, const Camera& camera, Background background, int 
   // to tan(fov_y / 2) sqrt(1 + aspect^2) = 990 (a 0.05 plane left the corners of views past 20
   // uncovered). Depth precision does not matter here: the depth range puts it all at 1.
   bg.set("u_view_rotation_projection", camera.projection_matrix(1e-3f, 10.0f) * rot_view);
-  set_environment_frame(bg, scene.environment);
+  set_environment_frame(bg);
   bg.set("u_camera_position", camera.position);  // where the background's rays start (the proxy)
   // The skybox draws each face from its own image (unit 6), the skydome looks the cube up (unit 0).
   const bool skybox = background == Background::kSkybox;

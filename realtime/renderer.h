@@ -106,6 +106,8 @@ class Renderer {
   void set_lights(Program& p, const Camera& camera);
   void set_surface(Program& p, const Camera& camera);
   void set_ibl(Program& p, Mode mode, const Camera& camera);
+  // env_lookup's uniforms (brdf.glsl): the map's rotation and the proxy, its distance cube on unit 7.
+  void set_environment_frame(Program& p);
   // The deferred ibl path needs a single-sampled framebuffer object with a depth renderbuffer:
   // its visibility buffer shares that depth. Returns the renderbuffer, or 0 where only forward works.
   GLuint deferrable_depth() const;
@@ -113,7 +115,7 @@ class Renderer {
 
   const SceneData& data_;
   MeshBuffers mesh_;
-  Texture base_texture_, environment_, environment_faces_, prefiltered_, dfg_;
+  Texture base_texture_, environment_, environment_faces_, prefiltered_, dfg_, proxy_distance_;
   std::array<std::unique_ptr<Program>, 3> mesh_programs_;  // local, seed, ibl (ibl-noao and ibl-sampled share ibl)
   std::unique_ptr<Program> skybox_program_, skydome_program_;
   std::unique_ptr<Program> visibility_program_, deferred_program_;

@@ -571,6 +571,23 @@ LookupError background_lookup_error(const fs::path& scene) {
   return e;
 }
 
+// The largest difference along the middle row's background between the render and core's cube
+// lookup by another world direction per pixel ray (a lookup the renderer should not be taking).
+template <class Direction>
+double middle_row_error(const fs::path& scene, Direction direction) {
+  const Scene s = load_scene(scene);
+  const CubeMap cube = load_environment(s.environment);
+  const Image img = render(scene, Mode::kLocal);
+  double far = 0.0;
+  const int y = img.height / 2;
+  for (int x = 0; x < img.width; ++x) {
+    if (img.at(x, y, 3) > 0.5f) continue;
+    const glm::vec3 w = direction(s, s.camera.ray_direction(x + 0.5f, y + 0.5f));
+    far = std::max(far, double(std::abs(img.at(x, y, 0) - cube.sample(environment_lookup_direction(s.environment, w)).x)));
+  }
+  return far;
+}
+
 TEST(Render, BackgroundMatchesCoreCubeLookup) {
   fs::path dir = fresh_dir("background");
   write_gradient_cube(dir / "cube", 32);
@@ -611,16 +628,7 @@ TEST(Render, BackgroundWithAProxySphereMatchesCoreLookup) {
   EXPECT_LT(e.mean, 1e-3);
   EXPECT_LT(e.max, 0.019 + 2e-3);
   // The same image looked up as if at infinity differs: the proxy is not ignored.
-  Scene s = load_scene(dir / "scene.json");
-  CubeMap cube = load_environment(s.environment);
-  Image img = render(dir / "scene.json", Mode::kLocal);
-  double far = 0.0;
-  for (int x = 0; x < img.width; ++x) {
-    const int y = img.height / 2;
-    if (img.at(x, y, 3) > 0.5f) continue;
-    far = std::max(far, double(std::abs(img.at(x, y, 0) - cube.sample(environment_lookup_direction(s.environment, s.camera.ray_direction(x + 0.5f, y + 0.5f))).x)));
-  }
-  EXPECT_GT(far, 0.05);
+  EXPECT_GT(middle_row_error(dir / "scene.json", [](const Scene&, const glm::vec3& ray) { return ray; }), 0.05);
   // A camera outside a small proxy: rays that cross it are looked up where they leave it, the
   // others by their own direction (both branches of env_lookup against core's).
   spec.environment = R"({"cube": "cube", "intensity": 1.5, "orientation": [0, 0, 1, 0, 1, 0, -1, 0, 0],
@@ -629,6 +637,49 @@ TEST(Render, BackgroundWithAProxySphereMatchesCoreLookup) {
   EXPECT_GT(outside.n, 3 * 128 * 100);
   EXPECT_LT(outside.mean, 1e-3);
   EXPECT_LT(outside.max, 0.019 + 2e-3);
+}
+
+// The dome with the proxy's distance cube (an ellipsoid about the camera, not the bounding sphere):
+// the shaders' env_lookup steps to the same surface point as core's distance_proxy_point. The
+// bound is the sphere's above plus what the cube's texels move a direction by; without the
+// distance cube the same view is far off (the test could fail).
+TEST(Render, BackgroundWithADistanceProxyMatchesCoreLookup) {
+  fs::path dir = fresh_dir("background_distance");
+  write_gradient_cube(dir / "cube", 32);
+  SceneSpec spec;
+  spec.background = "skydome";
+  spec.camera = {0.05f, 0.04f, 0.06f};
+  spec.fov = 70.0f;
+  spec.mesh_extra = "";
+  const std::string frame = R"("cube": "cube", "intensity": 1.5, "rotation_deg": 30, "orientation": [0, 0, 1, 0, 1, 0, -1, 0, 0],
+                         "proxy": {"center": [0, 0, 0], "radius": 0.5, "capture": [-0.02, 0.01, 0])";
+  spec.environment = "{" + frame + "}}";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.005f, 8));
+  const Scene bare = load_scene(scene);
+  // Distances from the capture point to the ellipsoid x^2/0.3^2 + y^2/0.2^2 + z^2/0.25^2 = 1, per
+  // map direction (the cube is in the map's frame).
+  const glm::mat3 to_world = glm::transpose(environment_to_map(bare.environment));
+  const glm::vec3 c = bare.environment.proxy_capture, axes(0.3f, 0.2f, 0.25f);
+  CubeMap dist;
+  dist.size = 64;
+  for (int f = 0; f < 6; ++f) {
+    dist.faces[f] = Image(64, 64, 3);
+    for (int y = 0; y < 64; ++y)
+      for (int x = 0; x < 64; ++x) {
+        const glm::vec3 w = to_world * cube_texel_direction(f, x, y, 64), o = c / axes, d = w / axes;
+        const float a = glm::dot(d, d), b = glm::dot(o, d), cc = glm::dot(o, o) - 1.0f;
+        dist.faces[f].set_rgb(x, y, glm::vec3((-b + std::sqrt(b * b - a * cc)) / a));
+      }
+  }
+  save_cubemap(dir / "dist", dist, false);
+  spec.environment = "{" + frame + R"(, "distance": "dist"}})";
+  scene = write_scene(dir, spec, sphere_mesh(0.005f, 8));
+  const LookupError e = background_lookup_error(scene);
+  EXPECT_GT(e.n, 3 * 128 * 100);
+  EXPECT_LT(e.mean, 1e-3);
+  EXPECT_LT(e.max, 0.019 + 4e-3);
+  // Looked up on the bounding sphere instead, the same pixels are far off.
+  EXPECT_GT(middle_row_error(scene, [&](const Scene& sc, const glm::vec3& ray) { return proxy_direction(bare.environment, sc.camera.position, ray); }), 0.05);
 }
 
 // The ibl mode through a proxy sphere far away (capture at its centre) is the ibl mode at infinity:

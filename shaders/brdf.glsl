@@ -130,12 +130,55 @@ uniform mat3 u_env_rotation;
 uniform vec3 u_env_proxy_center;
 uniform vec3 u_env_proxy_capture;  // where the map was seen from
 uniform float u_env_proxy_radius;
+// The proxy's distance cube (environment.proxy.distance), in the map's frame: the distance from the
+// capture point per map direction. Off: the sphere.
+uniform bool u_env_proxy_has_distance;
+uniform samplerCube u_env_proxy_distance;
+const int PROXY_DISTANCE_STEPS = 6;  // core kProxyDistanceSteps
+
+float proxy_distance(vec3 world_dir) { return texture(u_env_proxy_distance, u_env_rotation * world_dir).r; }
+
+// Where the ray from p along d leaves the sphere of radius r about the capture point, as t.
+float capture_sphere_exit(vec3 p, vec3 d, float r) {
+  vec3 o = p - u_env_proxy_capture;
+  float b = dot(o, d), disc = b * b - (dot(o, o) - r * r);
+  return disc >= 0.0 ? sqrt(disc) - b : -1.0;
+}
+
+float proxy_gap(vec3 p, vec3 d, float t) {
+  vec3 q = p + t * d - u_env_proxy_capture;
+  float len = length(q);
+  return len > 0.0 ? len - proxy_distance(q / len) : -proxy_distance(d);
+}
+
+// The direction from the capture point to where the ray meets the distance cube's surface: core
+// distance_proxy_point's steps (two fixed-point, then secant, PROXY_DISTANCE_STEPS in all).
+vec3 distance_proxy_direction(vec3 p, vec3 d) {
+  float t0 = capture_sphere_exit(p, d, proxy_distance(d));
+  if (t0 <= 0.0) return d;
+  float t1 = capture_sphere_exit(p, d, proxy_distance(normalize(p + t0 * d - u_env_proxy_capture)));
+  if (t1 <= 0.0) t1 = t0;
+  float g0 = proxy_gap(p, d, t0), g1 = proxy_gap(p, d, t1);
+  for (int k = 2; k < PROXY_DISTANCE_STEPS; ++k) {
+    if (g1 == g0 || abs(g1) <= 1e-7) break;
+    float t2 = max(0.0, t1 - g1 * (t1 - t0) / (g1 - g0));
+    t0 = t1;
+    g0 = g1;
+    t1 = t2;
+    g1 = proxy_gap(p, d, t1);
+  }
+  vec3 q = p + t1 * d - u_env_proxy_capture;
+  return length(q) > 0.0 ? q : d;
+}
 
 // The environment-frame direction to look the map up by, for a ray from p along unit d: with a
 // proxy, the direction from its capture point to where the ray leaves it (a local reflection
-// probe's parallax correction, core proxy_direction), else d; then the map's rotation.
+// probe's parallax correction, core proxy_direction), or meets the distance cube's surface,
+// else d; then the map's rotation.
 vec3 env_lookup(vec3 p, vec3 d) {
-  if (u_env_proxy_radius > 0.0) {
+  if (u_env_proxy_radius > 0.0 && u_env_proxy_has_distance) {
+    d = distance_proxy_direction(p, d);
+  } else if (u_env_proxy_radius > 0.0) {
     vec3 o = p - u_env_proxy_center;
     float b = dot(o, d), disc = b * b - (dot(o, o) - u_env_proxy_radius * u_env_proxy_radius);
     if (disc >= 0.0 && sqrt(disc) > b) d = p + (sqrt(disc) - b) * d - u_env_proxy_capture;  // the far root t > 0
