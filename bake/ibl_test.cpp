@@ -470,21 +470,25 @@ double coat_albedo_by_grid(double nv, float alpha, float eta) {
 }
 
 // The same by 2^18 visible-normal samples on a random (seeded) point set: for lobes too narrow for
-// the grid. The weight f n.l / pdf of that sampler is F(v.h) G2 / G1(v).
-double coat_albedo_by_sampling(double nv, float alpha, float eta) {
+// the grid. The weight f n.l / pdf of that sampler is F(v.h) G2 / G1(v). Returns the mean and its
+// standard error (from the samples' own spread).
+glm::dvec2 coat_albedo_by_sampling(double nv, float alpha, float eta) {
   const glm::vec3 v(float(std::sqrt(1.0 - nv * nv)), 0.0f, float(nv));
   std::mt19937 rng(5);
-  std::uniform_real_distribution<float> u(0.0f, 1.0f);
   const int n = 1 << 18;
-  double e = 0.0;
+  double e = 0.0, e2 = 0.0;
   for (int k = 0; k < n; ++k) {
-    const glm::vec3 h = sample_ggx_vndf(v, alpha, u(rng), u(rng));
+    const float u1 = float(rng() >> 8) * 0x1p-24f, u2 = float(rng() >> 8) * 0x1p-24f;  // in this order on every compiler
+    const glm::vec3 h = sample_ggx_vndf(v, alpha, u1, u2);
     const float vh = glm::dot(v, h);
     const glm::vec3 l = 2.0f * vh * h - v;
     if (l.z <= 0.0f || vh <= 0.0f) continue;
-    e += fresnel_dielectric(vh, eta) * ggx_g2(l.z, v.z, alpha) / ggx_g1(v.z, alpha);
+    const double w = fresnel_dielectric(vh, eta) * ggx_g2(l.z, v.z, alpha) / ggx_g1(v.z, alpha);
+    e += w;
+    e2 += w * w;
   }
-  return e / n;
+  const double mean = e / n;
+  return {mean, std::sqrt(std::max(0.0, e2 / n - mean * mean) / n)};
 }
 
 TEST(IblDfg, CoatSpecularAlbedoIsTheIntegralOfTheCoatsLobe) {
@@ -503,9 +507,10 @@ TEST(IblDfg, CoatSpecularAlbedoIsTheIntegralOfTheCoatsLobe) {
         const double e = coat_albedo_by_grid(nv, alpha, eta);
         EXPECT_NEAR(table[i], e, 2e-3 * e + 1e-4) << "grid: alpha " << alpha << " n.v " << nv;
       }
-      // 2^18 samples of a weight in [0, 1]: a standard error under 2e-3 of the mean (at most 0.001 absolute).
-      const double s = coat_albedo_by_sampling(nv, alpha, eta);
-      EXPECT_NEAR(table[i], s, 4 * std::sqrt(s / (1 << 18)) + 1e-5) << "sampled: alpha " << alpha << " n.v " << nv;
+      // Four standard errors of the sampled mean (measured from its samples), plus float rounding.
+      const glm::dvec2 sampled = coat_albedo_by_sampling(nv, alpha, eta);
+      const double s = sampled.x;
+      EXPECT_NEAR(table[i], s, 4 * sampled.y + 1e-5) << "sampled: alpha " << alpha << " n.v " << nv << " (se " << sampled.y << ")";
       if (alpha == 0.1f && i == 44) {  // n.v = 0.70
         const int col = int(nv * 128), row = int(std::sqrt(alpha) * 128);
         const double schlick = f0 * dfg.at(col, row, 0) + dfg.at(col, row, 1);

@@ -362,10 +362,11 @@ void Renderer::set_ibl(Program& p, Mode mode, const Camera& camera) {
   p.set("u_dfg", 3);
   dfg_.bind(3);
   // ibl-sampled's lobe samples: 32 reach FLIP 0.0187 against the path tracer on the default scene
-  // (16: 0.0233, 64: 0.0165; the split sum 0.0360), at 4x the split sum's frame time on llvmpipe.
+  // (64: 0.0165; the split sum 0.0360), at 3.8x the split sum's frame time on llvmpipe (109 against
+  // 29 ms at 1280x720).
   p.set("u_lobe_samples", mode == Mode::kIblSampled ? 32 : 0);
-  p.set("u_env_base", 6);  // units 4 and 5 are the deferred pass's
-  environment_.bind(6);
+  p.set("u_env_base", 8);  // 4 and 5: the deferred pass's; 6: the skybox's; 7: the proxy's distances
+  environment_.bind(8);
   p.set("u_env_base_size", float(data_.environment.size));
   const float alpha = roughness_to_alpha(scene.material.roughness);
   const float eta = scene.material.ior, f0 = coat_f0(eta);

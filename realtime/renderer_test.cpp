@@ -108,39 +108,44 @@ TEST(Render, IblFurnaceReadsOne) {
 // allowed (measured: under 0.001), which the Schlick split of the DFG table used before misses by
 // up to about 0.007 at n.v 0.5-0.8. Nearer the rim the 32-segment sphere's interpolated normals
 // part from the ideal sphere's enough to move the albedo by up to 0.056 at n.v 0.1: not checked.
+// Both the split sum and ibl-sampled (whose self-normalised lobe average of a constant is that
+// constant), at intensity 2 over a radiance of 0.5: each applies the intensity once.
 TEST(Render, IblFurnaceWithCoatMatchesTheMaterialAlbedo) {
   fs::path dir = fresh_dir("furnace_coat");
   SceneSpec spec;
   spec.material = R"({"base_color": [1, 1, 1], "roughness": 0.15, "ior": 1.38})";
   spec.lights = "[]";
-  spec.environment = R"({"constant": [1, 1, 1], "ibl": "ibl"})";
-  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 32), 1.0f, glm::vec3(1.0f));
-  Image img = render(scene, Mode::kIbl);
+  spec.environment = R"({"constant": [0.5, 0.5, 0.5], "intensity": 2, "ibl": "ibl"})";
+  fs::path scene = write_scene(dir, spec, sphere_mesh(0.05f, 32), 1.0f, glm::vec3(0.5f));
   const Camera cam = load_scene(scene).camera;
   const float eta = 1.38f, alpha = 0.15f, t = coat_diffuse_transmission(eta);
-  int checked = 0;
-  float hi = 0.0f;
-  double worst = 0.0;
-  for (int y = 0; y < img.height; ++y)
-    for (int x = 0; x < img.width; ++x) {
-      if (img.at(x, y, 3) < 0.5f) continue;
-      hi = std::max(hi, img.at(x, y, 0));
-      // The pixel's ray against the ideal sphere (radius 0.05 at the origin).
-      glm::vec3 d = cam.ray_direction(x + 0.5f, y + 0.5f), o = cam.position;
-      float b = glm::dot(o, d), c = glm::dot(o, o) - 0.05f * 0.05f, disc = b * b - c;
-      if (disc <= 0.0f) continue;
-      glm::vec3 n = glm::normalize(o + (-b - std::sqrt(disc)) * d);
-      float nv = -glm::dot(n, d);
-      if (nv < 0.4f) continue;  // towards the silhouette the polygon and the sphere part ways
-      double spec_albedo = ggx_albedo(nv, alpha, 1024, [&](float vh) { return fresnel_dielectric(vh, eta); });
-      double expect = spec_albedo + (1.0 - fresnel_dielectric(nv, eta)) * t;
-      EXPECT_NEAR(img.at(x, y, 0), expect, 0.002) << "pixel " << x << "," << y << " n.v " << nv;
-      worst = std::max(worst, std::abs(img.at(x, y, 0) - expect));
-      ++checked;
-    }
-  EXPECT_GT(checked, 1000);
-  EXPECT_LE(hi, 1.01f);  // never more light out than in
-  std::cout << "coated furnace: worst pixel off by " << worst << " (n.v >= 0.4)\n";
+  for (Mode mode : {Mode::kIbl, Mode::kIblSampled}) {
+    SCOPED_TRACE(to_string(mode));
+    Image img = render(scene, mode);
+    int checked = 0;
+    float hi = 0.0f;
+    double worst = 0.0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x) {
+        if (img.at(x, y, 3) < 0.5f) continue;
+        hi = std::max(hi, img.at(x, y, 0));
+        // The pixel's ray against the ideal sphere (radius 0.05 at the origin).
+        glm::vec3 d = cam.ray_direction(x + 0.5f, y + 0.5f), o = cam.position;
+        float b = glm::dot(o, d), c = glm::dot(o, o) - 0.05f * 0.05f, disc = b * b - c;
+        if (disc <= 0.0f) continue;
+        glm::vec3 n = glm::normalize(o + (-b - std::sqrt(disc)) * d);
+        float nv = -glm::dot(n, d);
+        if (nv < 0.4f) continue;  // towards the silhouette the polygon and the sphere part ways
+        double spec_albedo = ggx_albedo(nv, alpha, 1024, [&](float vh) { return fresnel_dielectric(vh, eta); });
+        double expect = spec_albedo + (1.0 - fresnel_dielectric(nv, eta)) * t;
+        EXPECT_NEAR(img.at(x, y, 0), expect, 0.002) << "pixel " << x << "," << y << " n.v " << nv;
+        worst = std::max(worst, std::abs(img.at(x, y, 0) - expect));
+        ++checked;
+      }
+    EXPECT_GT(checked, 1000);
+    EXPECT_LE(hi, 1.01f);  // never more light out than in
+    std::cout << "coated furnace, " << to_string(mode) << ": worst pixel off by " << worst << " (n.v >= 0.4)\n";
+  }
 }
 
 // ibl-sampled against the lobe integral itself, where the split sum is weakest: a black-based coated
@@ -317,7 +322,7 @@ PathImages render_both_paths(const fs::path& scene_file, Mode mode) {
 }
 
 void expect_paths_agree(const fs::path& scene_file) {
-  for (Mode mode : {Mode::kIbl, Mode::kIblNoAo}) {
+  for (Mode mode : {Mode::kIbl, Mode::kIblNoAo, Mode::kIblSampled}) {
     SCOPED_TRACE(to_string(mode));
     PathImages p = render_both_paths(scene_file, mode);
     EXPECT_TRUE(p.deferred_taken) << "a single-sampled framebuffer object must take the deferred path";

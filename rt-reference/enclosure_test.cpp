@@ -63,6 +63,9 @@ class Enclosure : public ::testing::Test {
     dir_ = testing::temp_dir("enclosure");
     write_obj(dir_ / "room.obj", welded_sphere(64, 1.0f, true));
     write_obj(dir_ / "ball.obj", testing::uv_sphere(16, 0.25f, false));
+    // An environment of 1e6 as a (uniform) map, not a constant: a constant one is never light
+    // sampled, and the tests below want the environment's shadow rays to show any leak too.
+    write_image(dir_ / "bright.exr", Image(16, 8, 3, 1e6f));
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
 
@@ -92,7 +95,7 @@ class Enclosure : public ::testing::Test {
 TEST_F(Enclosure, ClosedEnclosureFurnaceReadsItsOwnMaterial) {
   auto f = scene("furnace.json", enclosure_scene(", \"translate\": [0, 0, 5]", "{\"base_color\": [1, 1, 1], \"roughness\": 0.3, \"ior\": 1.5}",
                                                  "\"base_color\": [0.5, 0.5, 0.5], \"ior\": 1.0", kPointAtCentre,
-                                                 "{\"constant\": [1000000, 1000000, 1000000]}"));
+                                                 "{\"equirect\": \"bright.exr\"}"));
   Image img = film_image(render(f, 512, 8, 2));
   const double expected = 1.0 - std::ldexp(1.0, -8);
   double sum = 0.0, worst = 0.0;
@@ -116,7 +119,7 @@ TEST_F(Enclosure, NoRayEscapesAndEachHitTakesItsOwnMaterial) {
   auto f = scene("inside.json", enclosure_scene(", \"translate\": [0, 0, -0.4]", "{\"base_color\": [0.6, 0.3, 0.2], \"roughness\": 0.15, \"ior\": 1.38}",
                                                 "\"base_color\": [0.8, 0.8, 0.8], \"roughness\": 0.1, \"ior\": 1.38",
                                                 "[{\"type\": \"point\", \"position\": [0.3, 0.4, 0.3], \"intensity\": [1, 1, 1]}]",
-                                                "{\"constant\": [1000000, 1000000, 1000000]}", 24));
+                                                "{\"equirect\": \"bright.exr\"}", 24));
   Film film = render(f, 64, 8, 2);
   Image img = film_image(film);
   int liver_px = 0, wall_px = 0;

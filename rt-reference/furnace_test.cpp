@@ -166,6 +166,8 @@ TEST_F(Furnace, ConstantEnvironmentIsReachedByBsdfSamplesAlone) {
   settings.max_depth = 8;
   auto rs = load_render_scene(scene, settings);
   EXPECT_FALSE(rs->settings.env_sampling);
+  // The render's key hashes the settings it takes: checkpoints from before are another render.
+  EXPECT_NE(render_hash(scene, rs->settings), render_hash(scene, settings));
   Film film(RenderKey{scene.camera.width, scene.camera.height, 7, 0, 64}, 0, 64);
   RenderJob job;
   job.seed = 7;
@@ -173,22 +175,26 @@ TEST_F(Furnace, ConstantEnvironmentIsReachedByBsdfSamplesAlone) {
   const RenderStats stats = render_film(*rs, film, job);
   EXPECT_EQ(stats.shadow_rays, 0u);
   const Image img = film_image(film);
-  size_t exact = 0, n = size_t(img.width) * img.height;
+  size_t exact = 0, n = 0;
   for (int y = 0; y < img.height; ++y)
     for (int x = 0; x < img.width; ++x) {
+      if (!(img.at(x, y, 9) > 0.0f)) continue;  // the background reads 1 whatever the estimator
+      ++n;
       bool one = true;
       for (int c = 0; c < 3; ++c) one = one && std::abs(img.at(x, y, c) - 1.0f) < 1e-5f && img.at(x, y, 10 + c) < 1e-10f;
       exact += one;
     }
   // The rest lose a sample now and then where the tessellated sphere's interpolated normal sends a
   // cosine sample below its facet (the path ends there, as pbrt's does).
-  std::printf("constant environment: %zu of %zu pixels 1 with zero variance (to float rounding)\n", exact, n);
+  std::printf("constant environment: %zu of %zu sphere pixels 1 with zero variance (to float rounding)\n", exact, n);
+  EXPECT_GT(n, 100u);
   EXPECT_GT(double(exact), 0.98 * double(n));
 }
 
 // The bench's cosine-only baseline (no environment sampling, the coat never sampled by its lobe) is
 // unbiased too: on a coated sphere, where the coat's highlight matters, it agrees pixel by pixel
-// with the full estimator within their joint standard error.
+// with BSDF sampling of both lobes (what the renderer takes in a constant environment) within
+// their joint standard error.
 TEST_F(Furnace, CosineOnlySamplingAgreesWithFullSampling) {
   auto f = scene("coated.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16,
                                            "{\"base_color\": [0.6, 0.4, 0.3], \"roughness\": 0.15, \"ior\": 1.38}", "[]",

@@ -130,8 +130,9 @@ TEST(Degenerate, TrianglesAndZeroNormalsNeverReachTheFilm) {
   m.triangles.emplace_back(n + 3, n + 4, n);  // collinear with the centre line
   m.triangles.emplace_back(0, 1, 0);
   write_obj(dir / "degenerate.obj", m);
+  write_image(dir / "sky.exr", Image(16, 8, 3, 0.5f));  // a map, not a constant: one that is light-sampled
   write_file(dir / "scene.json", scene_json("degenerate.obj", "[0, 0, 3]", "[0, 0, 0]", 24, "{\"base_color\": [0.8, 0.5, 0.4]}",
-                                            "[{\"type\": \"scope\", \"intensity\": [3, 3, 3]}]", "{\"constant\": [0.5, 0.5, 0.5]}"));
+                                            "[{\"type\": \"scope\", \"intensity\": [3, 3, 3]}]", "{\"equirect\": \"sky.exr\"}"));
   Scene scene = load_scene(dir / "scene.json");
   auto rs = load_render_scene(scene);
   Film film(RenderKey{24, 24, 1, 0, 16}, 0, 16);

@@ -78,7 +78,9 @@ int run_render(Args& args) {
   for (const fs::path& input : {scene.mesh.obj, scene.material.base_texture, scene.environment.path})
     if (!input.empty() && fs::equivalent(out, input, ec)) throw Error(out.string(), "refusing to overwrite an input of the scene");
   const auto rs = load_render_scene(scene, settings);
-  RenderKey key{scene.camera.width, scene.camera.height, job.seed, render_hash(scene, settings), spp};
+  // The settings the render takes (make_render_scene may turn environment sampling off): a
+  // checkpoint or shard of another estimator is another render.
+  RenderKey key{scene.camera.width, scene.camera.height, job.seed, render_hash(scene, rs->settings), spp};
   uint64_t first, end;
   shard_range(spp, shard_i, shard_n, first, end);
   if (first == end)
@@ -123,6 +125,7 @@ int run_render(Args& args) {
                         {"max_depth", settings.max_depth},
                         {"sampler", to_string(settings.sampler)},
                         {"mis", to_string(settings.mis)},
+                        {"env_sampling", rs->settings.env_sampling},
                         {"samples_first", film.first},
                         {"samples_end", film.end},
                         {"shard", std::to_string(shard_i) + "/" + std::to_string(shard_n)}};

@@ -16,10 +16,14 @@
 //    (lobe_radiance below);
 //  - optional multiscatter energy compensation of the environment's specular term (u_multiscatter);
 //  - per-vertex ambient occlusion multiplies the environment terms only (u_use_ao false: ibl-noao).
-// Needs brdf.glsl first, and LIGHT_COUNT and CAMERA_LIGHTS defined (the renderer's light_defines).
+// Needs brdf.glsl first, and LIGHT_COUNT, CAMERA_LIGHTS and COAT_ALBEDO_SIZE defined (the renderer's
+// shader_defines).
 
 #ifndef CAMERA_LIGHTS
 #error "ibl.glsl needs CAMERA_LIGHTS (bit i: light i is at the camera), defined with LIGHT_COUNT"
+#endif
+#ifndef COAT_ALBEDO_SIZE
+#error "ibl.glsl needs COAT_ALBEDO_SIZE (the entries of u_coat_albedo)"
 #endif
 
 uniform samplerCube u_prefiltered;
@@ -102,7 +106,8 @@ vec3 ibl_shade(vec3 n, vec3 p, vec3 v, vec3 albedo, float ao) {
   vec3 irradiance = max(sh9_irradiance(env_lookup(p, n)), vec3(0.0));
   vec3 diffuse = irradiance * albedo * ((view_transmission * u_coat_transmission) * (1.0 / PI));
 
-  vec3 prefiltered = u_lobe_samples > 0 ? lobe_radiance(n, v, p, n_dot_v) * u_env_intensity
+  // u_env_base holds the environment with its intensity applied; the prefiltered mips are baked at 1.
+  vec3 prefiltered = u_lobe_samples > 0 ? lobe_radiance(n, v, p, n_dot_v)
                                         : textureLod(u_prefiltered, env_lookup(p, reflect(-v, n)), u_prefiltered_lod).rgb * u_env_intensity;
   vec3 specular = prefiltered * coat_albedo(n_dot_v);
   // Multiscatter energy compensation (Fdez-Aguera 2019, Filament's): the single-scattering lobe keeps
