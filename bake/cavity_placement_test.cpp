@@ -1,6 +1,7 @@
 // `bake scene --cavity DIR [--enclosure]`: the liver placed inside a synthetic cavity, checked
 // against the cavity's analytic surfaces (not the ray casts the placement itself uses).
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <filesystem>
 #include <utility>
@@ -13,6 +14,7 @@
 #include "bake_test_util.h"
 #include "cubemap.h"
 #include "environment.h"
+#include "footage_frame.h"
 #include "json_reader.h"
 #include "mesh.h"
 #include "poses.h"
@@ -114,6 +116,17 @@ TEST(BakeSceneCavity, PlacesTheLiverInsideTheCavityWithTheScopeLight) {
   fs::remove_all(d);
 }
 
+// A tiny cavity in d/cav and a white cube in d/cube that names its frame_001 as the reference, its
+// axes a quarter turn about the camera's x: the start of `bake scene` on a footage cube.
+std::string footage_cube_command(const fs::path& base, const fs::path& d) {
+  fs::create_directories(d / "cav");
+  write_cavity_sequence((d / "cav").string(), make_cavity_sequence(tiny_cavity()));
+  fs::create_directories(d / "cube");
+  save_cubemap(d / "cube", constant_cubemap(glm::vec3(1.0f), 32), false);
+  write_text_file(d / "cube" / "orientation.json", R"({"camera_from_cube": [1, 0, 0, 0, 0, -1, 0, 1, 0], "reference_frame": "frame_001.png"})");
+  return "scene '" + base.string() + "' --cavity '" + (d / "cav").string() + "' --cube '" + (d / "cube").string() + "'";
+}
+
 // A cube baked from the cavity's frames (orientation.json names its reference frame): bake scene
 // turns it into the world by that frame's pose, keeps it on a proxy sphere about the liver, and
 // relights its texels for the scene's scope light. Checked against poses.json and against the
@@ -122,13 +135,7 @@ TEST(BakeSceneCavity, FootageCubeInTheWorldAtADistanceAndRelit) {
   const fs::path base = fs::path(ENVMAP_SOURCE_DIR) / "scenes/liver/scene.json";
   if (!fs::exists(base)) GTEST_SKIP() << "scenes/liver/scene.json not generated yet";
   const fs::path d = bake_test::fresh_dir("scene_footage_cube");
-  fs::create_directories(d / "cav");
-  write_cavity_sequence((d / "cav").string(), make_cavity_sequence(tiny_cavity()));
-  fs::create_directories(d / "cube");
-  save_cubemap(d / "cube", constant_cubemap(glm::vec3(1.0f), 32), false);
-  // The cube's axes in the camera: a quarter turn about the camera's x.
-  write_text_file(d / "cube" / "orientation.json", R"({"camera_from_cube": [1, 0, 0, 0, 0, -1, 0, 1, 0], "reference_frame": "frame_001.png"})");
-  const std::string cmd = "scene '" + base.string() + "' --cavity '" + (d / "cav").string() + "' --cube '" + (d / "cube").string() + "'";
+  const std::string cmd = footage_cube_command(base, d);
   auto r = bake_test::run_bake(cmd + " --proxy liver --relight --out '" + (d / "relit.json").string() + "'", d);
   ASSERT_EQ(r.code, 0) << r.err;
   const Scene s = load_scene(d / "relit.json");
@@ -192,6 +199,39 @@ TEST(BakeSceneCavity, FootageCubeInTheWorldAtADistanceAndRelit) {
   EXPECT_EQ(bake_test::line_count(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("orientation.json"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(d / "x.json"));
+  fs::remove_all(d);
+}
+
+// --proxy depth: the proxy is the surface the frames' depth maps saw, as distances from the
+// reference camera (NEW.distance/). The surface it holds passes through what the frames saw: from
+// the capture point towards each seen point, the proxy point lies at that point's distance (the
+// median texel of 32 per face mixes nearby depths: within 5% for nine points in ten).
+TEST(BakeSceneCavity, FootageCubeOnTheFramesDepth) {
+  const fs::path base = fs::path(ENVMAP_SOURCE_DIR) / "scenes/liver/scene.json";
+  if (!fs::exists(base)) GTEST_SKIP() << "scenes/liver/scene.json not generated yet";
+  const fs::path d = bake_test::fresh_dir("scene_footage_depth");
+  const std::string cmd = footage_cube_command(base, d);
+  auto r = bake_test::run_bake(cmd + " --proxy depth --relight --out '" + (d / "depth.json").string() + "'", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const Scene s = load_scene(d / "depth.json");
+  const EnvironmentDesc& e = s.environment;
+  ASSERT_TRUE(e.proxy_distance_map);
+  EXPECT_EQ(e.proxy_distance, fs::weakly_canonical(d / "depth.distance"));
+  EXPECT_EQ(e.path, fs::weakly_canonical(d / "depth.relit"));
+  const FootageFrame f = footage_frame(d / "cube", d / "cav");
+  EXPECT_LT(glm::length(e.proxy_capture - f.capture), 1e-5f);
+  std::vector<double> rel;
+  for (size_t i = 0; i < f.seen.size(); i += 7) {
+    const glm::vec3 q = f.seen[i] - f.capture;
+    const float dist = glm::length(q);
+    const glm::vec3 p = distance_proxy_point(e, e.proxy_capture, q / dist);
+    rel.push_back(std::abs(glm::length(p - e.proxy_capture) - dist) / dist);
+    EXPECT_LT(dist, e.proxy_radius);  // the bounding sphere holds the surface
+  }
+  ASSERT_GT(rel.size(), 50u);
+  std::nth_element(rel.begin(), rel.begin() + rel.size() * 9 / 10, rel.end());
+  std::printf("depth proxy: 90th percentile relative distance error %.4f over %zu seen points\n", rel[rel.size() * 9 / 10], rel.size());
+  EXPECT_LT(rel[rel.size() * 9 / 10], 0.05);
   fs::remove_all(d);
 }
 

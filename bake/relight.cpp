@@ -20,12 +20,31 @@ float point_irradiance(const glm::vec3& q, const glm::vec3& n, const glm::vec3& 
   return std::max(0.0f, glm::dot(n, d) / std::sqrt(d2)) / d2;
 }
 
+// Where the texel seen along world direction w from the capture point lies, and its normal (unit,
+// towards the capture point's side): on the proxy sphere; or with the proxy's distance cube, on
+// that surface, its normal from the surface points half a texel to either side in two directions.
+bool texel_surface(const EnvironmentDesc& e, const glm::vec3& w, float step, glm::vec3& q, glm::vec3& n) {
+  const glm::vec3 c = e.proxy_capture;
+  if (!e.proxy_distance_map) {
+    if (!proxy_exit(e, c, w, q)) return false;  // never: the capture point lies inside
+    n = -glm::normalize(q - e.proxy_center);
+    return true;
+  }
+  auto at = [&](const glm::vec3& d) { const glm::vec3 u = glm::normalize(d); return c + proxy_distance_at(e, u) * u; };
+  q = at(w);
+  const glm::vec3 t1 = glm::normalize(glm::cross(std::abs(w.y) < 0.9f ? glm::vec3(0, 1, 0) : glm::vec3(1, 0, 0), w)), t2 = glm::cross(w, t1);
+  const glm::vec3 g = glm::cross(at(w + step * t1) - at(w - step * t1), at(w + step * t2) - at(w - step * t2));
+  const float len = glm::length(g);
+  n = len > 0.0f ? g / len : -w;
+  if (glm::dot(n, c - q) < 0.0f) n = -n;
+  return true;
+}
+
 // The gain of one texel seen along world direction w from the capture point.
-float texel_gain(const Scene& s, const glm::vec3& w) {
+float texel_gain(const Scene& s, const glm::vec3& w, float step) {
   const EnvironmentDesc& e = s.environment;
-  glm::vec3 q;
-  if (!proxy_exit(e, e.proxy_capture, w, q)) return 0.0f;  // never: the capture point lies inside
-  const glm::vec3 n = -glm::normalize(q - e.proxy_center);
+  glm::vec3 q, n;
+  if (!texel_surface(e, w, step, q, n)) return 0.0f;
   const float t = glm::length(q - e.proxy_capture);
   // As filmed: the scope at the capturing camera. Its cone and vignetting are in the footage
   // already; a floor on the cosine keeps grazing texels from blowing up.
@@ -54,11 +73,13 @@ CubeMap relight_for_scene(const CubeMap& cube, const Scene& scene) {
   const glm::mat3 to_world = glm::transpose(environment_to_map(scene.environment));
   CubeMap out = cube;
   const int n = cube.size;
+  // Half a texel of the distance cube (its faces span 2 units of the tangent plane).
+  const float step = scene.environment.proxy_distance_map ? 1.0f / float(scene.environment.proxy_distance_map->size) : 0.0f;
   for (int f = 0; f < 6; ++f)
     for (int y = 0; y < n; ++y)
       for (int x = 0; x < n; ++x) {
         const glm::vec3 w = glm::normalize(to_world * cube_texel_direction(f, x, y, n));
-        const float g = texel_gain(scene, w) / filmed_intensity;
+        const float g = texel_gain(scene, w, step) / filmed_intensity;
         glm::vec3 v = cube.faces[f].rgb(x, y);
         out.faces[f].set_rgb(x, y, v * g);
       }

@@ -13,6 +13,7 @@
 #include "cli.h"
 #include "error.h"
 #include "footage_frame.h"
+#include "proxy_distance.h"
 #include "cubemap.h"
 #include "image.h"
 #include "json_reader.h"
@@ -71,11 +72,40 @@ void place_in_cavity_json(nlohmann::json& j, const Scene& base, const fs::path& 
             << glm::length(p.camera.position - p.camera.target) << " m from it\n";
 }
 
+// The distance cube's face size: 32 texels (2.8 degrees) resolve the organs beside the liver; the
+// footage's points sample it densely (every 4th pixel of every frame).
+constexpr int kDistanceCubeSize = 32;
+
+// A cube written as the folder `dir`, under a temporary name and renamed into place, so that a
+// failure leaves no folder and a rerun never mixes old faces with new ones.
+void write_cube_folder(const fs::path& dir, const CubeMap& cube, const std::string& what) {
+  const fs::path tmp = dir.string() + ".tmp" + std::to_string(::getpid());
+  std::error_code ec;
+  fs::remove_all(tmp, ec);
+  fs::create_directories(tmp, ec);
+  if (!fs::is_directory(tmp)) throw Error(dir.string(), "cannot create the " + what + "'s folder");
+  try {
+    save_cubemap(tmp, cube, false);
+  } catch (...) {
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+  fs::remove_all(dir, ec);
+  fs::rename(tmp, dir, ec);
+  if (ec) {
+    fs::remove_all(tmp, ec);
+    throw Error(dir.string(), "cannot move the " + what + " into place");
+  }
+}
+
 // A cube baked from the cavity's own frames sits in its mosaic's reference camera: turn it into the
 // world, and with `proxy` keep it at the distance that camera saw the tissue.
 // proxy: "camera" (a sphere about the reference camera), "liver" (about the liver's centre), or
 // empty (at infinity); either radius is the median distance from its centre to what the frames saw.
-void place_footage_cube(nlohmann::json& j, const fs::path& cube, const fs::path& cavity, const std::string& proxy) {
+// "depth": the distance cube of what the frames saw (proxy_distance.h) from the reference camera,
+// written as NEW.distance/ (out, to_dir), inside a bounding sphere about that camera.
+void place_footage_cube(nlohmann::json& j, const fs::path& cube, const fs::path& cavity, const std::string& proxy,
+                        const fs::path& out, const fs::path& to_dir) {
   const FootageFrame f = footage_frame(cube, cavity);
   nlohmann::json& env = j["environment"];
   nlohmann::json o = nlohmann::json::array();
@@ -85,7 +115,18 @@ void place_footage_cube(nlohmann::json& j, const fs::path& cube, const fs::path&
   env.erase("rotation_deg");
   env.erase("proxy");
   std::string how;
-  if (!proxy.empty()) {
+  if (proxy == "depth") {
+    const CubeMap d = distance_cube(f.seen, f.capture, glm::transpose(f.orientation), kDistanceCubeSize);
+    float far = 0.0f;
+    for (const Image& face : d.faces)
+      for (float v : face.pixels) far = std::max(far, v);
+    const fs::path dir = to_dir / (out.stem().string() + ".distance");
+    write_cube_folder(dir, d, "distance cube");
+    env["proxy"] = {{"center", vec_json(f.capture)}, {"radius", tidy(1.5f * far)}, {"capture", vec_json(f.capture)},
+                    {"distance", relative_to(dir, to_dir)}};
+    j["background"] = "skydome";
+    how = ", proxy: the frames' depth from the reference camera (" + dir.string() + ", farthest " + std::to_string(far) + " m)";
+  } else if (!proxy.empty()) {
     const nlohmann::json& target = j["camera"]["target"];  // place_in_cavity aims it at the liver's centre
     const glm::vec3 center = proxy == "camera" ? f.capture : glm::vec3(target[0].get<float>(), target[1].get<float>(), target[2].get<float>());
     float radius = median_distance(f.seen, center);
@@ -100,28 +141,10 @@ void place_footage_cube(nlohmann::json& j, const fs::path& cube, const fs::path&
 
 // The cube relit for the scene's lights (relight.h), written beside the new scene as
 // NEW.relit/, which the scene then names.
-// The folder is written under a temporary name and renamed into place, so that a failure leaves
-// no folder and a rerun never mixes old faces with new ones.
 void relight_json(nlohmann::json& j, const fs::path& cube, const fs::path& out, const fs::path& to_dir) {
   const Scene s = parse_scene(j.dump(), to_dir / out.filename());
-  const CubeMap relit = relight_for_scene(load_cubemap(cube), s);
-  const fs::path dir = to_dir / (out.stem().string() + ".relit"), tmp = dir.string() + ".tmp" + std::to_string(::getpid());
-  std::error_code ec;
-  fs::remove_all(tmp, ec);
-  fs::create_directories(tmp, ec);
-  if (!fs::is_directory(tmp)) throw Error(dir.string(), "cannot create the relit cube's folder");
-  try {
-    save_cubemap(tmp, relit, false);
-  } catch (...) {
-    fs::remove_all(tmp, ec);
-    throw;
-  }
-  fs::remove_all(dir, ec);
-  fs::rename(tmp, dir, ec);
-  if (ec) {
-    fs::remove_all(tmp, ec);
-    throw Error(dir.string(), "cannot move the relit cube into place");
-  }
+  const fs::path dir = to_dir / (out.stem().string() + ".relit");
+  write_cube_folder(dir, relight_for_scene(load_cubemap(cube), s), "relit cube");
   j["environment"]["cube"] = relative_to(dir, to_dir);
   std::cerr << "relit the cube for the scene's lights -> " << dir.string() << "\n";
 }
@@ -137,8 +160,9 @@ int run_scene(Args& args) {
   const std::string proxy = args.get("--proxy", "");
   const bool relight = args.flag("--relight");
   args.finish();
-  if (!proxy.empty() && proxy != "camera" && proxy != "liver") throw Error("--proxy", "expected camera or liver, got '" + proxy + "'");
-  if (relight && proxy.empty()) throw Error("--relight", "needs --proxy camera|liver (the texels' positions)");
+  if (!proxy.empty() && proxy != "camera" && proxy != "liver" && proxy != "depth")
+    throw Error("--proxy", "expected camera, liver or depth, got '" + proxy + "'");
+  if (relight && proxy.empty()) throw Error("--relight", "needs --proxy camera|liver|depth (the texels' positions)");
   if (relight && !ibl.empty()) throw Error("--ibl", "IBL data baked from the filmed cube does not fit the relit one: leave it out (the renderers compute it on load)");
   if (!proxy.empty() && (cavity.empty() || cube.empty())) throw Error("--proxy", "needs --cavity DIR and --cube CUBE (a cube baked from DIR's frames)");
   if (!cube.empty() && !equirect.empty()) throw Error("--equirect", "give --cube or --equirect, not both");
@@ -178,7 +202,7 @@ int run_scene(Args& args) {
   if (!ibl.empty()) env["ibl"] = relative_to(ibl, to_dir);
   if (!ao.empty()) j["mesh"]["ao"] = relative_to(ao, to_dir);
   if (!cavity.empty()) place_in_cavity_json(j, base_scene, cavity, enclosure, to_dir);
-  if (!cavity.empty() && !cube.empty() && fs::exists(fs::path(cube) / "orientation.json")) place_footage_cube(j, cube, cavity, proxy);
+  if (!cavity.empty() && !cube.empty() && fs::exists(fs::path(cube) / "orientation.json")) place_footage_cube(j, cube, cavity, proxy, out, to_dir);
 
   if (relight) relight_json(j, cube, out, to_dir);
   // Validate what we are about to write, under its final name's folder, before writing it.
@@ -190,7 +214,7 @@ int run_scene(Args& args) {
 
 CommandRegistration reg{{"scene", "derive a scene file with a baked environment, IBL data or AO",
                          "BASE.json --out NEW.json [--cube DIR | --equirect IMAGE] [--ibl DIR] [--ao FILE]\n"
-                         "    [--cavity DIR [--enclosure] [--proxy camera|liver [--relight]]]\n"
+                         "    [--cavity DIR [--enclosure] [--proxy camera|liver|depth [--relight]]]\n"
                          "  Copies BASE.json, replacing the environment (and dropping its old IBL data)\n"
                          "  and/or adding IBL data and per-vertex AO; every path is rewritten relative to\n"
                          "  NEW.json, and the result is validated before it is written.\n"
@@ -202,7 +226,9 @@ CommandRegistration reg{{"scene", "derive a scene file with a baked environment,
                          "  --mapping sphere` baked from DIR's frames (it has orientation.json) is turned into\n"
                          "  the cavity's world by its reference frame's pose; --proxy keeps it on a sphere about\n"
                          "  that camera or the liver's centre (environment.proxy), of the median distance from\n"
-                         "  there to what the frames' depth maps see, instead of at infinity. --relight writes\n"
+                         "  there to what the frames' depth maps see, instead of at infinity; --proxy depth\n"
+                         "  writes NEW.distance/, the distance from that camera to what the frames saw in each\n"
+                         "  direction (environment.proxy.distance), and puts the cube on that surface. --relight writes\n"
                          "  NEW.relit/, the cube relit for the scene's lights instead of the filming scope's\n"
                          "  (bake/relight.h), and names it.",
                          {"--enclosure", "--relight"}, run_scene}};
