@@ -20,8 +20,9 @@ struct FusionFrame {
   cv::Mat1f w;
 };
 
-// Sums the frames as they come (one frame's warp in memory at a time), keeping them only for the
-// robust re-weighting.
+// The plain mean sums the frames as they come (one frame's warp in memory at a time, and two
+// canvas-sized float sums). Robust fusion and instrument removal keep the warped frames instead
+// and fuse them band by band in resolve (no canvas-sized sums).
 class FeatherFusion {
  public:
   // `inside`: the feather weight below which a pixel is left out. `remove_instruments`: before
@@ -41,7 +42,7 @@ class FeatherFusion {
   bool remove_;
   long long removed_pixels_ = 0;
   int removed_regions_ = 0;
-  cv::Mat3f sum_;
+  cv::Mat3f sum_;  // the plain mean's sums (empty otherwise)
   cv::Mat1f wsum_;
   std::vector<FusionFrame> kept_;
 };

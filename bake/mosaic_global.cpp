@@ -2,6 +2,8 @@
 // drops, then the local refinement, gains and blend (mosaic_global.h).
 #include "mosaic_global.h"
 
+#include <malloc.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -344,6 +346,25 @@ static bool take_adjustment(const Adjustment& a, const std::vector<PairObservati
   return false;
 }
 
+// Features, then 1 and 2: the chain and the loop closures, into `g`. The features die here: from the
+// adjustment on only the pairs' observations are needed, and the canvas stage's peak memory
+// starts from what is left. False, with the failure named, when the chain fails.
+static bool match_frames(const MosaicInput& input, const MosaicOptions& o, double px_scale, MosaicResult& r, PairGraph& g) {
+  auto t = Clock::now();
+  const DetectedFeatures features = detect_frame_features(input, o);
+  r.times["features"] = since(t);
+  t = Clock::now();
+  if (!link_chain(input, features, o, px_scale, r, g)) {
+    r.times["matching"] = since(t);
+    return false;
+  }
+  r.times["matching_chain"] = since(t);
+  rebase_on_central_frame(r, features.size);
+  close_loops(features, o, px_scale, r, g);
+  r.times["matching"] = since(t);
+  return true;
+}
+
 MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   MosaicResult r;
   const int n = int(input.frames.size());
@@ -354,22 +375,14 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   r.to_ref.assign(n, cv::Matx33d::eye());
   r.reference = 0;
 
-  auto t = Clock::now();
-  const DetectedFeatures features = detect_frame_features(input, o);
-  r.times["features"] = since(t);
-
-  t = Clock::now();
   PairGraph g;
-  if (!link_chain(input, features, o, px_scale, r, g)) {
-    r.times["matching"] = since(t);
-    return r;
-  }
-  r.times["matching_chain"] = since(t);
-  rebase_on_central_frame(r, size);
-  close_loops(features, o, px_scale, r, g);
-  r.times["matching"] = since(t);
+  if (!match_frames(input, o, px_scale, r, g)) return r;
 
-  t = Clock::now();
+  // bake keeps freed memory resident for reuse (main.cpp): the feature detectors' scratch, freed
+  // in the workers' own malloc arenas, which the canvas stage (its big images are the main
+  // thread's) would not reuse, goes back now (30 frames at 1080p: about 200 MB of the peak).
+  malloc_trim(0);
+  auto t = Clock::now();
   const cv::Matx33d K = camera_of(input, g, r);
   MotionModel model = o.model;
   if (model == MotionModel::kAuto) model = input.camera_known ? MotionModel::kRotation : MotionModel::kHomography;

@@ -53,7 +53,7 @@ cv::Mat1b outer_edge(const cv::Mat1b& valid) {
   return edge & valid;
 }
 
-// `flagged` (optional, per frame, roi-sized): a frame's pixels already taken for an instrument do
+// `flagged` (optional, per frame, roi-sized or empty for none): a frame's pixels already taken for an instrument do
 // not confirm anything (two frames that both show the instrument at one place do not make it scenery).
 Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, const std::vector<cv::Mat1b>* flagged) {
   const FusionFrame& f = frames[i];
@@ -79,7 +79,7 @@ Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, 
           const cv::Vec3b q = g.img(gy, gx);
           const int d = max_difference(p, q);
           if (d > kContradict && tissue_like(q)) e.contra(y, x) = 255;
-          else if (d <= kAgree && !(flagged && (*flagged)[j](gy, gx))) e.confirmed(y, x) = 255;
+          else if (d <= kAgree && !(flagged && !(*flagged)[j].empty() && (*flagged)[j](gy, gx))) e.confirmed(y, x) = 255;
         }
         if (!seen) e.alone(y, x) = 255;
       }
@@ -147,6 +147,7 @@ InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames
   for (size_t i = 0; i < frames.size(); ++i) {
     int unused = 0;
     first[i] = regions_of(gather(frames, i, inside, nullptr), true, unused);
+    if (cv::countNonZero(first[i]) == 0) first[i].release();  // most frames: a frame-sized mask less held
   }
   const cv::Mat grow = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kDilateRadius + 1, 2 * kDilateRadius + 1));
   for (size_t i = 0; i < frames.size(); ++i) {
@@ -154,9 +155,10 @@ InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames
     cv::Mat1b m = regions_of(gather(frames, i, inside, &first), false, regions);
     cv::dilate(m, m, grow);
     m.setTo(0, frames[i].w <= inside);
-    out.pixels += cv::countNonZero(m);
+    const int pixels = cv::countNonZero(m);
+    out.pixels += pixels;
     out.regions += regions;
-    out.masks.push_back(m);
+    out.masks.push_back(pixels > 0 ? m : cv::Mat1b());
   }
   return out;
 }

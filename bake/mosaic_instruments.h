@@ -24,7 +24,9 @@ bool instrument_like(const cv::Vec3b& bgr);
 bool tissue_like(const cv::Vec3b& bgr);
 
 struct InstrumentRemoval {
-  std::vector<cv::Mat1b> masks;  // per frame, its roi's size: 255 = leave the pixel out
+  // Per frame, its roi's size: 255 = leave the pixel out; empty where none is (all frames held at
+  // once: 30 frames at 1080p, 60 MB of zeros otherwise).
+  std::vector<cv::Mat1b> masks;
   long long pixels = 0;          // left out, over all frames
   int regions = 0;               // regions found, over all frames
 };

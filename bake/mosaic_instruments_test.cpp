@@ -148,6 +148,8 @@ TEST(MosaicInstruments, RegionsAreFoundAndTheMasksDoNotDependOnTheThreadCount) {
   EXPECT_EQ(one.regions, kFrames + 1);
   EXPECT_EQ(one.pixels, many.pixels);
   for (int i = 0; i < kFrames; ++i) {
+    ASSERT_FALSE(one.masks[i].empty()) << "frame " << i << ": its bar was not found";
+    ASSERT_FALSE(many.masks[i].empty()) << "frame " << i << ": its bar was not found";
     EXPECT_EQ(cv::norm(one.masks[i], many.masks[i], cv::NORM_INF), 0) << "frame " << i;
     EXPECT_EQ(cv::countNonZero(one.masks[i](kSquare - fs[i].roi.tl())), 0) << "frame " << i << ": the still square was taken";
   }
