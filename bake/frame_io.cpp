@@ -9,6 +9,8 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "color.h"
 #include "error.h"
 #include "image.h"
@@ -61,6 +63,21 @@ cv::Mat3b read_frame(const fs::path& path) {
         out(y, x)[2 - c] = cv::saturate_cast<uchar>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
       }
   return out;
+}
+
+void write_png_atomic(const fs::path& path, const cv::Mat& img) {
+  fs::path tmp = temp_path_for(path);
+  if (!cv::imwrite(tmp.string(), img)) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    throw Error(path.string(), "cannot write image");
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw Error(path.string(), "cannot write: " + ec.message());
+  }
 }
 
 }  // namespace envmap

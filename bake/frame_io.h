@@ -30,4 +30,8 @@ Image read_image_quietly(const std::filesystem::path& path, int channels);
 // encoded to sRGB. Frames smaller than 32x32 are refused: no feature detector works on them.
 cv::Mat3b read_frame(const std::filesystem::path& path);
 
+// An 8-bit image (BGR, or grey) to a PNG, written to a temporary name and renamed, so that a
+// failed write leaves no partial file under `path`.
+void write_png_atomic(const std::filesystem::path& path, const cv::Mat& img);
+
 }  // namespace envmap

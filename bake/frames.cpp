@@ -198,21 +198,6 @@ cv::Rect motion_roi(cv::Size size, const FieldStop& stop) {
   return r;
 }
 
-void write_png_atomic(const fs::path& path, const cv::Mat& img) {
-  fs::path tmp = temp_path_for(path);
-  if (!cv::imwrite(tmp.string(), img)) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw Error(path.string(), "cannot write image");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw Error(path.string(), "cannot write: " + ec.message());
-  }
-}
-
 std::string numbered(const std::string& stem, int i) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%s_%03d.png", stem.c_str(), i);

@@ -5,7 +5,6 @@
 #include <iostream>
 
 #include "cli.h"
-#include "color.h"
 #include "error.h"
 #include "frame_io.h"
 #include "image.h"
@@ -42,14 +41,6 @@ MosaicResult build_mosaic(const MosaicInput& input, const MosaicOptions& options
 }
 
 // ---- the subcommand ----
-
-static Image to_image(const cv::Mat3b& m) {
-  Image img(m.cols, m.rows, 3);
-  for (int y = 0; y < m.rows; ++y)
-    for (int x = 0; x < m.cols; ++x)
-      for (int c = 0; c < 3; ++c) img.at(x, y, c) = srgb_to_linear(m(y, x)[2 - c] / 255.0f);
-  return img;
-}
 
 // The options of `bake mosaic` (all but --count, --out and --camera), in the order they are checked.
 static MosaicOptions parse_mosaic_options(Args& args) {
@@ -90,19 +81,17 @@ static MosaicOptions parse_mosaic_options(Args& args) {
 // The mosaic's images into `out`: raw, cropped, inpainted, coverage and the seams picture (its
 // description returned for summary.json).
 static nlohmann::json write_mosaic_images(const fs::path& out, const MosaicInput& input, MosaicResult& r) {
-  write_image(out / "mosaic_raw.png", to_image(r.raw));
-  write_image(out / "mosaic_cropped.png", to_image(r.cropped));
-  write_image(out / "mosaic_inpainted.png", to_image(r.inpainted));
+  // The 8-bit mosaics as they are: through core's float Image (to linear and back per pixel) the
+  // five PNGs took 1.2-1.5 s of endo.mp4's 8-frame bake, with the same pixels.
+  write_png_atomic(out / "mosaic_raw.png", r.raw);
+  write_png_atomic(out / "mosaic_cropped.png", r.cropped);
+  write_png_atomic(out / "mosaic_inpainted.png", r.inpainted);
   // What the frames covered, on the inpainted mosaic's pixels: `bake cubemap --fill complete`
   // synthesizes from these pixels only, not from the inpainting.
-  const cv::Mat1b covered = r.coverage(r.crop);
-  Image coverage(covered.cols, covered.rows, 1);
-  for (int y = 0; y < covered.rows; ++y)
-    for (int x = 0; x < covered.cols; ++x) coverage.at(x, y) = covered(y, x) ? 1.0f : 0.0f;
-  write_image(out / "mosaic_coverage.png", coverage);
+  write_png_atomic(out / "mosaic_coverage.png", r.coverage(r.crop) != 0);
   const auto t_seams = std::chrono::steady_clock::now();
   const SeamsPicture seams = seams_picture(input, r);
-  write_image(out / "mosaic_seams.png", to_image(seams.image));
+  write_png_atomic(out / "mosaic_seams.png", seams.image);
   r.times["seams"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_seams).count();
   return {{"picture", "mosaic_seams.png"}, {"frames", seams.frames},
           {"what", "the raw mosaic, scaled down, with each kept frame's footprint outlined and labelled by its index"}};
@@ -121,7 +110,9 @@ static int run_mosaic(Args& args) {
     if (fs::exists(p) && fs::exists(out) && fs::equivalent(p, out)) throw Error(out.string(), "output folder is an input");
   MosaicInput input = load_mosaic_input(args.positional(), has_camera ? &camera : nullptr, count);
   const double t_load = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  const auto t_undistort = std::chrono::steady_clock::now();
   undistort_input(input);
+  const double undistort_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_undistort).count();
   std::error_code ec;
   fs::create_directories(out, ec);
   if (!fs::is_directory(out)) throw Error(out.string(), "cannot create the output folder");
@@ -129,6 +120,7 @@ static int run_mosaic(Args& args) {
 
   MosaicResult r = build_mosaic(input, o);
   r.times["load"] = t_load;
+  r.times["undistort"] = undistort_s;
   if (!r.ok) {
     // A mosaic left from an earlier run must not pass for this run's result.
     for (const char* name : {"mosaic_raw.png", "mosaic_cropped.png", "mosaic_inpainted.png", "mosaic_coverage.png", "mosaic_seams.png"})
@@ -136,7 +128,10 @@ static int run_mosaic(Args& args) {
     write_text_file(out / "summary.json", r.summary(input, o).dump(2) + "\n");
     throw Error(out.string(), "registration failed: " + r.failure + " (nothing but summary.json written)", 3);
   }
+  const auto t_write = std::chrono::steady_clock::now();
   const nlohmann::json seams = write_mosaic_images(out, input, r);
+  // The PNGs' encoding, without the seams picture (its own entry).
+  r.times["write"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count() - r.times["seams"].get<double>();
   r.times["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   nlohmann::json summary = r.summary(input, o);
   summary["seams"] = seams;
