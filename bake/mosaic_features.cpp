@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
 
 namespace envmap {
 
@@ -15,6 +16,7 @@ DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOpt
   d.work_gray.resize(input.frames.size());
   d.refine_mask.resize(input.frames.size());
   d.corners.resize(input.frames.size());
+  d.track_pyramid.resize(input.frames.size());
   const cv::Size size = input.frames[0].image.size();
   const double scale = std::min(1.0, std::sqrt(options.work_megapixels * 1e6 / (double(size.width) * size.height)));
   // The work size is a multiple of 32 px on each side, and the way back uses each axis's own
@@ -52,8 +54,10 @@ DetectedFeatures detect_frame_features(const MosaicInput& input, const MosaicOpt
       const int r = DetectedFeatures::kRefineRadius + 1;
       cv::erode(work_mask, d.refine_mask[i], cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)),
                 cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, 0);
-      if (options.track_corners)
-        cv::goodFeaturesToTrack(gray, d.corners[i], DetectedFeatures::kMaxCorners, 0.005, 7, d.refine_mask[i], 5);
+      if (!options.track_corners) continue;
+      cv::goodFeaturesToTrack(gray, d.corners[i], DetectedFeatures::kMaxCorners, 0.005, 7, d.refine_mask[i], 5);
+      const int w = DetectedFeatures::kTrackWindow;
+      cv::buildOpticalFlowPyramid(gray, d.track_pyramid[i], cv::Size(w, w), DetectedFeatures::kTrackLevels, true);
     }
   });
   return d;

@@ -23,7 +23,14 @@ struct DetectedFeatures {
   std::vector<cv::Mat1b> refine_mask;
   // Corners (work pixels) that the global method tracks between frames (options.track_corners).
   std::vector<std::vector<cv::Point2f>> corners;
+  // Each frame's Lucas-Kanade pyramid, with its derivatives, for the corner tracks (kTrackWindow,
+  // kTrackLevels), built once: calcOpticalFlowPyrLK given images builds the same pyramids of
+  // both and the first's derivatives on every call, and the chain and loop closures track each
+  // frame against several others, both ways (the tracks are the same: mosaics byte-identical).
+  std::vector<std::vector<cv::Mat>> track_pyramid;
   static constexpr int kMaxCorners = 500;
+  static constexpr int kTrackWindow = 21;
+  static constexpr int kTrackLevels = 4;
   static constexpr int kRefineRadius = 5;
   cv::Size size;          // the frames' full size
   double sx = 1, sy = 1;  // work / full size per axis: work x = (full x + 0.5) sx - 0.5

@@ -101,11 +101,13 @@ static PointPairs track_corners(int i, int j, const DetectedFeatures& d, const c
   // 21 px windows, 20 iterations, 500 corners: 30 iterations and 1000 corners cost 0.3 s a pair
   // at 0.35 MP; 15 px windows left an endo.mp4 frame just over the bound.
   const cv::TermCriteria stop(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03);
-  const cv::Size window(21, 21);
-  cv::calcOpticalFlowPyrLK(d.work_gray[i], d.work_gray[j], from, to, ok, err, window, 4, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
+  const cv::Size window(DetectedFeatures::kTrackWindow, DetectedFeatures::kTrackWindow);
+  const int levels = DetectedFeatures::kTrackLevels;
+  const std::vector<cv::Mat>&pi = d.track_pyramid[i], &pj = d.track_pyramid[j];
+  cv::calcOpticalFlowPyrLK(pi, pj, from, to, ok, err, window, levels, stop, cv::OPTFLOW_USE_INITIAL_FLOW);
   // The way back starts where the track ended, not at its answer: started at `from`, a corner in
   // flat or glossy tissue stays where it starts both ways and confirms whatever the prior said.
-  cv::calcOpticalFlowPyrLK(d.work_gray[j], d.work_gray[i], to, back, ok_back, err, window, 4, stop);
+  cv::calcOpticalFlowPyrLK(pj, pi, to, back, ok_back, err, window, levels, stop);
   for (size_t k = 0; k < from.size(); ++k) {
     if (!ok[k] || !ok_back[k] || cv::norm(back[k] - from[k]) > 0.5 || !inside(d.refine_mask[j], to[k])) continue;
     out.a.push_back(apply(A_inv, from[k]));
