@@ -378,10 +378,14 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   PairGraph g;
   if (!match_frames(input, o, px_scale, r, g)) return r;
 
-  // bake keeps freed memory resident for reuse (main.cpp): the feature detectors' scratch, freed
-  // in the workers' own malloc arenas, which the canvas stage (its big images are the main
-  // thread's) would not reuse, goes back now (30 frames at 1080p: about 200 MB of the peak).
-  malloc_trim(0);
+  // bake keeps freed memory resident for reuse (main.cpp), and the feature detectors' scratch
+  // would sit under the canvas stage's peak: 30 frames at 1080p peaked at 1035 MB with it, 932 MB
+  // with it returned. Returning it costs the canvas stage its first touch of those pages again
+  // (endo.mp4's 8 frames at 720p: composite 0.39 -> 0.57 s), so only where the frames are large
+  // enough (their pixels and masks over 128 MB) for the peak to matter.
+  size_t frame_bytes = 0;
+  for (const MosaicFrame& f : input.frames) frame_bytes += f.image.total() * f.image.elemSize() + f.mask.total();
+  if (frame_bytes > (size_t(128) << 20)) malloc_trim(0);
   auto t = Clock::now();
   const cv::Matx33d K = camera_of(input, g, r);
   MotionModel model = o.model;
