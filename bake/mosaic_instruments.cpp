@@ -142,23 +142,34 @@ InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames
   // (its shaft, pivoting about its port) each frame's pixels "confirm" the other's, but both lie
   // in regions that move elsewhere; a still grey thing beside the instrument is confirmed by
   // frames in which it is not joined to one, and stays.
-  InstrumentRemoval out;
-  std::vector<cv::Mat1b> first(frames.size());
-  for (size_t i = 0; i < frames.size(); ++i) {
-    int unused = 0;
-    first[i] = regions_of(gather(frames, i, inside, nullptr), true, unused);
-    if (cv::countNonZero(first[i]) == 0) first[i].release();  // most frames: a frame-sized mask less held
-  }
+  // Each frame's regions depend on the frames (and, in the second pass, on every frame's first
+  // pass) alone: the frames are spread over the workers, and the result is the same for any
+  // thread count (endo.mp4's 8 frames: 0.18 s one frame after another).
+  const int n = int(frames.size());
+  std::vector<cv::Mat1b> first(n);
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) {
+      int unused = 0;
+      first[i] = regions_of(gather(frames, i, inside, nullptr), true, unused);
+      if (cv::countNonZero(first[i]) == 0) first[i].release();  // most frames: a frame-sized mask less held
+    }
+  });
   const cv::Mat grow = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kDilateRadius + 1, 2 * kDilateRadius + 1));
-  for (size_t i = 0; i < frames.size(); ++i) {
-    int regions = 0;
-    cv::Mat1b m = regions_of(gather(frames, i, inside, &first), false, regions);
-    cv::dilate(m, m, grow);
-    m.setTo(0, frames[i].w <= inside);
-    const int pixels = cv::countNonZero(m);
-    out.pixels += pixels;
-    out.regions += regions;
-    out.masks.push_back(pixels > 0 ? m : cv::Mat1b());
+  InstrumentRemoval out;
+  out.masks.resize(n);
+  std::vector<int> regions(n, 0), pixels(n, 0);
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) {
+      cv::Mat1b m = regions_of(gather(frames, i, inside, &first), false, regions[i]);
+      cv::dilate(m, m, grow);
+      m.setTo(0, frames[i].w <= inside);
+      pixels[i] = cv::countNonZero(m);
+      if (pixels[i] > 0) out.masks[i] = m;
+    }
+  });
+  for (int i = 0; i < n; ++i) {
+    out.pixels += pixels[i];
+    out.regions += regions[i];
   }
   return out;
 }
