@@ -113,42 +113,24 @@ BlendedMosaic blend_frames(const MosaicInput& input, const BlendInput& in, const
   } else {
     fusion.emplace(canvas, o.robust_fusion, kInside, o.remove_instruments);
   }
-  // The active frames that land on the canvas, each with its rectangle there.
-  std::vector<std::pair<size_t, cv::Rect>> placed;
+  FeatherDistance feather;
   for (size_t i = 0; i < in.active.size(); ++i) {
     if (!in.active[i]) continue;
-    const cv::Rect roi = local_canvas_bounds(out.canvas_from_ref * in.to_ref[i], in.local[i], size, canvas);
-    if (!roi.empty()) placed.emplace_back(i, roi);
-  }
-  // Only pixels whose bilinear footprint lies inside the mask count (the feather weight above
-  // kInside): nearer the edge the warp mixes in the black rim (a dark line along the mosaic's
-  // border, through the inpainting too).
-  auto warped = [&](size_t k, FeatherDistance& feather) {
-    const size_t i = placed[k].first;
-    return warp_frame(gain_corrected(input.frames[i].image, in.gains[i], lut), feather.of(input.frames[i].mask),
-                      out.canvas_from_ref * in.to_ref[i], in.local[i], placed[k].second, in.exclude.empty() ? nullptr : &in.exclude[i]);
-  };
-  if (fusion && fusion->keeps_frames()) {
-    // The fusion holds every warped frame anyway: they are made on the workers at once (each
-    // depends on its frame alone) and handed over in order.
-    std::vector<FusionFrame> frames(placed.size());
-    cv::parallel_for_(cv::Range(0, int(placed.size())), [&](const cv::Range& range) {
-      FeatherDistance feather;
-      for (int k = range.start; k < range.end; ++k) frames[k] = warped(size_t(k), feather);
-    });
-    for (FusionFrame& f : frames) fusion->add(std::move(f));
-  } else {
-    FeatherDistance feather;
-    for (size_t k = 0; k < placed.size(); ++k) {
-      FusionFrame f = warped(k, feather);
-      if (fusion) {
-        fusion->add(std::move(f));
-        continue;
-      }
+    const cv::Matx33d H = out.canvas_from_ref * in.to_ref[i];
+    const cv::Rect roi = local_canvas_bounds(H, in.local[i], size, canvas);
+    if (roi.empty()) continue;
+    // Only pixels whose bilinear footprint lies inside the mask count (the feather weight above
+    // kInside): nearer the edge the warp mixes in the black rim (a dark line along the mosaic's
+    // border, through the inpainting too).
+    FusionFrame f = warp_frame(gain_corrected(input.frames[i].image, in.gains[i], lut), feather.of(input.frames[i].mask), H,
+                               in.local[i], roi, in.exclude.empty() ? nullptr : &in.exclude[i]);
+    if (mb) {
       cv::Mat1b wm = f.w > kInside;
       cv::Mat3s s16;
       f.img.convertTo(s16, CV_16S);
-      mb->feed(s16, wm, placed[k].second.tl());
+      mb->feed(s16, wm, roi.tl());
+    } else {
+      fusion->add(std::move(f));
     }
   }
   if (fusion) {

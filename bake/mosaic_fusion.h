@@ -29,8 +29,6 @@ class FeatherFusion {
   // fusing, leave out what mosaic_instruments.h finds in each frame.
   FeatherFusion(cv::Size canvas, bool robust, float inside, bool remove_instruments = false);
   void add(FusionFrame f);
-  // Whether add keeps the frames until resolve (robust fusion or instrument removal).
-  bool keeps_frames() const { return robust_ || remove_; }
   // The fused canvas and where any frame contributed (255).
   void resolve(cv::Mat3b& raw, cv::Mat1b& coverage);
   // After resolve, with remove_instruments: the frame pixels left out, and the regions found.
