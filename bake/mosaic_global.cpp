@@ -379,8 +379,8 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   if (!match_frames(input, o, px_scale, r, g)) return r;
 
   // bake keeps freed memory resident for reuse (main.cpp), and the feature detectors' scratch
-  // would sit under the canvas stage's peak: 30 frames at 1080p peaked at 1035 MB with it, 932 MB
-  // with it returned. Returning it costs the canvas stage its first touch of those pages again
+  // would sit under the canvas stage's peak: 30 frames at 1080p peaked at 1035 MB with it, about
+  // 900 MB with it returned. Returning it costs the canvas stage its first touch of those pages again
   // (endo.mp4's 8 frames at 720p: composite 0.39 -> 0.57 s), so only where the frames are large
   // enough (their pixels and masks over 128 MB) for the peak to matter.
   size_t frame_bytes = 0;
