@@ -2,6 +2,8 @@
 // drops, then the local refinement, gains and blend (mosaic_global.h).
 #include "mosaic_global.h"
 
+#include <malloc.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -344,6 +346,25 @@ static bool take_adjustment(const Adjustment& a, const std::vector<PairObservati
   return false;
 }
 
+// Features, then 1 and 2: the chain and the loop closures, into `g`. The features die here: from the
+// adjustment on only the pairs' observations are needed, and the canvas stage's peak memory
+// starts from what is left. False, with the failure named, when the chain fails.
+static bool match_frames(const MosaicInput& input, const MosaicOptions& o, double px_scale, MosaicResult& r, PairGraph& g) {
+  auto t = Clock::now();
+  const DetectedFeatures features = detect_frame_features(input, o);
+  r.times["features"] = since(t);
+  t = Clock::now();
+  if (!link_chain(input, features, o, px_scale, r, g)) {
+    r.times["matching"] = since(t);
+    return false;
+  }
+  r.times["matching_chain"] = since(t);
+  rebase_on_central_frame(r, features.size);
+  close_loops(features, o, px_scale, r, g);
+  r.times["matching"] = since(t);
+  return true;
+}
+
 MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   MosaicResult r;
   const int n = int(input.frames.size());
@@ -354,22 +375,18 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   r.to_ref.assign(n, cv::Matx33d::eye());
   r.reference = 0;
 
-  auto t = Clock::now();
-  const DetectedFeatures features = detect_frame_features(input, o);
-  r.times["features"] = since(t);
-
-  t = Clock::now();
   PairGraph g;
-  if (!link_chain(input, features, o, px_scale, r, g)) {
-    r.times["matching"] = since(t);
-    return r;
-  }
-  r.times["matching_chain"] = since(t);
-  rebase_on_central_frame(r, size);
-  close_loops(features, o, px_scale, r, g);
-  r.times["matching"] = since(t);
+  if (!match_frames(input, o, px_scale, r, g)) return r;
 
-  t = Clock::now();
+  // bake keeps freed memory resident for reuse (main.cpp), and the feature detectors' scratch
+  // would sit under the canvas stage's peak: 30 frames at 1080p peaked at 1035 MB with it, about
+  // 900 MB with it returned. Returning it costs the canvas stage its first touch of those pages again
+  // (endo.mp4's 8 frames at 720p: composite 0.39 -> 0.57 s), so only where the frames are large
+  // enough (their pixels and masks over 128 MB) for the peak to matter.
+  size_t frame_bytes = 0;
+  for (const MosaicFrame& f : input.frames) frame_bytes += f.image.total() * f.image.elemSize() + f.mask.total();
+  if (frame_bytes > (size_t(128) << 20)) malloc_trim(0);
+  auto t = Clock::now();
   const cv::Matx33d K = camera_of(input, g, r);
   MotionModel model = o.model;
   if (model == MotionModel::kAuto) model = input.camera_known ? MotionModel::kRotation : MotionModel::kHomography;
