@@ -33,7 +33,7 @@ namespace envmap {
 const char* const kPeerBenchUsage =
     "rt-reference bench --peer cycles SCENE.json [--scenes s1,s2,s1c,s2c,scene] [--spp 16,64,256]\n"
     "                   [--ref-spp N] [--rounds R] [--resolution WxH] [--threads T] [--max-depth D]\n"
-    "                   [--sampler sobol|independent] [--coat principled|layered] [--target E]\n"
+    "                   [--sampler sobol|independent] [--mis balance|power] [--coat principled|layered] [--target E]\n"
     "                   [--throughput-rounds R] [--blender PATH] [--work DIR]\n"
     "Renders matched scenes with this path tracer (in process) and with Blender Cycles (CPU, T\n"
     "threads, --max-depth D = Cycles' D - 1 bounces, box filter of one pixel, no denoising, adaptive\n"
@@ -84,6 +84,7 @@ struct PeerOptions {
   int rounds = 3, threads = 2, max_depth = 8, throughput_rounds = 3, width = 0, height = 0;
   double target = 0.01;
   SamplerKind sampler = SamplerKind::kSobol;
+  MisHeuristic mis = MisHeuristic::kBalance;
   std::string coat = "principled";
   fs::path blender, work;
 };
@@ -135,6 +136,7 @@ PeerOptions parse_options(Args& args) {
   o.throughput_rounds = int(args.get_int("--throughput-rounds", 3, 0, 100));
   o.target = args.get_double("--target", 0.01, 1e-6, 1.0);
   o.sampler = parse_sampler(args.get("--sampler", "sobol"));
+  o.mis = parse_mis(args.get("--mis", "balance"));
   o.coat = args.get("--coat", "principled");
   if (o.coat != "principled" && o.coat != "layered") throw Error("--coat", "expected principled or layered, got '" + o.coat + "'");
   const std::string res = args.get("--resolution", "");
@@ -441,6 +443,7 @@ json ratio_at_common_error(const json& ours, const json& cyc) {
 json bench_scene(const Scene& scene, const PeerOptions& o, const fs::path& dir) {
   RenderSettings settings;
   settings.sampler = o.sampler;
+  settings.mis = o.mis;
   settings.max_depth = o.max_depth;
   const auto t0 = Clock::now();
   const auto rs = load_render_scene(scene, settings);
@@ -506,7 +509,7 @@ int run_peer_bench(Args& args) {
   fs::create_directories(work.path);
   json j = {{"peer", "cycles"}, {"blender", o.blender.string()}, {"scene", base.file.string()}, {"spp", o.spp},
             {"ref_spp", o.ref_spp}, {"rounds", o.rounds}, {"threads", o.threads}, {"max_depth", o.max_depth},
-            {"cycles_bounces", o.max_depth - 1}, {"sampler", to_string(o.sampler)}, {"coat", o.coat}, {"target_rel_rmse", o.target},
+            {"cycles_bounces", o.max_depth - 1}, {"sampler", to_string(o.sampler)}, {"mis", to_string(o.mis)}, {"coat", o.coat}, {"target_rel_rmse", o.target},
             {"load_average_1min", bench::load_average()}};
   for (const std::string& name : o.scenes) {
     const Scene s = derive_scene(base, name, o);
