@@ -50,12 +50,15 @@ CubeMap distance_cube(const std::vector<glm::vec3>& seen, const glm::vec3& captu
   if (seen.empty()) throw Error("proxy distance", "no seen point to place the proxy by");
   const int n = size;
   std::vector<std::vector<float>> bins(size_t(6) * n * n);
+  size_t binned = 0;
   for (const glm::vec3& x : seen) {
     const glm::vec3 q = x - capture;
     const float len = glm::length(q);
     if (!(len > 0.0f) || !std::isfinite(len)) continue;
     bins[texel_index(world_to_map * (q / len), n)].push_back(len);
+    ++binned;
   }
+  if (binned == 0) throw Error("proxy distance", "no seen point lies at a finite distance from the capture point");
   // The median: robust where a texel straddles a depth edge (an organ in front of the wall).
   std::vector<float> d(bins.size(), 0.0f);
   for (size_t i = 0; i < bins.size(); ++i) {

@@ -1,5 +1,6 @@
 #include "environment.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <glm/geometric.hpp>
@@ -79,13 +80,20 @@ glm::vec3 distance_proxy_point(const EnvironmentDesc& env, const glm::vec3& orig
     t = glm::dot(x - origin, dir);
     return true;
   };
+  // The bounding sphere caps every step: a surface that is not star-convex from the origin (an
+  // organ before the wall) can send the secant past it.
+  glm::vec3 bound;
+  if (!proxy_exit(env, origin, dir, bound)) return c + proxy_distance_at(env, dir) * dir;  // as the sphere: dir
+  const float t_max = glm::dot(bound - origin, dir);
   float t0 = 0.0f, t1 = 0.0f;
   if (!exit_t(dir, t0)) return c + proxy_distance_at(env, dir) * dir;
+  t0 = std::min(t0, t_max);
   const glm::vec3 x0 = origin + t0 * dir - c;
   if (!exit_t(glm::normalize(x0), t1)) t1 = t0;
+  t1 = std::min(t1, t_max);
   float g0 = g(t0), g1 = g(t1);
   for (int k = 2; k < kProxyDistanceSteps && g1 != g0 && std::abs(g1) > 1e-7f; ++k) {
-    const float t2 = std::max(0.0f, t1 - g1 * (t1 - t0) / (g1 - g0));
+    const float t2 = std::clamp(t1 - g1 * (t1 - t0) / (g1 - g0), 0.0f, t_max);
     t0 = t1;
     g0 = g1;
     t1 = t2;

@@ -26,8 +26,9 @@ glm::mat3 environment_to_map(const EnvironmentDesc& env);
 // With the proxy's distance cube, the direction from the capture point to where the ray meets that
 // surface instead (distance_proxy_point).
 glm::vec3 proxy_direction(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir);
-// The distance cube's surface, capture + D(w) w: where a ray from `origin` (inside it) along unit
-// `dir` meets it, in kProxyDistanceSteps steps (two fixed-point, then secant; shaders/brdf.glsl
+// The distance cube's surface, capture + D(w) w: where a ray from `origin` (inside it; from
+// outside, the search still ends on the ray within the bounding sphere, not on a defined crossing)
+// along unit `dir` meets it, in kProxyDistanceSteps steps (two fixed-point, then secant; shaders/brdf.glsl
 // takes the same).
 constexpr int kProxyDistanceSteps = 6;
 glm::vec3 distance_proxy_point(const EnvironmentDesc& env, const glm::vec3& origin, const glm::vec3& dir);

@@ -228,6 +228,10 @@ Scene parse_scene(const std::string& text, const fs::path& file) {
       proxy.fail("capture", "must lie inside the proxy sphere");
     if (proxy.has("distance")) {
       s.environment.proxy_distance = resolve(proxy, "distance", base, scene_file, Expect::kDir);
+      // Linear floats only: an 8-bit face would be sRGB-decoded and capped at 1 m.
+      for (const char* face : kFaceNames)
+        if (!fs::exists(s.environment.proxy_distance / (std::string(face) + ".exr")))
+          proxy.fail("distance", (s.environment.proxy_distance / (std::string(face) + ".exr")).string() + " is missing (distances are EXR faces)");
       auto cube = std::make_shared<CubeMap>(load_cubemap(s.environment.proxy_distance));
       for (const Image& f : cube->faces)
         for (int y = 0; y < f.height; ++y)

@@ -213,18 +213,24 @@ TEST_F(SceneTest, ProxyDistanceCubeIsTheSurfaceItHolds) {
     const float b = glm::dot(o, d), cc = glm::dot(o, o) - 1.0f;
     return o + (-b + std::sqrt(b * b - cc)) * d;
   };
+  // The cube is in the map's frame: with a rotation and an orientation, texel direction m holds
+  // the distance along the world direction map_to_world * m.
+  const std::string env = R"("rotation_deg": 30, "orientation": [1, 0, 0, 0, 0, -1, 0, 1, 0],
+    "proxy": {"center": [0.4, 0, 0], "radius": 2, "capture": [0.4, 0, 0], "distance": "dist"}})";
+  const std::string no_distance = R"("rotation_deg": 30, "orientation": [1, 0, 0, 0, 0, -1, 0, 1, 0],
+    "proxy": {"center": [0.4, 0, 0], "radius": 2, "capture": [0.4, 0, 0]}})";
+  const glm::mat3 map_to_world = glm::transpose(environment_to_map(parse(replace(valid(), "\"rotation_deg\": 30}", no_distance)).environment));
   CubeMap cube;
   cube.size = 64;
   for (int f = 0; f < 6; ++f) {
     cube.faces[f] = Image(64, 64, 3);
     for (int y = 0; y < 64; ++y)
       for (int x = 0; x < 64; ++x) {
-        const float dist = glm::length(exit_of_unit_sphere(c, cube_texel_direction(f, x, y, 64)) - c);
+        const float dist = glm::length(exit_of_unit_sphere(c, map_to_world * cube_texel_direction(f, x, y, 64)) - c);
         cube.faces[f].set_rgb(x, y, glm::vec3(dist));
       }
   }
   save_cubemap(dir_ / "dist", cube, false);
-  const std::string env = R"("rotation_deg": 0, "proxy": {"center": [0.4, 0, 0], "radius": 2, "capture": [0.4, 0, 0], "distance": "dist"}})";
   Scene s = parse(replace(valid(), "\"rotation_deg\": 30}", env));
   ASSERT_TRUE(s.environment.proxy_distance_map);
   double worst = 0.0;
@@ -244,6 +250,8 @@ TEST_F(SceneTest, ProxyDistanceCubeIsTheSurfaceItHolds) {
   cube.faces[2].set_rgb(3, 3, glm::vec3(-1.0f));
   save_cubemap(dir_ / "dist", cube, false);
   expect_error(replace(valid(), "\"rotation_deg\": 30}", env), "environment.proxy.distance");
+  fs::remove(dir_ / "dist" / "nz.exr");  // a face missing (or 8-bit): refused by name
+  expect_error(replace(valid(), "\"rotation_deg\": 30}", env), "nz.exr is missing");
 }
 
 TEST_F(SceneTest, PathCyclesAreRejected) {

@@ -273,12 +273,12 @@ static void upload_cube_level(const CubeMap& cube, int level, bool full_float = 
   }
 }
 
-Texture Texture::from_cube(const CubeMap& cube, bool mipmaps) {
+Texture Texture::from_cube(const CubeMap& cube, bool mipmaps, bool full_float) {
   Texture t;
   t.target_ = GL_TEXTURE_CUBE_MAP;
   glGenTextures(1, &t.id_);
   glBindTexture(GL_TEXTURE_CUBE_MAP, t.id_);
-  upload_cube_level(cube, 0);
+  upload_cube_level(cube, 0, full_float);
   glTexParameteri(GL_TEXTURE_CUBE_MAP, GL_TEXTURE_MIN_FILTER, mipmaps ? GL_LINEAR_MIPMAP_LINEAR : GL_LINEAR);
   glTexParameteri(GL_TEXTURE_CUBE_MAP, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
   for (GLenum w : {GL_TEXTURE_WRAP_S, GL_TEXTURE_WRAP_T, GL_TEXTURE_WRAP_R}) glTexParameteri(GL_TEXTURE_CUBE_MAP, w, GL_CLAMP_TO_EDGE);

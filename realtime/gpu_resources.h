@@ -65,7 +65,7 @@ class Texture {
   // with mipmaps), clamped. Half floats unless `full_float` (look-up tables, test inputs).
   static Texture from_image(const Image& image, bool mipmaps, bool full_float = false);
   // One cube map; `mipmaps` generates a chain for trilinear minification (seamless filtering on).
-  static Texture from_cube(const CubeMap& cube, bool mipmaps);
+  static Texture from_cube(const CubeMap& cube, bool mipmaps, bool full_float = false);
   // The six faces as the layers of a 2D array texture (core/cubemap.h order), each filtered on its
   // own and clamped at its edges: for drawing the faces themselves (the skybox).
   static Texture from_cube_faces(const CubeMap& cube, bool mipmaps);

@@ -185,7 +185,7 @@ Renderer::Renderer(const SceneData& data) : data_(data), mesh_(data.mesh, data.a
   }
   environment_ = Texture::from_cube(data.environment, true);
   environment_faces_ = Texture::from_cube_faces(data.environment, true);
-  if (data.scene.environment.proxy_distance_map) proxy_distance_ = Texture::from_cube(*data.scene.environment.proxy_distance_map, false);
+  if (data.scene.environment.proxy_distance_map) proxy_distance_ = Texture::from_cube(*data.scene.environment.proxy_distance_map, false, true);  // distances: full floats
   if (data.ibl) {
     prefiltered_ = Texture::from_cube_levels(data.ibl->prefiltered);
     dfg_ = Texture::from_image(data.ibl->dfg, false, true);

@@ -136,7 +136,7 @@ uniform bool u_env_proxy_has_distance;
 uniform samplerCube u_env_proxy_distance;
 const int PROXY_DISTANCE_STEPS = 6;  // core kProxyDistanceSteps
 
-float proxy_distance(vec3 world_dir) { return texture(u_env_proxy_distance, u_env_rotation * world_dir).r; }
+float proxy_distance(vec3 world_dir) { return textureLod(u_env_proxy_distance, u_env_rotation * world_dir, 0.0).r; }
 
 // Where the ray from p along d leaves the sphere of radius r about the capture point, as t.
 float capture_sphere_exit(vec3 p, vec3 d, float r) {
@@ -154,14 +154,20 @@ float proxy_gap(vec3 p, vec3 d, float t) {
 // The direction from the capture point to where the ray meets the distance cube's surface: core
 // distance_proxy_point's steps (two fixed-point, then secant, PROXY_DISTANCE_STEPS in all).
 vec3 distance_proxy_direction(vec3 p, vec3 d) {
+  vec3 o = p - u_env_proxy_center;  // the bounding sphere caps every step, as in core
+  float bb = dot(o, d), disc = bb * bb - (dot(o, o) - u_env_proxy_radius * u_env_proxy_radius);
+  float t_max = disc >= 0.0 ? sqrt(disc) - bb : -1.0;
+  if (t_max <= 0.0) return d;  // the ray misses the bound: as the sphere, its own direction
   float t0 = capture_sphere_exit(p, d, proxy_distance(d));
   if (t0 <= 0.0) return d;
+  t0 = min(t0, t_max);
   float t1 = capture_sphere_exit(p, d, proxy_distance(normalize(p + t0 * d - u_env_proxy_capture)));
   if (t1 <= 0.0) t1 = t0;
+  t1 = min(t1, t_max);
   float g0 = proxy_gap(p, d, t0), g1 = proxy_gap(p, d, t1);
   for (int k = 2; k < PROXY_DISTANCE_STEPS; ++k) {
     if (g1 == g0 || abs(g1) <= 1e-7) break;
-    float t2 = max(0.0, t1 - g1 * (t1 - t0) / (g1 - g0));
+    float t2 = clamp(t1 - g1 * (t1 - t0) / (g1 - g0), 0.0, t_max);
     t0 = t1;
     g0 = g1;
     t1 = t2;
