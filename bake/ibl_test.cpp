@@ -25,17 +25,6 @@ using namespace envmap;
 
 namespace {
 
-CubeMap make_cube(int n, const std::function<glm::vec3(const glm::vec3&)>& radiance) {
-  CubeMap c;
-  c.size = n;
-  for (int f = 0; f < 6; ++f) {
-    c.faces[f] = Image(n, n, 3);
-    for (int y = 0; y < n; ++y)
-      for (int x = 0; x < n; ++x) c.faces[f].set_rgb(x, y, radiance(cube_texel_direction(f, x, y, n)));
-  }
-  return c;
-}
-
 // A smooth map with content above band 2: a wide lobe plus a gradient.
 glm::vec3 smooth_sky(const glm::vec3& w) {
   float lobe = std::exp(2.0f * (glm::dot(w, glm::normalize(glm::vec3(0.3f, 0.8f, -0.5f))) - 1.0f));
@@ -158,7 +147,7 @@ TEST(IblSh9, WhiteFurnace) {
 TEST(IblSh9, ExactForBandLimitedRadiance) {
   // Radiance within bands 0-2 is reproduced exactly by the SH9 convolution, so only the
   // texel discretisation separates SH from brute force.
-  CubeMap cube = make_cube(64, [](const glm::vec3& w) { return glm::vec3(1.0f + 0.5f * w.y + 0.3f * w.x * w.z + 0.2f * w.z * w.z); });
+  CubeMap cube = cubemap_from_directions(64, [](const glm::vec3& w) { return glm::vec3(1.0f + 0.5f * w.y + 0.3f * w.x * w.z + 0.2f * w.z * w.z); });
   Sh9 sh = sh9_irradiance(cube);
   for (glm::dvec3 n : {glm::dvec3(0, 1, 0), glm::dvec3(0, -1, 0), glm::normalize(glm::dvec3(1, 0.3, -0.7)), glm::normalize(glm::dvec3(-0.2, -0.5, 0.9))}) {
     glm::dvec3 ref = irradiance_brute_force(cube, n), e = sh9_eval(sh, n);
@@ -168,7 +157,7 @@ TEST(IblSh9, ExactForBandLimitedRadiance) {
 
 TEST(IblSh9, SmoothMapWithinOnePercent) {
   double mx = 0.0;
-  double mean = sh_mean_relative_error(make_cube(64, smooth_sky), &mx);
+  double mean = sh_mean_relative_error(cubemap_from_directions(64, smooth_sky), &mx);
   EXPECT_LE(mean, 0.01) << "max " << mx;
 }
 
@@ -205,7 +194,7 @@ double expect_projection_identity_and_print_fit(const CubeMap& cube, const std::
 // Where 9 terms cannot reach 1%: a sun 10x the sky. Checked through the projection identity; the
 // fit error is printed, not asserted (about 5.6% mean, see the report).
 TEST(IblSh9, BrightRegionSkyCoefficients) {
-  expect_projection_identity_and_print_fit(make_cube(32, bright_sky), "bright sky");
+  expect_projection_identity_and_print_fit(cubemap_from_directions(32, bright_sky), "bright sky");
 }
 
 // Maps whose irradiance nine terms cannot hold to 1%, measured (13 Dec 2026; the same to 1e-4 with
@@ -274,7 +263,7 @@ TEST(IblPrefilter, LevelsAndAlphas) {
 }
 
 TEST(IblPrefilter, LevelZeroIsTheInputAndSizesHalve) {
-  CubeMap cube = make_cube(32, bright_sky);
+  CubeMap cube = cubemap_from_directions(32, bright_sky);
   auto mips = prefilter_ggx(cube, {64, 2});
   ASSERT_EQ(mips.size(), 3u);
   for (int l = 0; l < 3; ++l) EXPECT_EQ(mips[l].size, 32 >> l);
@@ -297,7 +286,7 @@ TEST(IblPrefilter, ConstantStaysConstant) {
 TEST(IblPrefilter, MatchesBruteForceGgxConvolution) {
   // The split-sum prefilter with n = v = r: E(r) = int L(l) D(h) (n.l) dl / int D(h) (n.l) dl,
   // here summed over every texel of the source instead of importance-sampled.
-  CubeMap cube = make_cube(32, bright_sky);
+  CubeMap cube = cubemap_from_directions(32, bright_sky);
   auto mips = prefilter_ggx(cube, {512, 2});
   for (int level = 1; level < int(mips.size()); ++level) {
     const float alpha = float(prefilter_alpha(level, int(mips.size())));
@@ -344,12 +333,12 @@ TEST(IblPrefilter, ResampleKeepsConstantAndIdentity) {
   EXPECT_EQ(r.size, 16);
   for (int f = 0; f < 6; ++f)
     for (float v : r.faces[f].pixels) ASSERT_NEAR(v, 0.25f, 1e-6f);
-  CubeMap s = make_cube(16, smooth_sky);
+  CubeMap s = cubemap_from_directions(16, smooth_sky);
   EXPECT_EQ(resample_cubemap(s, 16).faces[3].pixels, s.faces[3].pixels);
 }
 
 TEST(IblPrefilter, DeterministicAcrossThreads) {
-  CubeMap cube = make_cube(32, bright_sky);
+  CubeMap cube = cubemap_from_directions(32, bright_sky);
   auto a = prefilter_ggx(cube, {128, 1}), b = prefilter_ggx(cube, {128, 2});
   for (size_t l = 0; l < a.size(); ++l)
     for (int f = 0; f < 6; ++f) EXPECT_EQ(a[l].faces[f].pixels, b[l].faces[f].pixels);
@@ -605,7 +594,7 @@ TEST(IblAo, DeterministicAcrossThreadsAndSeedMatters) {
 
 TEST(IblCommand, WritesTheContractAndIsDeterministic) {
   fs::path dir = temp_dir("cmd");
-  save_cubemap(dir / "cube", make_cube(32, bright_sky), true);
+  save_cubemap(dir / "cube", cubemap_from_directions(32, bright_sky), true);
   Mesh sphere = uv_sphere(6, 12, 1.0f);
   write_obj(dir / "sphere.obj", sphere);
   std::string err;
@@ -694,7 +683,7 @@ TEST(IblOnLoad, EqualsTheBakeIblOutput) {
   // the DFG in 32-bit floats and SH9 as the floats' decimal expansion), the prefiltered levels
   // within half-float rounding (bake ibl writes halves: relative error <= 2^-11).
   fs::path dir = temp_dir("onload_bake");
-  save_cubemap(dir / "cube", make_cube(32, bright_sky), false);
+  save_cubemap(dir / "cube", cubemap_from_directions(32, bright_sky), false);
   ASSERT_EQ(run_bake({"ibl", (dir / "cube").string(), "--out", (dir / "baked").string(), "--threads", "2"}), 0);
   const IblData baked = load_ibl(dir / "baked");
   std::ostringstream log;
@@ -715,7 +704,7 @@ TEST(IblOnLoad, EqualsTheBakeIblOutput) {
 
 TEST(IblOnLoad, CacheIsReusedAndFollowsTheEnvironment) {
   fs::path dir = temp_dir("onload_cache");
-  CubeMap cube = make_cube(32, smooth_sky);
+  CubeMap cube = cubemap_from_directions(32, smooth_sky);
   const Scene scene = cube_scene(dir);
   std::ostringstream first, second, third;
   const IblData a = scene_ibl(scene, cube, first);
@@ -738,7 +727,7 @@ TEST(IblOnLoad, CacheIsReusedAndFollowsTheEnvironment) {
 
 TEST(IblOnLoad, BrokenEntryIsRebuiltNeverServed) {
   fs::path dir = temp_dir("onload_broken");
-  const CubeMap cube = make_cube(32, smooth_sky);
+  const CubeMap cube = cubemap_from_directions(32, smooth_sky);
   const Scene scene = cube_scene(dir);
   std::ostringstream log0;
   const IblData good = scene_ibl(scene, cube, log0);
@@ -769,7 +758,7 @@ TEST(IblOnLoad, BrokenEntryIsRebuiltNeverServed) {
 TEST(IblOnLoad, UnwritableFolderComputesInMemoryAndSaysSoOnce) {
   // A file where the cache folder would go: no folder can be made there, even for root.
   fs::path dir = temp_dir("onload_readonly");
-  const CubeMap cube = make_cube(16, smooth_sky);
+  const CubeMap cube = cubemap_from_directions(16, smooth_sky);
   const Scene scene = cube_scene(dir);
   std::ofstream(ibl_cache_dir(scene)) << "in the way";
   std::ostringstream log;

@@ -33,13 +33,7 @@ TEST(Relight, DistanceCubeOfASphereRelightsAsTheSphere) {
     const float b = glm::dot(o, w), c = glm::dot(o, o) - e.proxy_radius * e.proxy_radius;
     return -b + std::sqrt(b * b - c);
   };
-  auto d = std::make_shared<CubeMap>();
-  d->size = n;
-  for (int f = 0; f < 6; ++f) {
-    d->faces[f] = Image(n, n, 3);
-    for (int y = 0; y < n; ++y)
-      for (int x = 0; x < n; ++x) d->faces[f].set_rgb(x, y, glm::vec3(sphere_distance(cube_texel_direction(f, x, y, n))));
-  }
+  auto d = std::make_shared<CubeMap>(cubemap_from_directions(n, [&](const glm::vec3& w) { return glm::vec3(sphere_distance(w)); }));
   const CubeMap white = constant_cubemap(glm::vec3(1.0f), 32);
   const CubeMap as_sphere = relight_for_scene(white, s);
   Scene with_distance = s;

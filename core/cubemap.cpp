@@ -141,6 +141,17 @@ Image equirect_from_cubemap(const CubeMap& cube, int width) {
   return out;
 }
 
+CubeMap cubemap_from_directions(int size, const std::function<glm::vec3(const glm::vec3&)>& value) {
+  CubeMap c;
+  c.size = size;
+  for (int f = 0; f < 6; ++f) {
+    c.faces[f] = Image(size, size, 3);
+    for (int y = 0; y < size; ++y)
+      for (int x = 0; x < size; ++x) c.faces[f].set_rgb(x, y, value(cube_texel_direction(f, x, y, size)));
+  }
+  return c;
+}
+
 CubeMap constant_cubemap(const glm::vec3& radiance, int size) {
   CubeMap cube;
   cube.size = size;

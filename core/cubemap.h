@@ -8,6 +8,7 @@
 // Equirect: u in [0,1] is the azimuth phi = 2 pi (u - 0.5) measured from -z towards +x, v in [0,1]
 // is the polar angle theta = pi v from +y. So the image centre looks down -z.
 #include <array>
+#include <functional>
 #include <filesystem>
 #include <string>
 
@@ -52,6 +53,8 @@ void save_cubemap(const std::filesystem::path& dir, const CubeMap& cube, bool ha
 CubeMap cubemap_from_equirect(const Image& equirect, int size);
 Image equirect_from_cubemap(const CubeMap& cube, int width);
 CubeMap constant_cubemap(const glm::vec3& radiance, int size);
+// A size x size cube whose texel (f, x, y) holds value(cube_texel_direction(f, x, y, size)).
+CubeMap cubemap_from_directions(int size, const std::function<glm::vec3(const glm::vec3&)>& value);
 // The horizontal cross layout (4n x 3n) for previews.
 Image cube_cross(const CubeMap& cube);
 

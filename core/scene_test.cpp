@@ -220,16 +220,7 @@ TEST_F(SceneTest, ProxyDistanceCubeIsTheSurfaceItHolds) {
   const std::string no_distance = R"("rotation_deg": 30, "orientation": [1, 0, 0, 0, 0, -1, 0, 1, 0],
     "proxy": {"center": [0.4, 0, 0], "radius": 2, "capture": [0.4, 0, 0]}})";
   const glm::mat3 map_to_world = glm::transpose(environment_to_map(parse(replace(valid(), "\"rotation_deg\": 30}", no_distance)).environment));
-  CubeMap cube;
-  cube.size = 64;
-  for (int f = 0; f < 6; ++f) {
-    cube.faces[f] = Image(64, 64, 3);
-    for (int y = 0; y < 64; ++y)
-      for (int x = 0; x < 64; ++x) {
-        const float dist = glm::length(exit_of_unit_sphere(c, map_to_world * cube_texel_direction(f, x, y, 64)) - c);
-        cube.faces[f].set_rgb(x, y, glm::vec3(dist));
-      }
-  }
+  CubeMap cube = cubemap_from_directions(64, [&](const glm::vec3& m) { return glm::vec3(glm::length(exit_of_unit_sphere(c, map_to_world * m) - c)); });
   save_cubemap(dir_ / "dist", cube, false);
   Scene s = parse(replace(valid(), "\"rotation_deg\": 30}", env));
   ASSERT_TRUE(s.environment.proxy_distance_map);

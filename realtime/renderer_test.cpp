@@ -157,13 +157,7 @@ TEST(Render, IblFurnaceWithCoatMatchesTheMaterialAlbedo) {
 TEST(Render, IblSampledFollowsTheLobeAtGrazingViews) {
   fs::path dir = fresh_dir("lobe_sampled");
   auto sky = [](const glm::vec3& d) { return std::pow(0.5f * (1.0f + d.y), 4.0f); };
-  fs::create_directories(dir / "cube");
-  for (int f = 0; f < 6; ++f) {
-    Image img(64, 64, 3);
-    for (int y = 0; y < 64; ++y)
-      for (int x = 0; x < 64; ++x) img.set_rgb(x, y, glm::vec3(sky(cube_texel_direction(f, x, y, 64))));
-    write_image(dir / "cube" / (std::string(kFaceNames[f]) + ".exr"), img);
-  }
+  save_cubemap(dir / "cube", cubemap_from_directions(64, [&](const glm::vec3& d) { return glm::vec3(sky(d)); }), false);
   SceneSpec spec;
   spec.material = R"({"base_color": [0, 0, 0], "roughness": 0.3, "ior": 1.38})";
   spec.lights = "[]";
@@ -665,17 +659,11 @@ TEST(Render, BackgroundWithADistanceProxyMatchesCoreLookup) {
   // map direction (the cube is in the map's frame).
   const glm::mat3 to_world = glm::transpose(environment_to_map(bare.environment));
   const glm::vec3 c = bare.environment.proxy_capture, axes(0.3f, 0.2f, 0.25f);
-  CubeMap dist;
-  dist.size = 64;
-  for (int f = 0; f < 6; ++f) {
-    dist.faces[f] = Image(64, 64, 3);
-    for (int y = 0; y < 64; ++y)
-      for (int x = 0; x < 64; ++x) {
-        const glm::vec3 w = to_world * cube_texel_direction(f, x, y, 64), o = c / axes, d = w / axes;
-        const float a = glm::dot(d, d), b = glm::dot(o, d), cc = glm::dot(o, o) - 1.0f;
-        dist.faces[f].set_rgb(x, y, glm::vec3((-b + std::sqrt(b * b - a * cc)) / a));
-      }
-  }
+  const CubeMap dist = cubemap_from_directions(64, [&](const glm::vec3& m) {
+    const glm::vec3 o = c / axes, d = (to_world * m) / axes;
+    const float a = glm::dot(d, d), b = glm::dot(o, d), cc = glm::dot(o, o) - 1.0f;
+    return glm::vec3((-b + std::sqrt(b * b - a * cc)) / a);
+  });
   save_cubemap(dir / "dist", dist, false);
   spec.environment = "{" + frame + R"(, "distance": "dist"}})";
   scene = write_scene(dir, spec, sphere_mesh(0.005f, 8));

@@ -56,13 +56,7 @@ EnvironmentLight::EnvironmentLight(CubeMap cube, const EnvironmentDesc& desc) : 
 EnvironmentLight::EnvironmentLight(EnvironmentMap map, const EnvironmentDesc& desc) : map_(std::move(map)) {
   to_map_ = environment_to_map(desc);
   to_world_ = glm::transpose(to_map_);
-  // The proxy and the frame its distance cube is looked up in (core proxy_direction).
-  proxy_.proxy_center = desc.proxy_center;
-  proxy_.proxy_radius = desc.proxy_radius;
-  proxy_.proxy_capture = desc.proxy_capture;
-  proxy_.proxy_distance_map = desc.proxy_distance_map;
-  proxy_.rotation_deg = desc.rotation_deg;
-  proxy_.orientation = desc.orientation;
+  proxy_ = desc;  // core proxy_direction reads the proxy and the frame its distance cube is in
   for (auto& f : map_.cube.faces) clamp_negative(f);
   clamp_negative(map_.equirect);
   // The tables of an equirect map are built over a cube resampled from it (the resolution the

@@ -83,7 +83,7 @@ class EnvironmentLight {
   EnvironmentMap map_;
   CubeMap sampling_cube_;  // an equirect map only
   glm::mat3 to_map_{1.0f}, to_world_{1.0f};  // rotations: world -> environment frame, and back
-  EnvironmentDesc proxy_;                     // the proxy alone (sphere, distance cube and its frame)
+  EnvironmentDesc proxy_;                     // the scene's description: its proxy for proxy_direction
   int grid_ = 0;                       // blocks of the sampling grid to a face edge
   int cells_per_edge_ = 0;             // min(kCells, grid_)
   std::vector<int> cell_of_column_;    // block column (or row) -> cell column (or row)
