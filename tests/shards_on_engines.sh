@@ -151,6 +151,9 @@ EOF
     # The checkpoint's header (rt-reference/film.cpp): first, end and done samples at byte 48.
     progress="$(od -An -t u8 -j 48 -N 24 "$W/shards/s$victim.exr.accum" 2>/dev/null || true)"
     if [ "$state" = R ] && [ -n "$progress" ] && awk -v p="$progress" 'BEGIN { split(p, a, " "); exit !(3 * a[3] >= a[2] - a[1]) }'; then
+      # Suspended first (SIGSTOP), so that it cannot finish on a loaded machine while Slurm gets
+      # round to the kill (one CI run saw the first run end before it: 0 rays on the resumed run).
+      scontrol suspend "${JOB}_$victim" || echo "slurm: scontrol suspend failed; requeueing the running task" >&2
       scontrol requeue "${JOB}_$victim" && requeued=1
       break
     fi
