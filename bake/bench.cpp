@@ -367,12 +367,13 @@ CommandRegistration reg{{"bench", "mosaic speed, memory and registration error a
     "both measured (shared_pairs); coverage_frames: the union of the warped frames over their mean.\n"
     "One JSON line; with --out, DIR/summary.json too.\n"
     "\n"
-    "bake bench --cavity [--frames 8,25] [--size 640x480] [--instruments 2] [--seed 1] [--out DIR]\n"
+    "bake bench --cavity [--frames 8,25] [--size 640x480] [--instruments 2] [--seed 1] [--depth on|off] [--out DIR]\n"
     "The global method on `bake synth --cavity` sequences (made in memory, not timed): frames kept,\n"
     "median and p95 angular error of each mosaic pixel's direction from the reference camera\n"
     "against the truth, instrument pixels left (share of the mosaic that differs from an oracle fusion\n"
     "of the same frames with the true instrument masks left out; with and without the instrument\n"
-    "removal; see bake/README.md), instrument and highlight reach (upper bounds), overlap NCC.",
+    "removal; see bake/README.md), instrument and highlight reach (upper bounds), overlap NCC.\n"
+    "--depth off: the global method without its depth stage (bake mosaic --depth off), to compare.",
     {"--no-stitcher", "--cavity"}, run_bench}};
 
 }  // namespace

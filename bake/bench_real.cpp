@@ -58,17 +58,20 @@ nlohmann::json dropped_json(const MosaicInput& in, const std::vector<std::string
 }
 
 // Our global method, with the measures every method gets, from its own warps.
-nlohmann::json run_ours(const MosaicInput& in, MosaicResult* keep = nullptr) {
+nlohmann::json run_ours(const MosaicInput& in, MosaicResult* keep = nullptr, bool depth = true) {
   const auto t0 = Clock::now();
   MosaicOptions o;
   o.method = MosaicMethod::kGlobal;
+  o.depth = depth;
   MosaicResult r = build_mosaic(in, o);
-  nlohmann::json j = {{"status", r.ok ? "ok" : r.failure}, {"seconds", since(t0)}, {"stages_s", r.times}, {"model", r.model}};
+  nlohmann::json j = {{"status", r.ok ? "ok" : r.failure}, {"seconds", since(t0)}, {"stages_s", r.times}, {"model", r.model},
+                      {"notes", r.notes}};
   if (!r.ok) {
     j["frames_kept"] = 0;
     return j;
   }
   j["frames_kept"] = r.used_count();
+  j["depth_used"] = r.depth_used;
   j["dropped"] = dropped_json(in, r.dropped);
   j["reference"] = r.reference;
   const auto t1 = Clock::now();
@@ -599,11 +602,12 @@ struct CavityRun {
   CavitySequence seq;
   MosaicInput input;
   double generate_s = 0;
+  bool depth = true;
 };
 
 nlohmann::json run_cavity(const CavityRun& c) {
   MosaicResult r;
-  nlohmann::json j = run_ours(c.input, &r);
+  nlohmann::json j = run_ours(c.input, &r, c.depth);
   j["generate_s"] = c.generate_s;
   if (!r.ok) return j;
   const auto t0 = Clock::now();
@@ -652,10 +656,11 @@ int run_cavity_bench(Args& args) {
   base.instruments = int(args.get_int("--instruments", 2, 0, 4));
   base.seed = uint32_t(args.get_int("--seed", 1, 0, 1LL << 31));
   base.cube_size = 32;  // the truth cube maps are not used here
+  const bool depth = args.get_on_off("--depth", true);
   const std::string out_dir = args.get("--out", "");
   args.finish();
   nlohmann::json out = {{"bench", "mosaic_cavity"}, {"size", {w, h}}, {"instruments", base.instruments}, {"seed", base.seed},
-                        {"runs", nlohmann::json::array()}};
+                        {"depth", depth}, {"runs", nlohmann::json::array()}};
   for (int n : counts) {
     CavityOptions o = base;
     o.frames = n;
@@ -668,6 +673,7 @@ int run_cavity_bench(Args& args) {
       c->input = input_from_bgr(bgr, &c->seq.truth.camera);
       undistort_input(c->input);
       c->generate_s = since(t0);
+      c->depth = depth;
       return [c] { return run_cavity(*c); };
     });
     rethrow_child_error(run);

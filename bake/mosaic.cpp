@@ -74,6 +74,7 @@ static MosaicOptions parse_mosaic_options(Args& args) {
     throw Error("--instruments", "expected remove or keep, got '" + instruments + "'");
   o.remove_instruments = instruments == "remove";
   o.local_refine = args.get_on_off("--local", true);
+  o.depth = args.get_on_off("--depth", true);
   o.max_placement_px = args.get_double("--max-placement", o.max_placement_px, 0.01, 1000);
   return o;
 }
@@ -160,6 +161,14 @@ static CommandRegistration reg{{"mosaic", "frames -> mosaic (global = bundle-adj
     "                    global fit is within --max-placement and, with its field, within\n"
     "                    --max-residual; a field that moves pixels by more than 5% of the width or\n"
     "                    would fold the frame is implausible and the frame is dropped, by name.\n"
+    "  --depth on|off    global, with --camera and --local on: the scope's motion in 3D (on). Each\n"
+    "                    frame's centre is the trocar plus its insertion along the shaft; rotations,\n"
+    "                    insertions, the shaft and every match's depth are solved together, and the\n"
+    "                    fields start from (and are held to) the parallax that depth gives, so that\n"
+    "                    what the reference never saw lies where the reference camera would see it.\n"
+    "                    On bake bench --cavity (8 / 25 frames) the direction error's median falls\n"
+    "                    from 0.35 / 0.58 deg to 0.08 / 0.09 deg. Where it does not fit the matches\n"
+    "                    within the same bounds, the fields alone are used, and summary.json says so.\n"
     "  --max-placement PX  global fit bound with --local on, px at 640 px width (6)\n"
     "  --features F      sift (default) | akaze | orb. SURF is not available: Debian's OpenCV has no\n"
     "                    non-free module. On bake bench's 1280x720 pans (8 / 25 frames) the global\n"

@@ -15,6 +15,7 @@
 #include "mosaic_exposure.h"
 #include "mosaic_features.h"
 #include "mosaic_local.h"
+#include "mosaic_parallax.h"
 #include "mosaic_pairs.h"
 
 namespace envmap {
@@ -65,16 +66,69 @@ static void rebase_on_central_frame(MosaicResult& r, cv::Size size) {
   r.reference = best;
 }
 
+// What the fields may start from: depth (mosaic_parallax.h) needs the camera.
+struct LocalPlacement {
+  bool use_depth = false;
+  cv::Matx33d K;
+};
+
+// The scope's motion in 3D (mosaic_parallax.h), for the fields to follow where no match reaches;
+// none (empty fields) without a known camera, for a homography layout, or where it cannot be solved.
+static std::vector<LocalWarp> depth_prior(const std::vector<cv::Matx33d>& est, const std::vector<bool>& active, int reference,
+                                          const std::vector<PairObservations>& obs, cv::Size size, const LocalPlacement& p,
+                                          double bound, std::string& note) {
+  if (!p.use_depth) return {};
+  ScopeMotionOptions so;
+  so.huber_px = bound;
+  const ScopeMotion m = solve_scope_motion(est, active, reference, obs, p.K, size, so);
+  char buf[300];
+  if (!m.ok) {
+    note = "depth: not solved (" + m.why + ")";
+    return {};
+  }
+  std::snprintf(buf, sizeof buf, "depth: %d points reproject to %.3f px RMS, %.1f%% beyond (%d iterations), the shaft at (%.3f, %.3f, %.3f) in camera axes",
+                m.points, m.rms_px, 100 * m.outlier_fraction, m.iterations, m.shaft[0], m.shaft[1], m.shaft[2]);
+  note = buf;
+  return m.warps;
+}
+
 // After the adjustment, the per-frame fields (into `local`) and the worst frame they leave above
-// the bounds, with why; (-1, "") when every frame fits.
+// the bounds, with why; (-1, "") when every frame fits. With depth the fields start from it and
+// are held to it; if that leaves a frame to drop that the fields alone would keep, they are used alone.
 static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx33d>& est, const std::vector<bool>& active,
                                                      int reference, const std::vector<PairObservations>& obs, cv::Size size,
-                                                     const MosaicOptions& o, double bound, LocalRefinement& local) {
+                                                     const MosaicOptions& o, double bound, const LocalPlacement& p,
+                                                     LocalRefinement& local, std::string& note, bool& used) {
   LocalRefineOptions lo;
   lo.huber_px = bound;
   lo.outlier_px = 3 * bound;
+  const FieldBounds fb{o.max_warp_fraction, o.max_outlier_fraction, lo.outlier_px, bound};
+  const std::vector<LocalWarp> prior = depth_prior(est, active, reference, obs, size, p, bound, note);
+  used = false;
+  if (!prior.empty()) {
+    LocalRefineOptions dl = lo;
+    dl.nodes_x = ScopeMotionOptions().nodes_x;
+    dl.nodes_y = ScopeMotionOptions().nodes_y;
+    local = refine_locally(est, active, reference, obs, size, dl, &prior);
+    // The bound on how far a field moves pixels is for what the matches bend it by, off the
+    // depth's parallax (tens of pixels on the cavity); folding is checked on the whole field.
+    LocalRefinement off = local;
+    std::string folds;
+    for (size_t i = 0; i < prior.size(); ++i) {
+      if (prior[i].empty() || off.warps[i].empty()) continue;
+      for (size_t k = 0; k < prior[i].d.size(); ++k) off.warps[i].d[k] -= prior[i].d[k];
+      const std::string f = implausible_warp(local.warps[i], 1.0, kDepthFoldSlope);
+      if (folds.empty() && !f.empty()) folds = f;
+    }
+    const FieldVerdict v = worst_field(off, active, reference, fb);
+    if (v.frame < 0 && folds.empty()) {
+      used = true;
+      return {-1, ""};
+    }
+    note += "; not used: with it " + (v.frame >= 0 ? v.why : folds);
+  }
   local = refine_locally(est, active, reference, obs, size, lo);
-  const FieldVerdict v = worst_field(local, active, reference, {o.max_warp_fraction, o.max_outlier_fraction, lo.outlier_px, bound});
+  const FieldVerdict v = worst_field(local, active, reference, fb);
   return {v.frame, v.why};
 }
 
@@ -216,6 +270,8 @@ struct Adjustment {
   MotionModel model = MotionModel::kHomography;
   std::vector<bool> active;
   LocalRefinement local;
+  std::string depth_note;  // how the last round's depth went ("" without)
+  bool depth_used = false;
 };
 }  // namespace
 
@@ -294,7 +350,7 @@ static void drop_frame(int worst, const std::string& why, const std::vector<Pair
 // 4. Bundle adjustment; frames that stay implausible or misfit (with local refinement: after
 // their fields) are dropped and it runs again. False, with the failure named, when fewer than two
 // frames are left.
-static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::Matx33d& K, MotionModel model, cv::Size size,
+static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::Matx33d& K, bool camera_known, MotionModel model, cv::Size size,
                             double px_scale, double bound, const MosaicOptions& o, MosaicResult& r, Adjustment& a) {
   const int n = int(r.to_ref.size());
   a.model = model;
@@ -310,7 +366,10 @@ static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::
     if (o.model == MotionModel::kAuto && a.model == MotionModel::kRotation && r.residual_px > bound)
       try_other_models(obs, K, huber, placement, o, r, a);
     auto [worst, why] = worst_global_fit(a, r.reference, obs, size, o, placement);
-    if (worst < 0 && o.local_refine) std::tie(worst, why) = worst_after_local(a.est, a.active, r.reference, obs, size, o, bound, a.local);
+    const bool rotations = a.model == MotionModel::kRotation || a.model == MotionModel::kRotationZoom;
+    const LocalPlacement lp{o.depth && camera_known && rotations, K};
+    if (worst < 0 && o.local_refine)
+      std::tie(worst, why) = worst_after_local(a.est, a.active, r.reference, obs, size, o, bound, lp, a.local, a.depth_note, a.depth_used);
     if (worst < 0) break;
     drop_frame(worst, why, obs, r, a.active);
     if (r.used_count() < 2) {
@@ -340,6 +399,9 @@ static bool take_adjustment(const Adjustment& a, const std::vector<PairObservati
                       std::to_string(local.costs.size() - 1) + " Gauss-Newton rounds taken, " +
                       std::to_string(local.rejected_steps) + " steps rejected for not lowering the cost, " +
                       std::to_string(local.cg_unconverged) + " conjugate-gradient solves stopped short of their tolerance");
+    if (!a.depth_note.empty()) r.notes.push_back(a.depth_note);
+    r.depth_note = a.depth_note;
+    r.depth_used = a.depth_used;
   }
   if (r.residual_px <= bound) return true;
   r.failure = "residual_too_high: " + std::to_string(r.residual_px) + " px RMS (bound " + std::to_string(bound) + " px)";
@@ -391,7 +453,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   MotionModel model = o.model;
   if (model == MotionModel::kAuto) model = input.camera_known ? MotionModel::kRotation : MotionModel::kHomography;
   Adjustment a;
-  if (!adjust_and_drop(g.obs, K, model, size, px_scale, bound, o, r, a)) {
+  if (!adjust_and_drop(g.obs, K, input.camera_known, model, size, px_scale, bound, o, r, a)) {
     r.times["adjustment"] = since(t);
     return r;
   }

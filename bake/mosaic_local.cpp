@@ -9,14 +9,7 @@
 
 namespace envmap {
 
-namespace {
-
 // Bilinear footprint of a point on the node grid: four node indices and weights.
-struct Footprint {
-  int node[4];
-  double w[4];
-};
-
 Footprint footprint(const LocalWarp& g, double x, double y) {
   const double fx = std::clamp(x / std::max(g.frame.width - 1, 1) * (g.nx - 1), 0.0, double(g.nx - 1));
   const double fy = std::clamp(y / std::max(g.frame.height - 1, 1) * (g.ny - 1), 0.0, double(g.ny - 1));
@@ -26,6 +19,8 @@ Footprint footprint(const LocalWarp& g, double x, double y) {
   return {{b * g.nx + a, b * g.nx + a + 1, (b + 1) * g.nx + a, (b + 1) * g.nx + a + 1},
           {(1 - u) * (1 - v), u * (1 - v), (1 - u) * v, u * v}};
 }
+
+namespace {
 
 // d project(H x) / dx.
 cv::Matx22d project_jacobian(const cv::Matx33d& H, const cv::Point2d& x) {
@@ -69,12 +64,16 @@ constexpr double kStencil[3] = {1, -2, 1};
 
 // The bending penalty of one frame's field along both grid axes, plus damping: its normal-equation
 // entries (weight * L^T L, at the frame's unknowns starting at `base`) and gradient L^T L d.
-void add_regulariser(const LocalWarp& w, int base, double bending, double damping, Triplets& t, Eigen::VectorXd& g) {
+// With a prior field, the penalties are on the difference from it.
+cv::Vec2d off_prior(const LocalWarp& w, const LocalWarp* prior, int k) { return prior ? w.d[k] - prior->d[k] : w.d[k]; }
+
+void add_regulariser(const LocalWarp& w, const LocalWarp* prior, int base, double bending, double damping, Triplets& t,
+                     Eigen::VectorXd& g) {
   for_each_stencil(w, [&](int a, int b, int c) {
     const int idx[3] = {a, b, c};
     for (int ch = 0; ch < 2; ++ch) {
       double r = 0;
-      for (int k = 0; k < 3; ++k) r += kStencil[k] * w.d[idx[k]][ch];
+      for (int k = 0; k < 3; ++k) r += kStencil[k] * off_prior(w, prior, idx[k])[ch];
       for (int k = 0; k < 3; ++k) {
         g[base + 2 * idx[k] + ch] += bending * kStencil[k] * r;
         for (int l = 0; l < 3; ++l) t.emplace_back(base + 2 * idx[k] + ch, base + 2 * idx[l] + ch, bending * kStencil[k] * kStencil[l]);
@@ -84,18 +83,18 @@ void add_regulariser(const LocalWarp& w, int base, double bending, double dampin
   for (int k = 0; k < w.nx * w.ny; ++k)
     for (int ch = 0; ch < 2; ++ch) {
       t.emplace_back(base + 2 * k + ch, base + 2 * k + ch, damping);
-      g[base + 2 * k + ch] += damping * w.d[k][ch];
+      g[base + 2 * k + ch] += damping * off_prior(w, prior, k)[ch];
     }
 }
 
-// The penalty add_regulariser linearises: bending / 2 |L d|^2 + damping / 2 |d|^2.
-double regulariser_cost(const LocalWarp& w, double bending, double damping) {
+// The penalty add_regulariser linearises: bending / 2 |L d|^2 + damping / 2 |d|^2 (d: off the prior).
+double regulariser_cost(const LocalWarp& w, const LocalWarp* prior, double bending, double damping) {
   double c = 0;
   for_each_stencil(w, [&](int a, int b, int cc) {
-    const cv::Vec2d r = kStencil[0] * w.d[a] + kStencil[1] * w.d[b] + kStencil[2] * w.d[cc];
+    const cv::Vec2d r = kStencil[0] * off_prior(w, prior, a) + kStencil[1] * off_prior(w, prior, b) + kStencil[2] * off_prior(w, prior, cc);
     c += 0.5 * bending * r.dot(r);
   });
-  for (const cv::Vec2d& d : w.d) c += 0.5 * damping * d.dot(d);
+  for (int k = 0; k < w.nx * w.ny; ++k) c += 0.5 * damping * off_prior(w, prior, k).dot(off_prior(w, prior, k));
   return c;
 }
 
@@ -142,6 +141,8 @@ Misfit measure(const std::vector<cv::Matx33d>& H, const std::vector<LocalWarp>& 
 // The unknowns of all fields: where each frame's start (-1: no field) and its penalty weights.
 struct Unknowns {
   std::vector<int> base;
+  const std::vector<LocalWarp>* prior = nullptr;  // per frame, or none
+  const LocalWarp* prior_of(size_t i) const { return prior && !(*prior)[i].empty() ? &(*prior)[i] : nullptr; }
   int count = 0;
   std::vector<double> bending, damping;
 };
@@ -158,7 +159,7 @@ double total_cost(const std::vector<cv::Matx33d>& to_ref, const std::vector<Loca
     }
   }
   for (size_t i = 0; i < warps.size(); ++i)
-    if (u.base[i] >= 0) c += regulariser_cost(warps[i], u.bending[i], u.damping[i]);
+    if (u.base[i] >= 0) c += regulariser_cost(warps[i], u.prior_of(i), u.bending[i], u.damping[i]);
   return c;
 }
 
@@ -219,7 +220,7 @@ bool gauss_newton_step(const std::vector<cv::Matx33d>& to_ref, const std::vector
     }
   }
   for (int i = 0; i < n; ++i)
-    if (u.base[i] >= 0) add_regulariser(warps[i], u.base[i], u.bending[i], u.damping[i], t, g);
+    if (u.base[i] >= 0) add_regulariser(warps[i], u.prior_of(i), u.base[i], u.bending[i], u.damping[i], t, g);
   Eigen::SparseMatrix<double> A(u.count, u.count);
   A.setFromTriplets(t.begin(), t.end());
   // Conjugate gradients: where every frame overlaps every other (a scope that hovers), the
@@ -237,6 +238,17 @@ bool gauss_newton_step(const std::vector<cv::Matx33d>& to_ref, const std::vector
 }
 
 }  // namespace
+
+LocalRefinement measure_fields(const std::vector<cv::Matx33d>& to_ref, const std::vector<LocalWarp>& warps,
+                               const std::vector<bool>& active, const std::vector<PairObservations>& obs, double outlier_px) {
+  const Misfit m = measure(to_ref, warps, active, obs, outlier_px);
+  LocalRefinement r;
+  r.warps = warps;
+  r.frame_rms = m.frame_rms;
+  r.frame_outliers = m.frame_outliers;
+  r.rms = m.rms;
+  return r;
+}
 
 cv::Vec2d LocalWarp::at(double x, double y) const {
   const Footprint f = footprint(*this, x, y);
@@ -289,7 +301,7 @@ static double max_slope(const LocalWarp& w) {
 
 constexpr double kFoldingSlope = 0.5;
 
-std::string implausible_warp(const LocalWarp& w, double max_fraction) {
+std::string implausible_warp(const LocalWarp& w, double max_fraction, double fold_slope) {
   if (w.empty()) return "";
   const double m = w.max_displacement();
   char buf[160];
@@ -299,9 +311,9 @@ std::string implausible_warp(const LocalWarp& w, double max_fraction) {
     return buf;
   }
   const double slope = max_slope(w);
-  if (slope >= kFoldingSlope) {
+  if (slope >= fold_slope) {
     std::snprintf(buf, sizeof buf, "implausible_warp: the local field's slope %.2f would fold the frame (bound %.1f)", slope,
-                  kFoldingSlope);
+                  fold_slope);
     return buf;
   }
   return "";
@@ -337,12 +349,14 @@ FieldVerdict worst_field(const LocalRefinement& local, const std::vector<bool>& 
 }
 
 LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
-                               const std::vector<PairObservations>& obs, cv::Size size, const LocalRefineOptions& o) {
+                               const std::vector<PairObservations>& obs, cv::Size size, const LocalRefineOptions& o,
+                               const std::vector<LocalWarp>* prior) {
   const int n = int(to_ref.size()), N = o.nodes_x * o.nodes_y;
   LocalRefinement r;
   r.warps.assign(n, LocalWarp{});
   Unknowns u;
   u.base.assign(n, -1);
+  u.prior = prior;
   for (int i = 0; i < n; ++i) {
     if (!active[i] || i == reference) continue;
     r.warps[i] = LocalWarp{size, o.nodes_x, o.nodes_y, std::vector<cv::Vec2d>(N)};
@@ -352,6 +366,8 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
   const Misfit before = measure(to_ref, r.warps, active, obs, o.outlier_px);
   r.frame_rms_before = before.frame_rms;
   r.rms_before = before.rms;
+  for (int i = 0; i < n; ++i)
+    if (u.base[i] >= 0 && u.prior_of(i)) r.warps[i] = (*prior)[i];
   if (u.count == 0) {
     r.frame_rms = before.frame_rms;
     r.frame_outliers = before.frame_outliers;
@@ -402,6 +418,25 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
   return r;
 }
 
+// The x with x + D(x) = u: Newton steps on the field's own Jacobian (a depth field's parallax
+// is steep at a near organ's edge, where the plain fixed point x = u - D(x) converges slowly),
+// a fixed-point step where the Jacobian is near singular.
+static cv::Vec2d invert_field(const LocalWarp& w, const cv::Point2d& u) {
+  cv::Point2d p = u;
+  for (int k = 0; k < 8; ++k) {
+    const cv::Vec2d d = w.at(p.x, p.y);
+    const cv::Vec2d r(p.x + d[0] - u.x, p.y + d[1] - u.y);
+    if (r.dot(r) < 1e-8) break;
+    constexpr double h = 0.5;
+    const cv::Vec2d dx = (w.at(p.x + h, p.y) - w.at(p.x - h, p.y)) / (2 * h), dy = (w.at(p.x, p.y + h) - w.at(p.x, p.y - h)) / (2 * h);
+    const cv::Matx22d J(1 + dx[0], dy[0], dx[1], 1 + dy[1]);
+    const double det = cv::determinant(J);
+    const cv::Vec2d step = det > 0.1 ? cv::Vec2d(J.inv() * r) : r;
+    p = {p.x - step[0], p.y - step[1]};
+  }
+  return {p.x, p.y};
+}
+
 void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat1f& map_x,
                      cv::Mat1f& map_y) {
   // The inverse is solved exactly on a lattice every kStep canvas pixels and interpolated
@@ -420,12 +455,7 @@ void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, c
           continue;
         }
         const cv::Point2d u(h[0] / h[2], h[1] / h[2]);
-        cv::Point2d p = u;
-        for (int k = 0; k < 6; ++k) {
-          const cv::Vec2d d = w.at(p.x, p.y);
-          p = {u.x - d[0], u.y - d[1]};
-        }
-        lattice(gy, gx) = cv::Vec2d(p.x, p.y);
+        lattice(gy, gx) = invert_field(w, u);
       }
   });
   map_x.create(roi.size());

@@ -51,8 +51,25 @@ struct LocalRefinement {
   int rejected_steps = 0, cg_unconverged = 0;
 };
 
+// Bilinear footprint of a point on a field's node grid: four node indices and weights (points
+// outside the frame clamp to its border).
+struct Footprint {
+  int node[4];
+  double w[4];
+};
+Footprint footprint(const LocalWarp& g, double x, double y);
+
+// `prior` (per frame, on the same node grid as `o`'s; empty fields for none): the fields start
+// there and their penalties hold them to it instead of to zero, so that where no match reaches,
+// a frame follows the prior (mosaic_parallax.h's depth) rather than bending freely.
 LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
-                               const std::vector<PairObservations>& obs, cv::Size size, const LocalRefineOptions& o);
+                               const std::vector<PairObservations>& obs, cv::Size size, const LocalRefineOptions& o,
+                               const std::vector<LocalWarp>* prior = nullptr);
+
+// The misfit of the matches under given maps and fields: LocalRefinement's frame_rms,
+// frame_outliers and rms (the rest left empty), as refine_locally measures its own.
+LocalRefinement measure_fields(const std::vector<cv::Matx33d>& to_ref, const std::vector<LocalWarp>& warps,
+                               const std::vector<bool>& active, const std::vector<PairObservations>& obs, double outlier_px);
 
 // The frame -> reference map of a frame with its field (the global map alone for an empty field).
 cv::Point2d map_to_reference(const cv::Matx33d& to_ref, const LocalWarp& w, const cv::Point2d& x);
@@ -67,14 +84,15 @@ cv::Rect local_canvas_bounds(const cv::Matx33d& canvas_from_frame, const LocalWa
 
 // Remap tables for cv::remap: for every pixel of `roi` in the canvas, the frame pixel that lands
 // there under canvas_from_frame(x + D(x)), or -1 where the field's inverse leaves the frame. The
-// inverse is the fixed point x = H^-1(c) - D(x): a contraction while the field's slope stays below 1,
-// which the plausibility check (implausible_warp) guarantees.
+// inverse x + D(x) = H^-1(c) is solved by Newton steps: unique while the field does not fold, which
+// the plausibility check (implausible_warp) guarantees.
 void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat1f& map_x,
                      cv::Mat1f& map_y);
 
 // "" if a field is plausible, else why not: displacement above `max_fraction` of the frame width,
-// or a slope that would fold the frame (|dD/dx| >= 0.5 between nodes).
-std::string implausible_warp(const LocalWarp& w, double max_fraction);
+// or a slope that would fold the frame (|dD/dx| >= fold_slope between nodes). A free field is held
+// to 0.5; depth's parallax (mosaic_parallax.h) is steep at a near organ's edge, and is held to 0.9.
+std::string implausible_warp(const LocalWarp& w, double max_fraction, double fold_slope = 0.5);
 
 // What a refined frame must meet to be placed: a plausible field, at most max_outlier_fraction
 // of its matches beyond outlier_px, and an RMS within max_rms_px over the rest.

@@ -116,6 +116,23 @@ static PointPairs track_corners(int i, int j, const DetectedFeatures& d, const c
   return out;
 }
 
+// The matches a fundamental matrix fits within 1 px (at 640 px), at most 2000 evenly spaced.
+static void epipolar_matches(const PointPairs& p, double px_scale, PairObservations& obs) {
+  if (p.a.size() < 16) return;
+  cv::Mat mask;
+  const cv::Mat F = cv::findFundamentalMat(p.a, p.b, cv::FM_RANSAC, 1.0 * px_scale, 0.999, mask);
+  if (F.empty()) return;
+  std::vector<size_t> in;
+  for (size_t k = 0; k < p.a.size(); ++k)
+    if (mask.at<uchar>(int(k))) in.push_back(k);
+  const size_t cap = 2000, take = std::min(cap, in.size());
+  for (size_t k = 0; k < take; ++k) {
+    const size_t idx = in[k * in.size() / take];
+    obs.ep.push_back(p.a[idx]);
+    obs.eq.push_back(p.b[idx]);
+  }
+}
+
 PairFit fit_pair(int i, int j, const DetectedFeatures& d, const MosaicOptions& o, double px_scale,
                  const std::optional<cv::Matx33d>& predicted, double radius_px) {
   const std::vector<Features>& f = d.frames;
@@ -154,6 +171,7 @@ PairFit fit_pair(int i, int j, const DetectedFeatures& d, const MosaicOptions& o
       fit.obs.q.push_back(p.b[k]);
     }
   fit.inliers = int(fit.obs.p.size());
+  epipolar_matches(p, px_scale, fit.obs);
   // Enough observations for the adjustment; an even subsample keeps its cost bounded.
   // Refined points are exact to a fraction of a pixel: 500 hold the adjustment as well as 1000
   // (0.029 / 0.26 px against 0.031 / 0.29 on the bench's 8 / 25-frame pans) at half its cost.
@@ -162,6 +180,8 @@ PairFit fit_pair(int i, int j, const DetectedFeatures& d, const MosaicOptions& o
     PairObservations s;
     s.i = i;
     s.j = j;
+    s.ep = std::move(fit.obs.ep);
+    s.eq = std::move(fit.obs.eq);
     for (size_t k = 0; k < cap; ++k) {
       const size_t idx = k * fit.obs.p.size() / cap;
       s.p.push_back(fit.obs.p[idx]);

@@ -48,6 +48,7 @@ nlohmann::json MosaicResult::summary(const MosaicInput& input, const MosaicOptio
   j["residual_px"] = residual_px;
   if (residual_global_px >= 0) j["residual_global_px"] = residual_global_px;
   if (options.method == MosaicMethod::kGlobal) j["local_refine"] = options.local_refine;
+  if (!depth_note.empty()) j["depth"] = {{"used", depth_used}, {"note", depth_note}};
   if (instrument_pixels >= 0) j["instruments_removed"] = {{"frame_pixels", instrument_pixels}, {"regions", instrument_regions}};
   j["notes"] = notes;
   j["times_s"] = times;

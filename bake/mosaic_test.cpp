@@ -198,7 +198,7 @@ TEST(MosaicPlanarPan, ModelsCompared) {
                              {MotionModel::kAffine, "affine"}}) {
     const MosaicRun r = run_on(planar8_small(), MosaicMethod::kGlobal, model, true);
     std::cout << "[ figures ] global " << name << " with camera: " << (r.result.ok ? "ok" : r.result.failure)
-              << ", corner error " << r.error << " px, residual " << r.result.residual_px << " px\n";
+              << ", corner error " << r.error << " px, residual " << r.result.residual_px << " px " << r.result.depth_note << "\n";
     if (r.result.ok) {
       EXPECT_LE(r.error, 5.0) << name << ": a wrong success";
     }

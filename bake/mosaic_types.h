@@ -39,6 +39,10 @@ struct MosaicOptions {
   // Frames are then placed when their global fit is within max_placement_px and their refined fit
   // within max_residual_px, both px at 640 px width.
   bool local_refine = true;
+  // global, with local_refine and a known camera: the fields start from, and are held to, the
+  // parallax of the scope's motion in 3D (mosaic_parallax.h), so that what the reference never saw
+  // lies where its depth puts it.
+  bool depth = true;
   // global: every pair's feature matches are joined by pyramidal Lucas-Kanade tracks of corners
   // from one frame into the other. Real tissue is smooth and glossy: on endo.mp4 SIFT matched
   // 26-79 points a pair, of which RANSAC kept 10-36, and most frames were dropped for it.
@@ -102,6 +106,9 @@ struct MosaicResult {
   int instrument_regions = 0;
   std::vector<LocalWarp> local;         // global: per-frame field (empty: the global map alone)
   double residual_global_px = -1;       // global: RMS under the global maps, before the fields
+  // global with depth (mosaic_parallax.h): whether the fields follow it, and how it went ("": not tried).
+  bool depth_used = false;
+  std::string depth_note;
 
   int used_count() const;
   nlohmann::json summary(const MosaicInput& input, const MosaicOptions& options) const;
