@@ -119,11 +119,12 @@ double cpu_seconds() {
 // Both ours and the Stitcher's runs start from the same 8-bit frames (converted before timing);
 // ours includes finding the validity masks.
 nlohmann::json run_ours(const PanSequence& s, const std::vector<cv::Mat3b>& bgr, MosaicMethod method, FeatureType features,
-                        bool refine, double work_mp) {
+                        bool refine, double work_mp, bool depth) {
   const auto t0 = std::chrono::steady_clock::now();
   MosaicInput in = input_from_bgr(bgr, &s.camera);
   MosaicOptions o;
   o.method = method;
+  o.depth = depth;
   o.features.type = features;
   o.refine_matches = refine;
   if (work_mp > 0) o.work_megapixels = work_mp;
@@ -131,7 +132,7 @@ nlohmann::json run_ours(const PanSequence& s, const std::vector<cv::Mat3b>& bgr,
   const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   nlohmann::json j = {{"status", r.ok ? "ok" : r.failure}, {"seconds", total}, {"stages_s", r.times}, {"model", r.model},
                       {"features", feature_type_name(o.features.type)}, {"refine", refine ? "lk" : "none"},
-                      {"frames_used", r.used_count()}};
+                      {"frames_used", r.used_count()}, {"depth_used", r.depth_used}};
   if (r.ok) {
     std::vector<cv::Matx33d> truth = s.to_ref;
     for (auto& h : truth) h = s.to_ref[r.reference].inv() * h;
@@ -308,13 +309,14 @@ int run_bench(Args& args) {
   const FeatureType features = parse_feature_type(args.get("--features", "sift"), "--features");
   const bool refine = parse_refine(args.get("--refine", "none"), "--refine");
   const double work_mp = args.get_double("--work-mp", 0, 0.01, 100);
+  const bool depth = args.get_on_off("--depth", true);
   auto wanted = [&](const char* m) { return std::find(methods.begin(), methods.end(), m) != methods.end(); };
   args.finish();
   nlohmann::json out = {{"bench", "mosaic"}, {"size", {w, h}}, {"runs", nlohmann::json::array()}};
   for (int n : counts) {
     nlohmann::json run = {{"frames", n}};
     auto ours = [&](MosaicMethod m, FeatureType type, bool lk) {
-      return isolated(n, w, h, [&](const BenchFrames& f) { return run_ours(f.s, f.bgr, m, type, lk, work_mp); });
+      return isolated(n, w, h, [&](const BenchFrames& f) { return run_ours(f.s, f.bgr, m, type, lk, work_mp, depth); });
     };
     auto stitcher = [&](cv::Stitcher::Mode m) {
       return isolated(n, w, h, [&](const BenchFrames& f) { return run_stitcher(f.s, f.bgr, m); });
@@ -346,7 +348,7 @@ int run_bench(Args& args) {
 
 CommandRegistration reg{{"bench", "mosaic speed, memory and registration error against OpenCV's Stitcher (JSON)",
     "[--frames 8,25] [--size 1280x720] [--methods seed,global,global-fast,scans,panorama] [--features sift|akaze|orb]\n"
-    "[--refine none|lk] [--work-mp MP] [--no-stitcher]\n"
+    "[--refine none|lk] [--work-mp MP] [--depth on|off] [--no-stitcher]\n"
     "Synthetic pans (exact homographies) of each frame count; the seed and global methods (with\n"
     "--features, default sift; global with --refine, default none), global-fast (orb with the lk\n"
     "refinement) and\n"

@@ -288,6 +288,31 @@ TEST(BenchCavity, TinySequencePrintsTheTruthMeasures) {
   fs::remove_all(dir);
 }
 
+// Depth (bake mosaic --depth, mosaic_parallax.h) against the fields alone on the same cavity: the
+// frames the reference never saw much of land nearer where the reference camera would see them,
+// and no frame is lost for it.
+TEST(BenchCavity, DepthPlacesTheFarFramesNearerTheTruth) {
+  const fs::path dir = bake_test::fresh_dir("bench_cavity_depth");
+  nlohmann::json run[2];
+  for (int on = 0; on < 2; ++on) {
+    const auto r = bake_test::run_bake(std::string("bench --cavity --frames 8 --size 320x240 --depth ") + (on ? "on" : "off"), dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    run[on] = last_json_line(r.out)["runs"][0];
+    ASSERT_EQ(run[on]["status"], "ok") << run[on].dump();
+  }
+  const nlohmann::json &off = run[0], &on = run[1];
+  EXPECT_TRUE(on["depth_used"].get<bool>()) << on["notes"].dump();
+  EXPECT_FALSE(off["depth_used"].get<bool>());
+  EXPECT_EQ(on["frames_kept"], off["frames_kept"]);
+  const double m_on = on["direction_error"]["median_deg"], m_off = off["direction_error"]["median_deg"];
+  std::printf("[ figures ] cavity 8 frames 320x240, direction error median: depth %.3f deg, fields alone %.3f deg\n", m_on, m_off);
+  EXPECT_LT(m_on, 0.6 * m_off);
+  // The first frame is the farthest from the middle reference: where the fields alone are worst.
+  const double f_on = on["direction_error_median_per_frame_deg"][0], f_off = off["direction_error_median_per_frame_deg"][0];
+  EXPECT_LT(f_on, 0.5 * f_off);
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace envmap
 

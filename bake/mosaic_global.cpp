@@ -72,23 +72,36 @@ struct LocalPlacement {
   cv::Matx33d K;
 };
 
+// How depth went: what summary.json's `depth` reports.
+struct DepthOutcome {
+  std::string note;  // "" when not tried
+  bool used = false;
+  std::vector<double> insertion;  // per input frame, the reference's = 1 (empty unless solved)
+  cv::Vec3d shaft;
+};
+
 // The scope's motion in 3D (mosaic_parallax.h), for the fields to follow where no match reaches;
 // none (empty fields) without a known camera, for a homography layout, or where it cannot be solved.
 static std::vector<LocalWarp> depth_prior(const std::vector<cv::Matx33d>& est, const std::vector<bool>& active, int reference,
                                           const std::vector<PairObservations>& obs, cv::Size size, const LocalPlacement& p,
-                                          double bound, std::string& note) {
+                                          double bound, DepthOutcome& d) {
+  d = DepthOutcome{};
   if (!p.use_depth) return {};
   ScopeMotionOptions so;
   so.huber_px = bound;
   const ScopeMotion m = solve_scope_motion(est, active, reference, obs, p.K, size, so);
   char buf[300];
   if (!m.ok) {
-    note = "depth: not solved (" + m.why + ")";
+    d.note = "depth: not solved (" + m.why + ")";
     return {};
   }
   std::snprintf(buf, sizeof buf, "depth: %d points reproject to %.3f px RMS, %.1f%% beyond (%d iterations), the shaft at (%.3f, %.3f, %.3f) in camera axes",
                 m.points, m.rms_px, 100 * m.outlier_fraction, m.iterations, m.shaft[0], m.shaft[1], m.shaft[2]);
-  note = buf;
+  d.note = buf;
+  d.insertion = m.insertion;
+  for (size_t i = 0; i < active.size(); ++i)
+    if (!active[i]) d.insertion[i] = 0;
+  d.shaft = m.shaft;
   return m.warps;
 }
 
@@ -98,13 +111,12 @@ static std::vector<LocalWarp> depth_prior(const std::vector<cv::Matx33d>& est, c
 static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx33d>& est, const std::vector<bool>& active,
                                                      int reference, const std::vector<PairObservations>& obs, cv::Size size,
                                                      const MosaicOptions& o, double bound, const LocalPlacement& p,
-                                                     LocalRefinement& local, std::string& note, bool& used) {
+                                                     LocalRefinement& local, DepthOutcome& d) {
   LocalRefineOptions lo;
   lo.huber_px = bound;
   lo.outlier_px = 3 * bound;
   const FieldBounds fb{o.max_warp_fraction, o.max_outlier_fraction, lo.outlier_px, bound};
-  const std::vector<LocalWarp> prior = depth_prior(est, active, reference, obs, size, p, bound, note);
-  used = false;
+  const std::vector<LocalWarp> prior = depth_prior(est, active, reference, obs, size, p, bound, d);
   if (!prior.empty()) {
     LocalRefineOptions dl = lo;
     dl.nodes_x = ScopeMotionOptions().nodes_x;
@@ -122,10 +134,10 @@ static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx3
     }
     const FieldVerdict v = worst_field(off, active, reference, fb);
     if (v.frame < 0 && folds.empty()) {
-      used = true;
+      d.used = true;
       return {-1, ""};
     }
-    note += "; not used: with it " + (v.frame >= 0 ? v.why : folds);
+    d.note += "; not used: with it " + (v.frame >= 0 ? v.why : folds);
   }
   local = refine_locally(est, active, reference, obs, size, lo);
   const FieldVerdict v = worst_field(local, active, reference, fb);
@@ -270,8 +282,7 @@ struct Adjustment {
   MotionModel model = MotionModel::kHomography;
   std::vector<bool> active;
   LocalRefinement local;
-  std::string depth_note;  // how the last round's depth went ("" without)
-  bool depth_used = false;
+  DepthOutcome depth;  // the last round's
 };
 }  // namespace
 
@@ -369,7 +380,7 @@ static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::
     const bool rotations = a.model == MotionModel::kRotation || a.model == MotionModel::kRotationZoom;
     const LocalPlacement lp{o.depth && camera_known && rotations, K};
     if (worst < 0 && o.local_refine)
-      std::tie(worst, why) = worst_after_local(a.est, a.active, r.reference, obs, size, o, bound, lp, a.local, a.depth_note, a.depth_used);
+      std::tie(worst, why) = worst_after_local(a.est, a.active, r.reference, obs, size, o, bound, lp, a.local, a.depth);
     if (worst < 0) break;
     drop_frame(worst, why, obs, r, a.active);
     if (r.used_count() < 2) {
@@ -399,9 +410,11 @@ static bool take_adjustment(const Adjustment& a, const std::vector<PairObservati
                       std::to_string(local.costs.size() - 1) + " Gauss-Newton rounds taken, " +
                       std::to_string(local.rejected_steps) + " steps rejected for not lowering the cost, " +
                       std::to_string(local.cg_unconverged) + " conjugate-gradient solves stopped short of their tolerance");
-    if (!a.depth_note.empty()) r.notes.push_back(a.depth_note);
-    r.depth_note = a.depth_note;
-    r.depth_used = a.depth_used;
+    if (!a.depth.note.empty()) r.notes.push_back(a.depth.note);
+    r.depth_note = a.depth.note;
+    r.depth_used = a.depth.used;
+    r.depth_insertion = a.depth.insertion;
+    r.depth_shaft = a.depth.shaft;
   }
   if (r.residual_px <= bound) return true;
   r.failure = "residual_too_high: " + std::to_string(r.residual_px) + " px RMS (bound " + std::to_string(bound) + " px)";

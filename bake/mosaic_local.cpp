@@ -175,13 +175,16 @@ bool gauss_newton_step(const std::vector<cv::Matx33d>& to_ref, const std::vector
   const int n = int(to_ref.size()), N = o.nodes_x * o.nodes_y;
   Triplets t;
   Eigen::VectorXd g = Eigen::VectorXd::Zero(u.count);
+  // The pair's normal-equation entries, summed densely over its matches first: the two frames'
+  // unknowns side by side (frame i's 2N, then j's 2N; a reference frame has none). The matrix is
+  // kept across pairs and only its touched entries are read and cleared: zeroing and scanning all
+  // (4N)^2 of them per pair was most of the refinement's time at 25 x 19 nodes.
+  cv::Mat1d pairA = cv::Mat1d::zeros(4 * N, 4 * N);
+  std::vector<int> touched;
   for (const auto& ob : obs) {
     if (!active[ob.i] || !active[ob.j]) continue;
     const LocalWarp &wi = warps[ob.i], &wj = warps[ob.j];
-    // The pair's normal-equation entries, summed densely over its matches first: the two
-    // frames' unknowns side by side (frame i's 2N, then j's 2N; a reference frame has none).
     const int side[2] = {u.base[ob.i], u.base[ob.j]};
-    cv::Mat1d A = cv::Mat1d::zeros(4 * N, 4 * N);
     std::vector<double> b(4 * N, 0.0);
     for (size_t k = 0; k < ob.p.size(); ++k) {
       const Linearised L = linearise(to_ref[ob.i], wi, ob.p[k], to_ref[ob.j], wj, ob.q[k]);
@@ -205,19 +208,26 @@ bool gauss_newton_step(const std::vector<cv::Matx33d>& to_ref, const std::vector
       }
       for (int a = 0; a < m; ++a) {
         b[col[a]] += wgt * (jac[0][a] * L.e[0] + jac[1][a] * L.e[1]);
-        for (int c = 0; c < m; ++c) A(col[a], col[c]) += wgt * (jac[0][a] * jac[0][c] + jac[1][a] * jac[1][c]);
+        for (int c = 0; c < m; ++c) {
+          double& e = pairA(col[a], col[c]);
+          if (e == 0) touched.push_back(col[a] * 4 * N + col[c]);
+          e += wgt * (jac[0][a] * jac[0][c] + jac[1][a] * jac[1][c]);
+        }
       }
     }
     for (int a = 0; a < 4 * N; ++a) {
       const int sa = a / (2 * N);
-      if (side[sa] < 0) continue;
-      const int ga = side[sa] + a % (2 * N);
-      g[ga] += b[a];
-      for (int c = 0; c < 4 * N; ++c) {
-        const int sc = c / (2 * N);
-        if (side[sc] >= 0 && A(a, c) != 0) t.emplace_back(ga, side[sc] + c % (2 * N), A(a, c));
-      }
+      if (side[sa] >= 0) g[side[sa] + a % (2 * N)] += b[a];
     }
+    // An entry summed back to exactly 0 is listed twice; it is emitted once, when first read.
+    for (int idx : touched) {
+      const int a = idx / (4 * N), c = idx % (4 * N);
+      const int sa = a / (2 * N), sc = c / (2 * N);
+      double& e = pairA(a, c);
+      if (e != 0 && side[sa] >= 0 && side[sc] >= 0) t.emplace_back(side[sa] + a % (2 * N), side[sc] + c % (2 * N), e);
+      e = 0;
+    }
+    touched.clear();
   }
   for (int i = 0; i < n; ++i)
     if (u.base[i] >= 0) add_regulariser(warps[i], u.prior_of(i), u.base[i], u.bending[i], u.damping[i], t, g);

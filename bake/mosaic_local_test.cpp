@@ -127,6 +127,54 @@ TEST(LocalRefine, RemapTablesInvertTheFrameMap) {
   EXPECT_GT(checked, 50);
 }
 
+// A prior (depth's parallax) is where a field starts and what holds it where no match reaches:
+// frame 2 is matched only with frame 1, over part of it; beyond, it keeps the prior.
+TEST(LocalRefine, APriorHoldsTheFieldWhereNoMatchReaches) {
+  const Case c = make_case(4.0);
+  const std::vector<PairObservations> obs = {c.obs[0], c.obs[1]};  // (0, 1) and (1, 2)
+  std::vector<LocalWarp> prior(3);
+  for (int i : {1, 2}) {
+    prior[i] = LocalWarp{kSize, 13, 10, std::vector<cv::Vec2d>(130)};
+    for (int y = 0; y < 10; ++y)
+      for (int x = 0; x < 13; ++x) {
+        const cv::Point2d u(x * (kSize.width - 1.0) / 12, y * (kSize.height - 1.0) / 9);
+        const cv::Point2d d = c.frames[i].field(u);
+        prior[i].d[y * 13 + x] = cv::Vec2d(d.x, d.y) + cv::Vec2d(6, -3);  // the truth, offset by a constant
+      }
+  }
+  const LocalRefinement without = refine_locally(c.global, c.active, 0, obs, kSize, LocalRefineOptions{});
+  const LocalRefinement with = refine_locally(c.global, c.active, 0, obs, kSize, LocalRefineOptions{}, &prior);
+  EXPECT_LT(with.rms, 0.1);  // the matches still decide where they reach
+  // Frame 2's right edge: no frame sees it, its prior's offset stays; without a prior it stays near zero.
+  const cv::Vec2d edge_with = with.warps[2].at(kSize.width - 1, kSize.height / 2);
+  const cv::Vec2d edge_prior = prior[2].at(kSize.width - 1, kSize.height / 2);
+  const cv::Vec2d edge_without = without.warps[2].at(kSize.width - 1, kSize.height / 2);
+  EXPECT_LT(cv::norm(edge_with - edge_prior), 1.5) << edge_with << " against the prior " << edge_prior;
+  EXPECT_GT(cv::norm(edge_without - edge_prior), 4.0) << edge_without;
+}
+
+// Newton's inverse holds where the plain fixed point (6 steps) would not: a field of slope 0.8.
+TEST(LocalRefine, RemapTablesInvertASteepField) {
+  LocalWarp w{kSize, 13, 10, std::vector<cv::Vec2d>(130)};
+  for (int y = 0; y < 10; ++y)
+    for (int x = 0; x < 13; ++x) w.d[y * 13 + x] = {0.8 * x * (kSize.width - 1.0) / 12 - 200, -0.3 * y * (kSize.height - 1.0) / 9};
+  ASSERT_EQ(implausible_warp(w, 1.0, 0.9), "");
+  const cv::Matx33d H = shift(10, 5);
+  const cv::Rect roi(0, 0, 700, 420);
+  cv::Mat1f mx, my;
+  local_warp_maps(H, w, roi, mx, my);
+  int checked = 0;
+  for (int y = 0; y < roi.height; y += 29)
+    for (int x = 0; x < roi.width; x += 31) {
+      if (mx(y, x) < 0) continue;
+      const cv::Point2d back = map_to_reference(H, w, {mx(y, x), my(y, x)});
+      EXPECT_NEAR(back.x, x, 0.02);
+      EXPECT_NEAR(back.y, y, 0.02);
+      ++checked;
+    }
+  EXPECT_GT(checked, 50);
+}
+
 TEST(LocalRefine, ImplausibleFieldsAreNamed) {
   LocalWarp w{kSize, 3, 3, std::vector<cv::Vec2d>(9)};
   EXPECT_EQ(implausible_warp(w, 0.05), "");

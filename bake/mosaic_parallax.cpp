@@ -131,16 +131,7 @@ Variants variants(const State& s, const Layout& L) {
 }
 
 double total_cost(const cv::Matx33d& K, const State& s, const std::vector<Point>& pts, const std::vector<double>& rho,
-                  double huber) {
-  double c = 0;
-  for (size_t k = 0; k < pts.size(); ++k) {
-    const Point& p = pts[k];
-    cv::Vec2d e;
-    const Pose h = pose_of(s.R[p.h], s.d[p.h], s.s), t = pose_of(s.R[p.t], s.d[p.t], s.s);
-    c += misfit(K, h, t, p, rho[k], e) ? huber_loss(cv::norm(e), huber) : huber_loss(100.0 * huber, huber);
-  }
-  return c;
-}
+                  double huber);
 
 // The Gauss-Newton system with the points eliminated: S dx = -g over the pose parameters, and per
 // point what the back-substitution needs.
@@ -171,35 +162,72 @@ int pose_columns(const Layout& L, const Variants& v, const cv::Matx33d& K, const
   return n;
 }
 
+// Points are summed in fixed chunks, in parallel, and the chunks' sums added in order: the same
+// result whatever the thread count.
+constexpr size_t kChunk = 2048;
+
+template <typename F> void for_each_chunk(size_t count, F f) {
+  const int chunks = int((count + kChunk - 1) / kChunk);
+  cv::parallel_for_(cv::Range(0, chunks), [&](const cv::Range& r) {
+    for (int c = r.start; c < r.end; ++c) f(c, size_t(c) * kChunk, std::min(count, size_t(c + 1) * kChunk));
+  });
+}
+
 Reduced reduce(const cv::Matx33d& K, const State& s, const Layout& L, const std::vector<Point>& pts,
                const std::vector<double>& rho, double huber) {
   const Variants v = variants(s, L);
   Reduced r;
-  r.S = Eigen::MatrixXd::Zero(L.count, L.count);
-  r.g = Eigen::VectorXd::Zero(L.count);
   r.hrr.assign(pts.size(), 0);
   r.gr.assign(pts.size(), 0);
   r.hxr.resize(pts.size());
   r.nx.assign(pts.size(), 0);
-  for (size_t k = 0; k < pts.size(); ++k) {
-    const Point& p = pts[k];
-    cv::Vec2d e, ep, em;
-    if (!misfit(K, v.base[p.h], v.base[p.t], p, rho[k], e)) continue;
-    const double w = huber_weight(cv::norm(e), huber);
-    if (!misfit(K, v.base[p.h], v.base[p.t], p, rho[k] + 1e-6, ep) || !misfit(K, v.base[p.h], v.base[p.t], p, rho[k] - 1e-6, em)) continue;
-    const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
-    std::array<std::pair<int, cv::Vec2d>, 10> cols;
-    const int n = pose_columns(L, v, K, p, rho[k], cols);
-    r.hrr[k] = w * jr.dot(jr);
-    r.gr[k] = w * jr.dot(e);
-    r.nx[k] = n;
-    for (int a = 0; a < n; ++a) {
-      r.g[cols[a].first] += w * cols[a].second.dot(e);
-      r.hxr[k][a] = {cols[a].first, w * cols[a].second.dot(jr)};
-      for (int b = 0; b < n; ++b) r.S(cols[a].first, cols[b].first) += w * cols[a].second.dot(cols[b].second);
+  const size_t chunks = (pts.size() + kChunk - 1) / kChunk;
+  std::vector<Eigen::MatrixXd> S(chunks, Eigen::MatrixXd::Zero(L.count, L.count));
+  std::vector<Eigen::VectorXd> g(chunks, Eigen::VectorXd::Zero(L.count));
+  for_each_chunk(pts.size(), [&](int c, size_t begin, size_t end) {
+    for (size_t k = begin; k < end; ++k) {
+      const Point& p = pts[k];
+      cv::Vec2d e, ep, em;
+      if (!misfit(K, v.base[p.h], v.base[p.t], p, rho[k], e)) continue;
+      const double w = huber_weight(cv::norm(e), huber);
+      if (!misfit(K, v.base[p.h], v.base[p.t], p, rho[k] + 1e-6, ep) || !misfit(K, v.base[p.h], v.base[p.t], p, rho[k] - 1e-6, em)) continue;
+      const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
+      std::array<std::pair<int, cv::Vec2d>, 10> cols;
+      const int n = pose_columns(L, v, K, p, rho[k], cols);
+      r.hrr[k] = w * jr.dot(jr);
+      r.gr[k] = w * jr.dot(e);
+      r.nx[k] = n;
+      for (int a = 0; a < n; ++a) {
+        g[c][cols[a].first] += w * cols[a].second.dot(e);
+        r.hxr[k][a] = {cols[a].first, w * cols[a].second.dot(jr)};
+        for (int b = 0; b < n; ++b) S[c](cols[a].first, cols[b].first) += w * cols[a].second.dot(cols[b].second);
+      }
     }
+  });
+  r.S = Eigen::MatrixXd::Zero(L.count, L.count);
+  r.g = Eigen::VectorXd::Zero(L.count);
+  for (size_t c = 0; c < chunks; ++c) {
+    r.S += S[c];
+    r.g += g[c];
   }
   return r;
+}
+
+double total_cost(const cv::Matx33d& K, const State& s, const std::vector<Point>& pts, const std::vector<double>& rho,
+                  double huber) {
+  std::vector<Pose> pose;
+  for (size_t f = 0; f < s.R.size(); ++f) pose.push_back(pose_of(s.R[f], s.d[f], s.s));
+  std::vector<double> part((pts.size() + kChunk - 1) / kChunk, 0.0);
+  for_each_chunk(pts.size(), [&](int c, size_t begin, size_t end) {
+    for (size_t k = begin; k < end; ++k) {
+      const Point& p = pts[k];
+      cv::Vec2d e;
+      part[c] += misfit(K, pose[p.h], pose[p.t], p, rho[k], e) ? huber_loss(cv::norm(e), huber) : huber_loss(100.0 * huber, huber);
+    }
+  });
+  double sum = 0;
+  for (double x : part) sum += x;
+  return sum;
 }
 
 // The LM step at damping lambda: pose step, and each point's step by back-substitution.

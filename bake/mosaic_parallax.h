@@ -36,7 +36,7 @@ constexpr double kDepthFoldSlope = 0.9;
 struct ScopeMotionOptions {
   int iterations = 100;      // Levenberg-Marquardt iterations at most, each stage (27-48 in all on the cavity)
   double huber_px = 1.0;
-  int nodes_x = 17, nodes_y = 13;  // the inverse-depth field and the warp it gives
+  int nodes_x = 25, nodes_y = 19;  // the inverse-depth field and the warp it gives
   double bending = 0.1;      // per node, relative to the frame's mean points per node
 };
 

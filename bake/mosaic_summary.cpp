@@ -48,7 +48,14 @@ nlohmann::json MosaicResult::summary(const MosaicInput& input, const MosaicOptio
   j["residual_px"] = residual_px;
   if (residual_global_px >= 0) j["residual_global_px"] = residual_global_px;
   if (options.method == MosaicMethod::kGlobal) j["local_refine"] = options.local_refine;
-  if (!depth_note.empty()) j["depth"] = {{"used", depth_used}, {"note", depth_note}};
+  if (!depth_note.empty()) {
+    j["depth"] = {{"used", depth_used}, {"note", depth_note}};
+    if (!depth_insertion.empty()) {
+      j["depth"]["insertion"] = depth_insertion;
+      j["depth"]["insertion_from"] = "each frame's centre is the trocar plus this along the shaft, in units of the reference frame's";
+      j["depth"]["shaft"] = {depth_shaft[0], depth_shaft[1], depth_shaft[2]};
+    }
+  }
   if (instrument_pixels >= 0) j["instruments_removed"] = {{"frame_pixels", instrument_pixels}, {"regions", instrument_regions}};
   j["notes"] = notes;
   j["times_s"] = times;

@@ -109,6 +109,8 @@ struct MosaicResult {
   // global with depth (mosaic_parallax.h): whether the fields follow it, and how it went ("": not tried).
   bool depth_used = false;
   std::string depth_note;
+  std::vector<double> depth_insertion;  // per input frame (0: dropped), the reference's = 1
+  cv::Vec3d depth_shaft;                // in camera axes
 
   int used_count() const;
   nlohmann::json summary(const MosaicInput& input, const MosaicOptions& options) const;
