@@ -11,6 +11,8 @@
 #include <optional>
 #include <tuple>
 
+#include <opencv2/imgproc.hpp>
+
 #include "mosaic_blend.h"
 #include "mosaic_exposure.h"
 #include "mosaic_features.h"
@@ -70,6 +72,8 @@ static void rebase_on_central_frame(MosaicResult& r, cv::Size size) {
 struct LocalPlacement {
   bool use_depth = false;
   cv::Matx33d K;
+  const std::vector<cv::Mat1b>* grey = nullptr;   // the frames, for dense_matches
+  const std::vector<cv::Mat1b>* masks = nullptr;
 };
 
 // How depth went: what summary.json's `depth` reports.
@@ -89,7 +93,8 @@ static std::vector<LocalWarp> depth_prior(const std::vector<cv::Matx33d>& est, c
   if (!p.use_depth) return {};
   ScopeMotionOptions so;
   so.huber_px = bound;
-  const ScopeMotion m = solve_scope_motion(est, active, reference, obs, p.K, size, so);
+  const std::vector<PairObservations> dense = dense_matches(*p.grey, *p.masks, est, active, obs);
+  const ScopeMotion m = solve_scope_motion(est, active, reference, obs, p.K, size, so, &dense);
   char buf[300];
   if (!m.ok) {
     d.note = "depth: not solved (" + m.why + ")";
@@ -361,9 +366,18 @@ static void drop_frame(int worst, const std::string& why, const std::vector<Pair
 // 4. Bundle adjustment; frames that stay implausible or misfit (with local refinement: after
 // their fields) are dropped and it runs again. False, with the failure named, when fewer than two
 // frames are left.
-static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::Matx33d& K, bool camera_known, MotionModel model, cv::Size size,
-                            double px_scale, double bound, const MosaicOptions& o, MosaicResult& r, Adjustment& a) {
+static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::Matx33d& K, const MosaicInput& input, MotionModel model,
+                            cv::Size size, double px_scale, double bound, const MosaicOptions& o, MosaicResult& r, Adjustment& a) {
   const int n = int(r.to_ref.size());
+  // Depth's dense matches need the frames in grey (the masks are shared, not copied).
+  const bool depth = o.depth && o.local_refine && input.camera_known;
+  std::vector<cv::Mat1b> grey, masks;
+  for (const MosaicFrame& f : input.frames) {
+    if (!depth) break;
+    grey.emplace_back();
+    cv::cvtColor(f.image, grey.back(), cv::COLOR_BGR2GRAY);
+    masks.push_back(f.mask);
+  }
   a.model = model;
   a.active.assign(n, false);
   for (int i = 0; i < n; ++i) a.active[i] = r.dropped[i].empty();
@@ -378,7 +392,7 @@ static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::
       try_other_models(obs, K, huber, placement, o, r, a);
     auto [worst, why] = worst_global_fit(a, r.reference, obs, size, o, placement);
     const bool rotations = a.model == MotionModel::kRotation || a.model == MotionModel::kRotationZoom;
-    const LocalPlacement lp{o.depth && camera_known && rotations, K};
+    const LocalPlacement lp{depth && rotations, K, &grey, &masks};
     if (worst < 0 && o.local_refine)
       std::tie(worst, why) = worst_after_local(a.est, a.active, r.reference, obs, size, o, bound, lp, a.local, a.depth);
     if (worst < 0) break;
@@ -466,7 +480,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   MotionModel model = o.model;
   if (model == MotionModel::kAuto) model = input.camera_known ? MotionModel::kRotation : MotionModel::kHomography;
   Adjustment a;
-  if (!adjust_and_drop(g.obs, K, input.camera_known, model, size, px_scale, bound, o, r, a)) {
+  if (!adjust_and_drop(g.obs, K, input, model, size, px_scale, bound, o, r, a)) {
     r.times["adjustment"] = since(t);
     return r;
   }

@@ -249,17 +249,6 @@ bool gauss_newton_step(const std::vector<cv::Matx33d>& to_ref, const std::vector
 
 }  // namespace
 
-LocalRefinement measure_fields(const std::vector<cv::Matx33d>& to_ref, const std::vector<LocalWarp>& warps,
-                               const std::vector<bool>& active, const std::vector<PairObservations>& obs, double outlier_px) {
-  const Misfit m = measure(to_ref, warps, active, obs, outlier_px);
-  LocalRefinement r;
-  r.warps = warps;
-  r.frame_rms = m.frame_rms;
-  r.frame_outliers = m.frame_outliers;
-  r.rms = m.rms;
-  return r;
-}
-
 cv::Vec2d LocalWarp::at(double x, double y) const {
   const Footprint f = footprint(*this, x, y);
   cv::Vec2d v;

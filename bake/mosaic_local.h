@@ -66,11 +66,6 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
                                const std::vector<PairObservations>& obs, cv::Size size, const LocalRefineOptions& o,
                                const std::vector<LocalWarp>* prior = nullptr);
 
-// The misfit of the matches under given maps and fields: LocalRefinement's frame_rms,
-// frame_outliers and rms (the rest left empty), as refine_locally measures its own.
-LocalRefinement measure_fields(const std::vector<cv::Matx33d>& to_ref, const std::vector<LocalWarp>& warps,
-                               const std::vector<bool>& active, const std::vector<PairObservations>& obs, double outlier_px);
-
 // The frame -> reference map of a frame with its field (the global map alone for an empty field).
 cv::Point2d map_to_reference(const cv::Matx33d& to_ref, const LocalWarp& w, const cv::Point2d& x);
 

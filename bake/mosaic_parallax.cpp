@@ -7,6 +7,8 @@
 
 #include <Eigen/Dense>
 #include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
 
 #include "mosaic_local.h"
 
@@ -437,15 +439,15 @@ struct FramePoints {
 // The field, re-weighted (Huber, in pixels of the mapping each point's misfit moves) so that
 // what the smooth field cannot follow (a near organ's edge over the wall behind it) does not bend
 // it over the rest.
-std::vector<double> depth_field(const LocalWarp& grid, const FramePoints& p, bool homography_only, const ScopeMotionOptions& o) {
+std::vector<double> depth_field(const LocalWarp& grid, const FramePoints& p, bool homography_only, double bending, double huber_px) {
   std::vector<double> info = p.info;
   for (size_t k = 0; k < info.size(); ++k)
     if (homography_only && !p.homography[k]) info[k] = 0;
-  std::vector<double> w = info, field = fit_depth_field(grid, p.at, p.rho, w, o.bending);
+  std::vector<double> w = info, field = fit_depth_field(grid, p.at, p.rho, w, bending);
   for (int round = 0; round < 3; ++round) {
     for (size_t k = 0; k < p.at.size(); ++k)
-      w[k] = info[k] * huber_weight(std::abs(p.rho[k] - field_at(grid, field, p.at[k])) * std::sqrt(info[k]), o.huber_px);
-    field = fit_depth_field(grid, p.at, p.rho, w, o.bending);
+      w[k] = info[k] * huber_weight(std::abs(p.rho[k] - field_at(grid, field, p.at[k])) * std::sqrt(info[k]), huber_px);
+    field = fit_depth_field(grid, p.at, p.rho, w, bending);
   }
   return field;
 }
@@ -467,11 +469,35 @@ LocalWarp parallax_warp(const LocalWarp& grid, const std::vector<double>& field,
   return w;
 }
 
+// The dense correspondences, both ways, triangulated with the solved poses: kept where they
+// reproject within huber_px (the flow also follows highlights, which no depth fits).
+void add_dense_points(const std::vector<PairObservations>& dense, const std::vector<bool>& active, const State& s,
+                      const cv::Matx33d& K, const ScopeMotionOptions& o, std::vector<FramePoints>& fp) {
+  const cv::Matx33d Kinv = K.inv();
+  for (const auto& ob : dense) {
+    if (!active[ob.i] || !active[ob.j]) continue;
+    for (int way = 0; way < 2; ++way) {
+      const int h = way ? ob.j : ob.i, t = way ? ob.i : ob.j;
+      const Pose H = pose_of(s.R[h], s.d[h], s.s), T = pose_of(s.R[t], s.d[t], s.s);
+      for (size_t k = 0; k < ob.p.size(); ++k) {
+        const cv::Point2d a = way ? ob.q[k] : ob.p[k], b = way ? ob.p[k] : ob.q[k];
+        Point p{h, t, Kinv * cv::Vec3d(a.x, a.y, 1), b, 0, false};
+        const double rho = triangulate(K, H, T, p);
+        cv::Vec2d e, ep, em;
+        if (!misfit(K, H, T, p, rho, e) || cv::norm(e) > o.huber_px) continue;
+        if (!misfit(K, H, T, p, rho + 1e-6, ep) || !misfit(K, H, T, p, rho - 1e-6, em)) continue;
+        const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
+        fp[h].add(a, rho, jr.dot(jr), false);
+      }
+    }
+  }
+}
+
 }  // namespace
 
 ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
                                const std::vector<PairObservations>& obs, const cv::Matx33d& K, cv::Size size,
-                               const ScopeMotionOptions& o) {
+                               const ScopeMotionOptions& o, const std::vector<PairObservations>* dense) {
   const int n = int(to_ref.size());
   ScopeMotion m;
   State s;
@@ -520,6 +546,7 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
     const cv::Vec3d px = K * p.ray;
     fp[p.h].add({px[0] / px[2], px[1] / px[2]}, rho[k], jr.dot(jr), p.field);
   }
+  if (dense) add_dense_points(*dense, active, s, K, o, fp);
   m.points = used;
   m.outlier_fraction = pts.empty() ? 0.0 : 1.0 - double(used) / pts.size();
   m.rms_px = used ? std::sqrt(sq / used) : 0;
@@ -537,12 +564,68 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
     // Every point first: the near organs' too. Where their edge would fold the frame (what
     // hides behind an organ from one view), the homography's inliers alone: the wall behind.
     const LocalWarp grid{size, o.nodes_x, o.nodes_y, std::vector<cv::Vec2d>(o.nodes_x * o.nodes_y)};
-    m.warps[f] = parallax_warp(grid, depth_field(grid, fp[f], false, o), P, to_ref[f], K);
-    if (!implausible_warp(m.warps[f], 1.0, kDepthFoldSlope).empty())
-      m.warps[f] = parallax_warp(grid, depth_field(grid, fp[f], true, o), P, to_ref[f], K);
+    m.warps[f] = LocalWarp{};
+    for (double bend : {o.bending, 4 * o.bending, 16 * o.bending}) {
+      const LocalWarp w = parallax_warp(grid, depth_field(grid, fp[f], false, bend, o.huber_px), P, to_ref[f], K);
+      if (implausible_warp(w, 1.0, kDepthFoldSlope).empty()) { m.warps[f] = w; break; }
+    }
+    if (m.warps[f].empty()) m.warps[f] = parallax_warp(grid, depth_field(grid, fp[f], true, o.bending, o.huber_px), P, to_ref[f], K);
   }
   m.ok = true;
   return m;
+}
+
+// Each active frame's partner: the frame it shares the most matches with (pairs listed once).
+static std::vector<std::pair<int, int>> flow_pairs(const std::vector<bool>& active, const std::vector<PairObservations>& obs) {
+  std::vector<std::pair<int, int>> pairs;
+  for (size_t f = 0; f < active.size(); ++f) {
+    if (!active[f]) continue;
+    const PairObservations* best = nullptr;
+    for (const auto& ob : obs)
+      if ((ob.i == int(f) || ob.j == int(f)) && active[ob.i] && active[ob.j] && (!best || ob.p.size() > best->p.size())) best = &ob;
+    if (!best) continue;
+    const std::pair<int, int> p{std::min(best->i, best->j), std::max(best->i, best->j)};
+    if (std::find(pairs.begin(), pairs.end(), p) == pairs.end()) pairs.push_back(p);
+  }
+  return pairs;
+}
+
+std::vector<PairObservations> dense_matches(const std::vector<cv::Mat1b>& grey, const std::vector<cv::Mat1b>& masks,
+                                            const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active,
+                                            const std::vector<PairObservations>& obs, int step) {
+  const std::vector<std::pair<int, int>> pairs = flow_pairs(active, obs);
+  std::vector<PairObservations> out(pairs.size());
+  cv::parallel_for_(cv::Range(0, int(pairs.size())), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      const auto [i, j] = pairs[k];
+      // Frame j onto frame i's pixels by the 2D layout: x_j = H_j^-1 H_i x_i.
+      const cv::Matx33d j_from_i = to_ref[j].inv() * to_ref[i];
+      cv::Mat1b wj, wm;
+      cv::warpPerspective(grey[j], wj, j_from_i, grey[i].size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, 0);
+      cv::warpPerspective(masks[j], wm, j_from_i, grey[i].size(), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, 0);
+      cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+      cv::Mat2f fwd, bwd;
+      dis->calc(grey[i], wj, fwd);
+      dis->calc(wj, grey[i], bwd);
+      PairObservations& o = out[k];
+      o.i = i;
+      o.j = j;
+      for (int y = step / 2; y < grey[i].rows; y += step)
+        for (int x = step / 2; x < grey[i].cols; x += step) {
+          if (!masks[i](y, x)) continue;
+          const cv::Vec2f f = fwd(y, x);
+          const cv::Point2f to(x + f[0], y + f[1]);
+          const int tx = int(std::lround(to.x)), ty = int(std::lround(to.y));
+          if (tx < 0 || ty < 0 || tx >= wj.cols || ty >= wj.rows || !wm(ty, tx)) continue;
+          const cv::Vec2f b = bwd(ty, tx);
+          if (std::hypot(f[0] + b[0], f[1] + b[1]) > 0.5) continue;
+          const cv::Vec3d q = j_from_i * cv::Vec3d(to.x, to.y, 1);
+          o.p.emplace_back(float(x), float(y));
+          o.q.emplace_back(float(q[0] / q[2]), float(q[1] / q[2]));
+        }
+    }
+  });
+  return out;
 }
 
 }  // namespace envmap

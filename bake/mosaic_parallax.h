@@ -56,8 +56,19 @@ struct ScopeMotion {
   std::vector<LocalWarp> warps;
 };
 
+// `dense` (optional): more correspondences for the depth fields alone (dense_matches): the poses
+// are solved from `obs`, and each dense point is triangulated with them and kept where it fits.
 ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
                                const std::vector<PairObservations>& obs, const cv::Matx33d& K, cv::Size size,
-                               const ScopeMotionOptions& o);
+                               const ScopeMotionOptions& o, const std::vector<PairObservations>* dense = nullptr);
+
+// Dense correspondences where features find none: a near organ, smooth and far off the pair's
+// homography, got no match on the cavity, and its depth was guessed from the wall around it.
+// For each active frame and the partner it shares the most matches with: the partner warped onto
+// it by the 2D layout (`to_ref`), DIS optical flow both ways, kept every `step` px where the two
+// flows agree within half a pixel and both masks are valid. Frames are grey, undistorted, as obs.
+std::vector<PairObservations> dense_matches(const std::vector<cv::Mat1b>& grey, const std::vector<cv::Mat1b>& masks,
+                                            const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active,
+                                            const std::vector<PairObservations>& obs, int step = 8);
 
 }  // namespace envmap
