@@ -71,6 +71,7 @@ static void rebase_on_central_frame(MosaicResult& r, cv::Size size) {
 // What the fields may start from: depth (mosaic_parallax.h) needs the camera.
 struct LocalPlacement {
   bool use_depth = false;
+  std::string why_not;  // with --depth on, why it is not tried ("" when it is, or when off)
   cv::Matx33d K;
   const std::vector<cv::Mat1b>* grey = nullptr;   // the frames, for dense_matches
   const std::vector<cv::Mat1b>* masks = nullptr;
@@ -84,15 +85,23 @@ struct DepthOutcome {
   cv::Vec3d shaft;
 };
 
+static ScopeMotionOptions depth_options(double bound) {
+  ScopeMotionOptions so;
+  so.huber_px = bound;
+  return so;
+}
+
 // The scope's motion in 3D (mosaic_parallax.h), for the fields to follow where no match reaches;
 // none (empty fields) without a known camera, for a homography layout, or where it cannot be solved.
 static std::vector<LocalWarp> depth_prior(const std::vector<cv::Matx33d>& est, const std::vector<bool>& active, int reference,
                                           const std::vector<PairObservations>& obs, cv::Size size, const LocalPlacement& p,
-                                          double bound, DepthOutcome& d) {
+                                          double bound, const MosaicOptions& o, DepthOutcome& d) {
   d = DepthOutcome{};
-  if (!p.use_depth) return {};
-  ScopeMotionOptions so;
-  so.huber_px = bound;
+  if (!p.use_depth) {
+    if (!p.why_not.empty()) d.note = "depth: not tried (" + p.why_not + ")";
+    return {};
+  }
+  const ScopeMotionOptions so = depth_options(bound);
   const std::vector<PairObservations> dense = dense_matches(*p.grey, *p.masks, est, active, obs);
   const ScopeMotion m = solve_scope_motion(est, active, reference, obs, p.K, size, so, &dense);
   char buf[300];
@@ -103,6 +112,12 @@ static std::vector<LocalWarp> depth_prior(const std::vector<cv::Matx33d>& est, c
   std::snprintf(buf, sizeof buf, "depth: %d points reproject to %.3f px RMS, %.1f%% beyond (%d iterations), the shaft at (%.3f, %.3f, %.3f) in camera axes",
                 m.points, m.rms_px, 100 * m.outlier_fraction, m.iterations, m.shaft[0], m.shaft[1], m.shaft[2]);
   d.note = buf;
+  // The matches must hold the solve itself, not only the fields that follow it: a motion the
+  // scope cannot make (a planar slide) can fit a few px off everywhere.
+  if (!(m.rms_px <= bound) || !(m.outlier_fraction <= o.max_outlier_fraction)) {
+    d.note += "; not used: the reprojection misses the bounds";
+    return {};
+  }
   d.insertion = m.insertion;
   for (size_t i = 0; i < active.size(); ++i)
     if (!active[i]) d.insertion[i] = 0;
@@ -112,7 +127,7 @@ static std::vector<LocalWarp> depth_prior(const std::vector<cv::Matx33d>& est, c
 
 // After the adjustment, the per-frame fields (into `local`) and the worst frame they leave above
 // the bounds, with why; (-1, "") when every frame fits. With depth the fields start from it and
-// are held to it; if that leaves a frame to drop that the fields alone would keep, they are used alone.
+// are held to it; where that misses any bound, the fields are solved again alone.
 static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx33d>& est, const std::vector<bool>& active,
                                                      int reference, const std::vector<PairObservations>& obs, cv::Size size,
                                                      const MosaicOptions& o, double bound, const LocalPlacement& p,
@@ -121,11 +136,11 @@ static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx3
   lo.huber_px = bound;
   lo.outlier_px = 3 * bound;
   const FieldBounds fb{o.max_warp_fraction, o.max_outlier_fraction, lo.outlier_px, bound};
-  const std::vector<LocalWarp> prior = depth_prior(est, active, reference, obs, size, p, bound, d);
+  const std::vector<LocalWarp> prior = depth_prior(est, active, reference, obs, size, p, bound, o, d);
   if (!prior.empty()) {
     LocalRefineOptions dl = lo;
-    dl.nodes_x = ScopeMotionOptions().nodes_x;
-    dl.nodes_y = ScopeMotionOptions().nodes_y;
+    dl.nodes_x = depth_options(bound).nodes_x;  // the prior's grid
+    dl.nodes_y = depth_options(bound).nodes_y;
     local = refine_locally(est, active, reference, obs, size, dl, &prior);
     // The bound on how far a field moves pixels is for what the matches bend it by, off the
     // depth's parallax (tens of pixels on the cavity); folding is checked on the whole field.
@@ -392,7 +407,9 @@ static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::
       try_other_models(obs, K, huber, placement, o, r, a);
     auto [worst, why] = worst_global_fit(a, r.reference, obs, size, o, placement);
     const bool rotations = a.model == MotionModel::kRotation || a.model == MotionModel::kRotationZoom;
-    const LocalPlacement lp{depth && rotations, K, &grey, &masks};
+    const LocalPlacement lp{depth && rotations, !o.depth ? "" : !input.camera_known ? "no --camera: the focal length is estimated"
+                                                     : !rotations ? "the " + model_name(a.model) + " model" : "",
+                            K, &grey, &masks};
     if (worst < 0 && o.local_refine)
       std::tie(worst, why) = worst_after_local(a.est, a.active, r.reference, obs, size, o, bound, lp, a.local, a.depth);
     if (worst < 0) break;

@@ -209,9 +209,11 @@ bool gauss_newton_step(const std::vector<cv::Matx33d>& to_ref, const std::vector
       for (int a = 0; a < m; ++a) {
         b[col[a]] += wgt * (jac[0][a] * L.e[0] + jac[1][a] * L.e[1]);
         for (int c = 0; c < m; ++c) {
+          const double v = wgt * (jac[0][a] * jac[0][c] + jac[1][a] * jac[1][c]);
+          if (v == 0) continue;
           double& e = pairA(col[a], col[c]);
           if (e == 0) touched.push_back(col[a] * 4 * N + col[c]);
-          e += wgt * (jac[0][a] * jac[0][c] + jac[1][a] * jac[1][c]);
+          e += v;
         }
       }
     }
@@ -278,6 +280,13 @@ cv::Rect2d mapped_border_box(const cv::Matx33d& to, const LocalWarp& w, cv::Size
       y0 = std::min(y0, p.y); y1 = std::max(y1, p.y);
     }
   }
+  // A depth field can move an inner node (a near organ) farther than any border point.
+  for (int k = 0; k < (w.empty() ? 0 : w.nx * w.ny); ++k) {
+    const cv::Point2d c((k % w.nx) * (size.width - 1.0) / (w.nx - 1), (k / w.nx) * (size.height - 1.0) / (w.ny - 1));
+    const cv::Point2d p = map_to_reference(to, w, c);
+    x0 = std::min(x0, p.x); x1 = std::max(x1, p.x);
+    y0 = std::min(y0, p.y); y1 = std::max(y1, p.y);
+  }
   return {x0, y0, x1 - x0, y1 - y0};
 }
 
@@ -300,19 +309,44 @@ static double max_slope(const LocalWarp& w) {
 
 constexpr double kFoldingSlope = 0.5;
 
+// The smallest Jacobian determinant of x -> x + D(x): bilinear within a cell, its determinant is
+// affine in each cell coordinate, so the cells' corners bound it. Below zero the frame folds over
+// itself; the slope alone does not say so (two columns of slope 0.85 can fold).
+static double min_determinant(const LocalWarp& w) {
+  const double sx = double(w.frame.width - 1) / (w.nx - 1), sy = double(w.frame.height - 1) / (w.ny - 1);
+  double lowest = 1;
+  for (int y = 0; y + 1 < w.ny; ++y)
+    for (int x = 0; x + 1 < w.nx; ++x) {
+      const cv::Vec2d d00 = w.d[y * w.nx + x], d10 = w.d[y * w.nx + x + 1], d01 = w.d[(y + 1) * w.nx + x],
+                      d11 = w.d[(y + 1) * w.nx + x + 1];
+      for (const auto& [a, b] : {std::pair{d10 - d00, d01 - d00}, {d10 - d00, d11 - d10}, {d11 - d01, d01 - d00}, {d11 - d01, d11 - d10}})
+        lowest = std::min(lowest, (1 + a[0] / sx) * (1 + b[1] / sy) - (a[1] / sx) * (b[0] / sy));
+    }
+  return lowest;
+}
+
+constexpr double kMinDeterminant = 0.1;  // the Newton inverse's own bound (invert_field)
+
 std::string implausible_warp(const LocalWarp& w, double max_fraction, double fold_slope) {
   if (w.empty()) return "";
   const double m = w.max_displacement();
   char buf[160];
-  if (m > max_fraction * w.frame.width) {
+  // Negated comparisons: a field with a NaN is implausible.
+  if (!(m <= max_fraction * w.frame.width)) {
     std::snprintf(buf, sizeof buf, "implausible_warp: the local field moves pixels by %.1f px (bound %.1f px)", m,
                   max_fraction * w.frame.width);
     return buf;
   }
   const double slope = max_slope(w);
-  if (slope >= fold_slope) {
+  if (!(slope < fold_slope)) {
     std::snprintf(buf, sizeof buf, "implausible_warp: the local field's slope %.2f would fold the frame (bound %.1f)", slope,
                   fold_slope);
+    return buf;
+  }
+  const double det = min_determinant(w);
+  if (!(det >= kMinDeterminant)) {
+    std::snprintf(buf, sizeof buf, "implausible_warp: the local field would fold the frame (Jacobian determinant %.2f, bound %.1f)", det,
+                  kMinDeterminant);
     return buf;
   }
   return "";
@@ -356,6 +390,10 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
   Unknowns u;
   u.base.assign(n, -1);
   u.prior = prior;
+  if (prior) {
+    CV_Assert(int(prior->size()) == n);
+    for (const LocalWarp& w : *prior) CV_Assert(w.empty() || (w.nx == o.nodes_x && w.ny == o.nodes_y));
+  }
   for (int i = 0; i < n; ++i) {
     if (!active[i] || i == reference) continue;
     r.warps[i] = LocalWarp{size, o.nodes_x, o.nodes_y, std::vector<cv::Vec2d>(N)};
@@ -433,6 +471,9 @@ static cv::Vec2d invert_field(const LocalWarp& w, const cv::Point2d& u) {
     const cv::Vec2d step = det > 0.1 ? cv::Vec2d(J.inv() * r) : r;
     p = {p.x - step[0], p.y - step[1]};
   }
+  // Not converged (a fold the plausibility check let through): no pixel rather than a wrong one.
+  const cv::Vec2d d = w.at(p.x, p.y);
+  if (std::hypot(p.x + d[0] - u.x, p.y + d[1] - u.y) > 0.05) return {NAN, NAN};
   return {p.x, p.y};
 }
 

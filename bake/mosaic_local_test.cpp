@@ -175,6 +175,47 @@ TEST(LocalRefine, RemapTablesInvertASteepField) {
   EXPECT_GT(checked, 50);
 }
 
+// A field along both axes at once: D = A x with A a rotation-like shear (spectral radius 0.58,
+// det(I + A) = 0.74). Newton holds; the plain fixed point would still be 4 % of the way off.
+TEST(LocalRefine, RemapTablesInvertAShearingField) {
+  LocalWarp w{kSize, 13, 10, std::vector<cv::Vec2d>(130)};
+  for (int y = 0; y < 10; ++y)
+    for (int x = 0; x < 13; ++x) {
+      const double u = x * (kSize.width - 1.0) / 12 - 320, v = y * (kSize.height - 1.0) / 9 - 240;
+      w.d[y * 13 + x] = {-0.3 * u + 0.5 * v, -0.5 * u - 0.3 * v};
+    }
+  ASSERT_EQ(implausible_warp(w, 1.0, 0.9), "");
+  const cv::Rect roi(-200, -200, 1000, 900);
+  cv::Mat1f mx, my;
+  local_warp_maps(cv::Matx33d::eye(), w, roi, mx, my);
+  int checked = 0;
+  for (int y = 0; y < roi.height; y += 23)
+    for (int x = 0; x < roi.width; x += 29) {
+      // Within 8 px of the frame's border the field is clamped (constant beyond it), and the
+      // tables, exact on a 4 px lattice, interpolate across that bend.
+      if (mx(y, x) < 8 || my(y, x) < 8 || mx(y, x) > kSize.width - 9 || my(y, x) > kSize.height - 9) continue;
+      const cv::Point2d back = map_to_reference(cv::Matx33d::eye(), w, {mx(y, x), my(y, x)});
+      EXPECT_NEAR(back.x, x + roi.x, 0.02);
+      EXPECT_NEAR(back.y, y + roi.y, 0.02);
+      ++checked;
+    }
+  EXPECT_GT(checked, 50);
+}
+
+// Each axis' slope under the bound, the frame folded all the same: two columns (-0.6, -0.6) of
+// length 0.85 make det(I + J) = 0.16 - 0.36 < 0.
+TEST(LocalRefine, AFoldWithinTheSlopeBoundIsNamed) {
+  LocalWarp w{kSize, 13, 10, std::vector<cv::Vec2d>(130)};
+  for (int y = 0; y < 10; ++y)
+    for (int x = 0; x < 13; ++x) {
+      const double u = x * (kSize.width - 1.0) / 12, v = y * (kSize.height - 1.0) / 9;
+      w.d[y * 13 + x] = {-0.6 * (u + v), -0.6 * (u + v)};
+    }
+  const std::string why = implausible_warp(w, 10.0, 0.9);
+  EXPECT_NE(why.find("fold"), std::string::npos) << why;
+  EXPECT_NE(why.find("determinant"), std::string::npos) << why;
+}
+
 TEST(LocalRefine, ImplausibleFieldsAreNamed) {
   LocalWarp w{kSize, 3, 3, std::vector<cv::Vec2d>(9)};
   EXPECT_EQ(implausible_warp(w, 0.05), "");

@@ -116,15 +116,16 @@ static PointPairs track_corners(int i, int j, const DetectedFeatures& d, const c
   return out;
 }
 
-// The matches a fundamental matrix fits within 1 px (at 640 px), at most 2000 evenly spaced.
-static void epipolar_matches(const PointPairs& p, double px_scale, PairObservations& obs) {
+// The matches a fundamental matrix fits within 1 px (at 640 px) that the homography left out
+// (`in_h`: its RANSAC mask), at most 2000 evenly spaced.
+static void epipolar_matches(const PointPairs& p, const cv::Mat& in_h, double px_scale, PairObservations& obs) {
   if (p.a.size() < 16) return;
   cv::Mat mask;
   const cv::Mat F = cv::findFundamentalMat(p.a, p.b, cv::FM_RANSAC, 1.0 * px_scale, 0.999, mask);
   if (F.empty()) return;
   std::vector<size_t> in;
   for (size_t k = 0; k < p.a.size(); ++k)
-    if (mask.at<uchar>(int(k))) in.push_back(k);
+    if (mask.at<uchar>(int(k)) && !in_h.at<uchar>(int(k))) in.push_back(k);
   const size_t cap = 2000, take = std::min(cap, in.size());
   for (size_t k = 0; k < take; ++k) {
     const size_t idx = in[k * in.size() / take];
@@ -171,7 +172,7 @@ PairFit fit_pair(int i, int j, const DetectedFeatures& d, const MosaicOptions& o
       fit.obs.q.push_back(p.b[k]);
     }
   fit.inliers = int(fit.obs.p.size());
-  epipolar_matches(p, px_scale, fit.obs);
+  if (o.depth) epipolar_matches(p, mask, px_scale, fit.obs);
   // Enough observations for the adjustment; an even subsample keeps its cost bounded.
   // Refined points are exact to a fraction of a pixel: 500 hold the adjustment as well as 1000
   // (0.029 / 0.26 px against 0.031 / 0.29 on the bench's 8 / 25-frame pans) at half its cost.

@@ -17,9 +17,10 @@ namespace envmap {
 struct PairObservations {
   int i = 0, j = 0;
   std::vector<cv::Point2f> p, q;
-  // Every match that fits the pair's epipolar geometry (a fundamental matrix by RANSAC), the
-  // homography's inliers among them: what depth is triangulated from (mosaic_parallax.h). The
-  // homography leaves out exactly the points with the most parallax, a near organ's.
+  // The matches the homography left out that fit the pair's epipolar geometry (a fundamental
+  // matrix by RANSAC; with MosaicOptions::depth): depth's poses are solved from these and p, q
+  // (mosaic_parallax.h). The homography leaves out exactly the points with the most parallax, a
+  // near organ's.
   std::vector<cv::Point2f> ep, eq;
 };
 

@@ -164,14 +164,13 @@ int pose_columns(const Layout& L, const Variants& v, const cv::Matx33d& K, const
   return n;
 }
 
-// Points are summed in fixed chunks, in parallel, and the chunks' sums added in order: the same
-// result whatever the thread count.
-constexpr size_t kChunk = 2048;
+// Points are summed in a fixed number of chunks, in parallel, and the chunks' sums added in
+// order: the same result whatever the thread count, and a bounded number of partial sums.
+constexpr int kChunks = 32;
 
 template <typename F> void for_each_chunk(size_t count, F f) {
-  const int chunks = int((count + kChunk - 1) / kChunk);
-  cv::parallel_for_(cv::Range(0, chunks), [&](const cv::Range& r) {
-    for (int c = r.start; c < r.end; ++c) f(c, size_t(c) * kChunk, std::min(count, size_t(c + 1) * kChunk));
+  cv::parallel_for_(cv::Range(0, kChunks), [&](const cv::Range& r) {
+    for (int c = r.start; c < r.end; ++c) f(c, count * c / kChunks, count * (c + 1) / kChunks);
   });
 }
 
@@ -183,7 +182,7 @@ Reduced reduce(const cv::Matx33d& K, const State& s, const Layout& L, const std:
   r.gr.assign(pts.size(), 0);
   r.hxr.resize(pts.size());
   r.nx.assign(pts.size(), 0);
-  const size_t chunks = (pts.size() + kChunk - 1) / kChunk;
+  const size_t chunks = kChunks;
   std::vector<Eigen::MatrixXd> S(chunks, Eigen::MatrixXd::Zero(L.count, L.count));
   std::vector<Eigen::VectorXd> g(chunks, Eigen::VectorXd::Zero(L.count));
   for_each_chunk(pts.size(), [&](int c, size_t begin, size_t end) {
@@ -215,16 +214,22 @@ Reduced reduce(const cv::Matx33d& K, const State& s, const Layout& L, const std:
   return r;
 }
 
+// A point behind a camera costs as a 100 px misfit does. The matches are RANSAC inliers within
+// 1-2 px, so a step gains nothing by moving them behind; a far larger penalty (1e4 px) made the
+// cost jump as points crossed, and the solve crawled (no convergence in 300 iterations on a
+// 25-frame cavity that converges in 25 with this one).
+constexpr double kBehind = 100;
+
 double total_cost(const cv::Matx33d& K, const State& s, const std::vector<Point>& pts, const std::vector<double>& rho,
                   double huber) {
   std::vector<Pose> pose;
   for (size_t f = 0; f < s.R.size(); ++f) pose.push_back(pose_of(s.R[f], s.d[f], s.s));
-  std::vector<double> part((pts.size() + kChunk - 1) / kChunk, 0.0);
+  std::vector<double> part(kChunks, 0.0);
   for_each_chunk(pts.size(), [&](int c, size_t begin, size_t end) {
     for (size_t k = begin; k < end; ++k) {
       const Point& p = pts[k];
       cv::Vec2d e;
-      part[c] += misfit(K, pose[p.h], pose[p.t], p, rho[k], e) ? huber_loss(cv::norm(e), huber) : huber_loss(100.0 * huber, huber);
+      part[c] += misfit(K, pose[p.h], pose[p.t], p, rho[k], e) ? huber_loss(cv::norm(e), huber) : kBehind * huber;
     }
   });
   double sum = 0;
@@ -245,7 +250,9 @@ void solve_step(const Reduced& r, double lambda, Eigen::VectorXd& dx, std::vecto
       for (int b = 0; b < r.nx[k]; ++b) S(ia, r.hxr[k][b].first) -= va * r.hxr[k][b].second / hrr[k];
     }
   }
-  for (int i = 0; i < S.rows(); ++i) S(i, i) += lambda * r.S(i, i) + 1e-9;
+  // A parameter nothing observes (the insertions under pure rotation) is still damped.
+  const double floor = 1e-6 * std::max(r.S.diagonal().mean(), 1e-12);
+  for (int i = 0; i < S.rows(); ++i) S(i, i) += lambda * std::max(r.S(i, i), floor) + 1e-9;
   dx = S.ldlt().solve(-g);
   drho.assign(r.hrr.size(), 0);
   for (size_t k = 0; k < r.hrr.size(); ++k) {
@@ -275,16 +282,17 @@ cv::Matx33d rotation_from_map(const cv::Matx33d& H, const cv::Matx33d& K) {
 // u_ij (world axes), must be that of c_j - c_i = d_j a_j - d_i a_i (a = R^T s, the shaft), which
 // is linear in the insertions; d_ref = 1. Without a pair to go by, 1.
 std::vector<double> insertions_from_pairs(const std::vector<PairObservations>& obs, const std::vector<bool>& active, int reference,
-                                          const State& s, const cv::Matx33d& K) {
+                                          const State& s, const cv::Matx33d& K, double px_scale) {
   const int n = int(s.R.size());
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n, n);
   Eigen::VectorXd b = Eigen::VectorXd::Zero(n);
   for (const auto& ob : obs) {
-    const bool epi = ob.ep.size() >= 8;
-    const std::vector<cv::Point2f>&P = epi ? ob.ep : ob.p, &Q = epi ? ob.eq : ob.q;
+    std::vector<cv::Point2f> P = ob.p, Q = ob.q;
+    P.insert(P.end(), ob.ep.begin(), ob.ep.end());
+    Q.insert(Q.end(), ob.eq.begin(), ob.eq.end());
     if (!active[ob.i] || !active[ob.j] || P.size() < 8) continue;
     cv::Mat inl;
-    const cv::Mat E = cv::findEssentialMat(P, Q, K, cv::RANSAC, 0.999, 1.0, inl);
+    const cv::Mat E = cv::findEssentialMat(P, Q, K, cv::RANSAC, 0.999, px_scale, inl);
     if (E.rows != 3 || E.cols != 3) continue;
     cv::Mat Rm, tm;
     const int good = cv::recoverPose(E, P, Q, K, Rm, tm, inl);
@@ -310,8 +318,8 @@ std::vector<double> insertions_from_pairs(const std::vector<PairObservations>& o
   }
   M(reference, reference) = 1;
   b[reference] = 1;
+  const double tr = std::max(M.diagonal().maxCoeff(), 1.0);
   for (int f = 0; f < n; ++f) {
-    const double tr = std::max(M.diagonal().maxCoeff(), 1.0);
     M(f, f) += 1e-6 * tr;
     b[f] += 1e-6 * tr;
   }
@@ -422,6 +430,11 @@ double field_at(const LocalWarp& grid, const std::vector<double>& field, const c
   return v;
 }
 
+// Inverse depths below this (in units of the reference's trocar distance) put a point behind its
+// host camera; about zero is a point at infinity (no baseline), kept.
+constexpr double kMinRho = -0.01;
+constexpr size_t kMinFramePoints = 30;
+
 // A frame's points: where each lies in it, its inverse depth, its information (d px / d rho,
 // squared) and whether it is one of the homography's inliers.
 struct FramePoints {
@@ -463,7 +476,7 @@ LocalWarp parallax_warp(const LocalWarp& grid, const std::vector<double>& field,
     for (int x = 0; x < w.nx; ++x) {
       const double u = x * (w.frame.width - 1.0) / (w.nx - 1), v = y * (w.frame.height - 1.0) / (w.ny - 1);
       const cv::Vec3d q = back * (ray_w * cv::Vec3d(u, v, 1) + field[y * w.nx + x] * P.c);
-      // Behind the reference's image plane: an implausible field, refused as such.
+      // Behind frame i's 2D map's view of the reference plane: an implausible field, refused as such.
       w.d[y * w.nx + x] = q[2] > 1e-9 ? cv::Vec2d(q[0] / q[2] - u, q[1] / q[2] - v) : cv::Vec2d(1e9, 1e9);
     }
   return w;
@@ -484,7 +497,7 @@ void add_dense_points(const std::vector<PairObservations>& dense, const std::vec
         Point p{h, t, Kinv * cv::Vec3d(a.x, a.y, 1), b, 0, false};
         const double rho = triangulate(K, H, T, p);
         cv::Vec2d e, ep, em;
-        if (!misfit(K, H, T, p, rho, e) || cv::norm(e) > o.huber_px) continue;
+        if (rho < kMinRho || !misfit(K, H, T, p, rho, e) || cv::norm(e) > o.huber_px) continue;
         if (!misfit(K, H, T, p, rho + 1e-6, ep) || !misfit(K, H, T, p, rho - 1e-6, em)) continue;
         const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
         fp[h].add(a, rho, jr.dot(jr), false);
@@ -509,7 +522,7 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
     if (active[f] && f != reference) { L.base[f] = L.count; L.count += 4; }
   }
   s.R[reference] = cv::Matx33d::eye();
-  s.d = insertions_from_pairs(obs, active, reference, s, K);
+  s.d = insertions_from_pairs(obs, active, reference, s, K, std::max(1.0, size.width / 640.0));
   const std::vector<Point> pts = make_points(obs, active, K);
   if (pts.size() < 20) { m.why = "too few matches to triangulate"; return m; }
   std::vector<double> rho(pts.size());
@@ -541,7 +554,8 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
     if (!misfit(K, h, t, p, rho[k], e) || cv::norm(e) > 3 * o.huber_px) continue;
     sq += e.dot(e);
     ++used;
-    if (!misfit(K, h, t, p, rho[k] + 1e-6, ep) || !misfit(K, h, t, p, rho[k] - 1e-6, em)) continue;
+    // Behind the host camera (an outlier along its epipolar line fits there too): not depth.
+    if (rho[k] < kMinRho || !misfit(K, h, t, p, rho[k] + 1e-6, ep) || !misfit(K, h, t, p, rho[k] - 1e-6, em)) continue;
     const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
     const cv::Vec3d px = K * p.ray;
     fp[p.h].add({px[0] / px[2], px[1] / px[2]}, rho[k], jr.dot(jr), p.field);
@@ -563,8 +577,9 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
     if (f == reference) continue;
     // Every point first: the near organs' too. Where their edge would fold the frame (what
     // hides behind an organ from one view), the homography's inliers alone: the wall behind.
-    const LocalWarp grid{size, o.nodes_x, o.nodes_y, std::vector<cv::Vec2d>(o.nodes_x * o.nodes_y)};
     m.warps[f] = LocalWarp{};
+    if (fp[f].at.size() < kMinFramePoints) continue;  // no depth to go by: the fields alone
+    const LocalWarp grid{size, o.nodes_x, o.nodes_y, std::vector<cv::Vec2d>(o.nodes_x * o.nodes_y)};
     for (double bend : {o.bending, 4 * o.bending, 16 * o.bending}) {
       const LocalWarp w = parallax_warp(grid, depth_field(grid, fp[f], false, bend, o.huber_px), P, to_ref[f], K);
       if (implausible_warp(w, 1.0, kDepthFoldSlope).empty()) { m.warps[f] = w; break; }

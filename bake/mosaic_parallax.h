@@ -18,8 +18,9 @@
 // Levenberg-Marquardt over the rotations, insertions, shaft and points (the points eliminated by
 // their Schur complement), Huber-weighted reprojection. Each frame's inverse depth is then a smooth
 // field over its pixels (bilinear on a node grid, a bending penalty), and x in frame i lands on the
-// reference at K (R_i^T K^-1 x + rho(x) c_i): a rotation H_i = K R_i^T K^-1 and a LocalWarp field
-// D_i(x) = pi(x + rho(x) K R_i c_i) - x, the representation the rest of the pipeline draws.
+// reference at K (R_i^T K^-1 x + rho(x) c_i). That is written as a LocalWarp against the frame's
+// own 2D map H_i (the input `to_ref`: x + D_i(x) = H_i^-1 K (R_i^T K^-1 x + rho(x) c_i)), the
+// representation the rest of the pipeline draws, and mosaic_local's refinement starts from it.
 #include <string>
 #include <vector>
 
@@ -51,7 +52,7 @@ struct ScopeMotion {
   int points = 0;                   // within 3 huber_px of their reprojection
   double outlier_fraction = 0;      // the points beyond
   int iterations = 0;
-  // What the pipeline draws: per frame, H_i = K R_i^T K^-1 and the field D_i.
+  // What the pipeline draws: per frame, the input 2D map H_i and the field D_i against it.
   std::vector<cv::Matx33d> to_ref;
   std::vector<LocalWarp> warps;
 };
