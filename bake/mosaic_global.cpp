@@ -407,8 +407,14 @@ static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::
       try_other_models(obs, K, huber, placement, o, r, a);
     auto [worst, why] = worst_global_fit(a, r.reference, obs, size, o, placement);
     const bool rotations = a.model == MotionModel::kRotation || a.model == MotionModel::kRotationZoom;
-    const LocalPlacement lp{depth && rotations, !o.depth ? "" : !input.camera_known ? "no --camera: the focal length is estimated"
-                                                     : !rotations ? "the " + model_name(a.model) + " model" : "",
+    // Where the global maps alone fit within the bound, the matches show no parallax to model.
+    const bool parallax = r.residual_px > bound;
+    const LocalPlacement lp{depth && rotations && parallax,
+                            !o.depth                ? ""
+                            : !input.camera_known   ? "no --camera: the focal length is estimated"
+                            : !rotations            ? "the " + model_name(a.model) + " model"
+                            : !parallax             ? "the global maps fit within the bound: no parallax to model"
+                                                    : "",
                             K, &grey, &masks};
     if (worst < 0 && o.local_refine)
       std::tie(worst, why) = worst_after_local(a.est, a.active, r.reference, obs, size, o, bound, lp, a.local, a.depth);
