@@ -118,6 +118,10 @@ static std::vector<LocalWarp> depth_prior(const std::vector<cv::Matx33d>& est, c
     d.note += "; not used: the reprojection misses the bounds";
     return {};
   }
+  if (std::all_of(m.warps.begin(), m.warps.end(), [](const LocalWarp& w) { return w.empty(); })) {
+    d.note += "; not used: no frame had a depth field";
+    return {};
+  }
   d.insertion = m.insertion;
   for (size_t i = 0; i < active.size(); ++i)
     if (!active[i]) d.insertion[i] = 0;
@@ -378,20 +382,43 @@ static void drop_frame(int worst, const std::string& why, const std::vector<Pair
     }
 }
 
+// The RMS, under the global maps, of the epipolar matches the homographies left out (0: none, or
+// fewer than 5 % of the homographies' inliers).
+static double epipolar_misfit(const std::vector<PairObservations>& obs, const Adjustment& a) {
+  double sq = 0, n = 0;
+  for (const auto& ob : obs) {
+    if (ob.ep.empty() || !a.active[ob.i] || !a.active[ob.j]) continue;
+    PairObservations e{ob.i, ob.j, ob.ep, ob.eq, {}, {}};
+    const double rms = pair_rms(e, a.est);
+    sq += rms * rms * ob.ep.size();
+    n += ob.ep.size();
+  }
+  // A few strays that a fundamental matrix happens to fit are no parallax: on bake synth's pure
+  // rotation 78 of them beside 6740 homography inliers read 1.07 px. A near organ is more.
+  double np = 0;
+  for (const auto& ob : obs)
+    if (a.active[ob.i] && a.active[ob.j]) np += ob.p.size();
+  return n >= 0.05 * np && n > 0 ? std::sqrt(sq / n) : 0.0;
+}
+
 // 4. Bundle adjustment; frames that stay implausible or misfit (with local refinement: after
 // their fields) are dropped and it runs again. False, with the failure named, when fewer than two
 // frames are left.
 static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::Matx33d& K, const MosaicInput& input, MotionModel model,
                             cv::Size size, double px_scale, double bound, const MosaicOptions& o, MosaicResult& r, Adjustment& a) {
   const int n = int(r.to_ref.size());
-  // Depth's dense matches need the frames in grey (the masks are shared, not copied).
+  // Depth's dense matches need the frames in grey, and masks eroded by the flow's patch reach:
+  // next to the black rim the patches lock onto its edge, both ways alike (22 px off on a
+  // synthetic pair, with the forward-backward check passed).
   const bool depth = o.depth && o.local_refine && input.camera_known;
   std::vector<cv::Mat1b> grey, masks;
+  const cv::Mat disk = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(33, 33));
   for (const MosaicFrame& f : input.frames) {
     if (!depth) break;
     grey.emplace_back();
     cv::cvtColor(f.image, grey.back(), cv::COLOR_BGR2GRAY);
-    masks.push_back(f.mask);
+    masks.emplace_back();
+    cv::erode(f.mask, masks.back(), disk);
   }
   a.model = model;
   a.active.assign(n, false);
@@ -407,8 +434,9 @@ static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::
       try_other_models(obs, K, huber, placement, o, r, a);
     auto [worst, why] = worst_global_fit(a, r.reference, obs, size, o, placement);
     const bool rotations = a.model == MotionModel::kRotation || a.model == MotionModel::kRotationZoom;
-    // Where the global maps alone fit within the bound, the matches show no parallax to model.
-    const bool parallax = r.residual_px > bound;
+    // Where the global maps alone fit within the bound, the matches show no parallax to model:
+    // the homography's inliers, and the epipolar matches it left out (a near organ's).
+    const bool parallax = r.residual_px > bound || epipolar_misfit(obs, a) > bound;
     const LocalPlacement lp{depth && rotations && parallax,
                             !o.depth                ? ""
                             : !input.camera_known   ? "no --camera: the focal length is estimated"

@@ -280,9 +280,11 @@ cv::Rect2d mapped_border_box(const cv::Matx33d& to, const LocalWarp& w, cv::Size
       y0 = std::min(y0, p.y); y1 = std::max(y1, p.y);
     }
   }
-  // A depth field can move an inner node (a near organ) farther than any border point.
+  // The border's nodes too: the field kinks there, between the 16 steps (25 x 19 depth fields).
   for (int k = 0; k < (w.empty() ? 0 : w.nx * w.ny); ++k) {
-    const cv::Point2d c((k % w.nx) * (size.width - 1.0) / (w.nx - 1), (k / w.nx) * (size.height - 1.0) / (w.ny - 1));
+    const int gx = k % w.nx, gy = k / w.nx;
+    if (gx != 0 && gy != 0 && gx != w.nx - 1 && gy != w.ny - 1) continue;
+    const cv::Point2d c(gx * (size.width - 1.0) / (w.nx - 1), gy * (size.height - 1.0) / (w.ny - 1));
     const cv::Point2d p = map_to_reference(to, w, c);
     x0 = std::min(x0, p.x); x1 = std::max(x1, p.x);
     y0 = std::min(y0, p.y); y1 = std::max(y1, p.y);
@@ -329,9 +331,11 @@ constexpr double kMinDeterminant = 0.1;  // the Newton inverse's own bound (inve
 
 std::string implausible_warp(const LocalWarp& w, double max_fraction, double fold_slope) {
   if (w.empty()) return "";
+  // std::max and std::min pass over a NaN: look for one first.
+  for (const cv::Vec2d& d : w.d)
+    if (!std::isfinite(d[0]) || !std::isfinite(d[1])) return "implausible_warp: the local field is not finite";
   const double m = w.max_displacement();
   char buf[160];
-  // Negated comparisons: a field with a NaN is implausible.
   if (!(m <= max_fraction * w.frame.width)) {
     std::snprintf(buf, sizeof buf, "implausible_warp: the local field moves pixels by %.1f px (bound %.1f px)", m,
                   max_fraction * w.frame.width);
@@ -459,21 +463,32 @@ LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std
 // is steep at a near organ's edge, where the plain fixed point x = u - D(x) converges slowly),
 // a fixed-point step where the Jacobian is near singular.
 static cv::Vec2d invert_field(const LocalWarp& w, const cv::Point2d& u) {
-  cv::Point2d p = u;
-  for (int k = 0; k < 8; ++k) {
+  auto residual = [&](const cv::Point2d& p) {
     const cv::Vec2d d = w.at(p.x, p.y);
-    const cv::Vec2d r(p.x + d[0] - u.x, p.y + d[1] - u.y);
-    if (r.dot(r) < 1e-8) break;
+    return cv::Vec2d(p.x + d[0] - u.x, p.y + d[1] - u.y);
+  };
+  cv::Point2d p = u;
+  cv::Vec2d r = residual(p);
+  for (int k = 0; k < 12 && r.dot(r) >= 1e-8; ++k) {
     constexpr double h = 0.5;
     const cv::Vec2d dx = (w.at(p.x + h, p.y) - w.at(p.x - h, p.y)) / (2 * h), dy = (w.at(p.x, p.y + h) - w.at(p.x, p.y - h)) / (2 * h);
     const cv::Matx22d J(1 + dx[0], dy[0], dx[1], 1 + dy[1]);
     const double det = cv::determinant(J);
-    const cv::Vec2d step = det > 0.1 ? cv::Vec2d(J.inv() * r) : r;
-    p = {p.x - step[0], p.y - step[1]};
+    cv::Vec2d step = det > 0.1 ? cv::Vec2d(J.inv() * r) : r;
+    // Halved while it does not lower the residual: across a bilinear cell's kink a full step can
+    // cycle between two cells.
+    for (int half = 0; half < 5; ++half, step *= 0.5) {
+      const cv::Point2d q(p.x - step[0], p.y - step[1]);
+      const cv::Vec2d rq = residual(q);
+      if (rq.dot(rq) < r.dot(r) || half == 4) {
+        p = q;
+        r = rq;
+        break;
+      }
+    }
   }
-  // Not converged (a fold the plausibility check let through): no pixel rather than a wrong one.
-  const cv::Vec2d d = w.at(p.x, p.y);
-  if (std::hypot(p.x + d[0] - u.x, p.y + d[1] - u.y) > 0.05) return {NAN, NAN};
+  // Not converged: no pixel rather than one from the wrong place.
+  if (!(std::hypot(r[0], r[1]) <= 0.05)) return {NAN, NAN};
   return {p.x, p.y};
 }
 

@@ -71,7 +71,7 @@ cv::Point2d map_to_reference(const cv::Matx33d& to_ref, const LocalWarp& w, cons
 
 // The box of a frame's border mapped by `to` (its map to the reference, or to a canvas) after its
 // field, from points along the border: a field can bulge an edge between the corners (16 steps an
-// edge; the corners alone without a field).
+// edge and the field's border nodes; the corners alone without a field).
 cv::Rect2d mapped_border_box(const cv::Matx33d& to, const LocalWarp& w, cv::Size size);
 // The canvas pixels a frame can reach (that box a pixel wider each way, clipped to the canvas): what
 // the compositing warps and the bench measures. For an empty field, mosaic_types.h's warped_bounds.
@@ -79,13 +79,15 @@ cv::Rect local_canvas_bounds(const cv::Matx33d& canvas_from_frame, const LocalWa
 
 // Remap tables for cv::remap: for every pixel of `roi` in the canvas, the frame pixel that lands
 // there under canvas_from_frame(x + D(x)), or -1 where the field's inverse leaves the frame. The
-// inverse x + D(x) = H^-1(c) is solved by Newton steps: unique while the field does not fold, which
-// the plausibility check (implausible_warp) guarantees.
+// inverse x + D(x) = H^-1(c) is solved by Newton steps (halved where they do not lower the misfit):
+// unique while the field does not fold, which the plausibility check (implausible_warp) guarantees;
+// a pixel whose inverse does not converge within 0.05 px is also -1.
 void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat1f& map_x,
                      cv::Mat1f& map_y);
 
-// "" if a field is plausible, else why not: displacement above `max_fraction` of the frame width,
-// or a slope that would fold the frame (|dD/dx| >= fold_slope between nodes). A free field is held
+// "" if a field is plausible, else why not: a value that is not finite, displacement above
+// `max_fraction` of the frame width, a slope at or above fold_slope between nodes, or a fold (the
+// Jacobian determinant of x + D(x) below 0.1 in some cell). A free field is held
 // to 0.5; depth's parallax (mosaic_parallax.h) is steep at a near organ's edge, and is held to 0.9.
 std::string implausible_warp(const LocalWarp& w, double max_fraction, double fold_slope = 0.5);
 

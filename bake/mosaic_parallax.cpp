@@ -330,9 +330,9 @@ std::vector<double> insertions_from_pairs(const std::vector<PairObservations>& o
   return out;
 }
 
-// Both ways of every match: the homography's inliers (which the fields are fitted to), then the
-// epipolar set (mosaic_pairs.h: with the near points the homography leaves out), which only the
-// poses are solved from.
+// Both ways of every match: the homography's inliers, then the epipolar set (mosaic_pairs.h: the
+// near points the homography leaves out). The poses are solved from both; the fields are fitted to
+// both, or to the homography's inliers alone where the others would fold a frame.
 std::vector<Point> make_points(const std::vector<PairObservations>& obs, const std::vector<bool>& active, const cv::Matx33d& K) {
   const cv::Matx33d Kinv = K.inv();
   std::vector<Point> pts;
@@ -483,7 +483,8 @@ LocalWarp parallax_warp(const LocalWarp& grid, const std::vector<double>& field,
 }
 
 // The dense correspondences, both ways, triangulated with the solved poses: kept where they
-// reproject within huber_px (the flow also follows highlights, which no depth fits).
+// reproject within huber_px and lie in front of the host camera. A highlight sliding along the
+// epipolar line still fits some depth: the fields' Huber re-weighting is what limits it.
 void add_dense_points(const std::vector<PairObservations>& dense, const std::vector<bool>& active, const State& s,
                       const cv::Matx33d& K, const ScopeMotionOptions& o, std::vector<FramePoints>& fp) {
   const cv::Matx33d Kinv = K.inv();
@@ -497,9 +498,11 @@ void add_dense_points(const std::vector<PairObservations>& dense, const std::vec
         Point p{h, t, Kinv * cv::Vec3d(a.x, a.y, 1), b, 0, false};
         const double rho = triangulate(K, H, T, p);
         cv::Vec2d e, ep, em;
-        if (rho < kMinRho || !misfit(K, H, T, p, rho, e) || cv::norm(e) > o.huber_px) continue;
+        // Negated comparisons and isfinite: a NaN point would poison the frame's whole field.
+        if (!(rho >= kMinRho) || !misfit(K, H, T, p, rho, e) || !(cv::norm(e) <= o.huber_px)) continue;
         if (!misfit(K, H, T, p, rho + 1e-6, ep) || !misfit(K, H, T, p, rho - 1e-6, em)) continue;
         const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
+        if (!std::isfinite(jr.dot(jr))) continue;
         fp[h].add(a, rho, jr.dot(jr), false);
       }
     }
@@ -551,11 +554,11 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
     const Point& p = pts[k];
     const Pose h = pose_of(s.R[p.h], s.d[p.h], s.s), t = pose_of(s.R[p.t], s.d[p.t], s.s);
     cv::Vec2d e, ep, em;
-    if (!misfit(K, h, t, p, rho[k], e) || cv::norm(e) > 3 * o.huber_px) continue;
+    // Behind the host camera (an outlier along its epipolar line fits there too) counts as a miss.
+    if (rho[k] < kMinRho || !misfit(K, h, t, p, rho[k], e) || !(cv::norm(e) <= 3 * o.huber_px)) continue;
     sq += e.dot(e);
     ++used;
-    // Behind the host camera (an outlier along its epipolar line fits there too): not depth.
-    if (rho[k] < kMinRho || !misfit(K, h, t, p, rho[k] + 1e-6, ep) || !misfit(K, h, t, p, rho[k] - 1e-6, em)) continue;
+    if (!misfit(K, h, t, p, rho[k] + 1e-6, ep) || !misfit(K, h, t, p, rho[k] - 1e-6, em)) continue;
     const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
     const cv::Vec3d px = K * p.ray;
     fp[p.h].add({px[0] / px[2], px[1] / px[2]}, rho[k], jr.dot(jr), p.field);
@@ -575,8 +578,9 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
     const Pose P = pose_of(s.R[f], s.d[f], s.s);
     m.centre[f] = P.c;
     if (f == reference) continue;
-    // Every point first: the near organs' too. Where their edge would fold the frame (what
-    // hides behind an organ from one view), the homography's inliers alone: the wall behind.
+    // Every point first: the near organs' too, stiffer (x4, x16) where their edge would fold the
+    // frame (what hides behind an organ from one view); then the homography's inliers alone (the
+    // wall behind); and if that folds too, no depth for this frame.
     m.warps[f] = LocalWarp{};
     if (fp[f].at.size() < kMinFramePoints) continue;  // no depth to go by: the fields alone
     const LocalWarp grid{size, o.nodes_x, o.nodes_y, std::vector<cv::Vec2d>(o.nodes_x * o.nodes_y)};
@@ -584,7 +588,10 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
       const LocalWarp w = parallax_warp(grid, depth_field(grid, fp[f], false, bend, o.huber_px), P, to_ref[f], K);
       if (implausible_warp(w, 1.0, kDepthFoldSlope).empty()) { m.warps[f] = w; break; }
     }
-    if (m.warps[f].empty()) m.warps[f] = parallax_warp(grid, depth_field(grid, fp[f], true, o.bending, o.huber_px), P, to_ref[f], K);
+    if (m.warps[f].empty()) {
+      const LocalWarp w = parallax_warp(grid, depth_field(grid, fp[f], true, o.bending, o.huber_px), P, to_ref[f], K);
+      if (implausible_warp(w, 1.0, kDepthFoldSlope).empty()) m.warps[f] = w;  // else none: the fields alone
+    }
   }
   m.ok = true;
   return m;
@@ -597,7 +604,9 @@ static std::vector<std::pair<int, int>> flow_pairs(const std::vector<bool>& acti
     if (!active[f]) continue;
     const PairObservations* best = nullptr;
     for (const auto& ob : obs)
-      if ((ob.i == int(f) || ob.j == int(f)) && active[ob.i] && active[ob.j] && (!best || ob.p.size() > best->p.size())) best = &ob;
+      if ((ob.i == int(f) || ob.j == int(f)) && active[ob.i] && active[ob.j] &&
+          (!best || ob.p.size() + ob.ep.size() > best->p.size() + best->ep.size()))
+        best = &ob;
     if (!best) continue;
     const std::pair<int, int> p{std::min(best->i, best->j), std::max(best->i, best->j)};
     if (std::find(pairs.begin(), pairs.end(), p) == pairs.end()) pairs.push_back(p);
@@ -629,12 +638,14 @@ std::vector<PairObservations> dense_matches(const std::vector<cv::Mat1b>& grey, 
         for (int x = step / 2; x < grey[i].cols; x += step) {
           if (!masks[i](y, x)) continue;
           const cv::Vec2f f = fwd(y, x);
+          if (!std::isfinite(f[0]) || !std::isfinite(f[1])) continue;
           const cv::Point2f to(x + f[0], y + f[1]);
           const int tx = int(std::lround(to.x)), ty = int(std::lround(to.y));
           if (tx < 0 || ty < 0 || tx >= wj.cols || ty >= wj.rows || !wm(ty, tx)) continue;
           const cv::Vec2f b = bwd(ty, tx);
-          if (std::hypot(f[0] + b[0], f[1] + b[1]) > 0.5) continue;
+          if (!(std::hypot(f[0] + b[0], f[1] + b[1]) <= 0.5)) continue;
           const cv::Vec3d q = j_from_i * cv::Vec3d(to.x, to.y, 1);
+          if (!(q[2] > 0)) continue;
           o.p.emplace_back(float(x), float(y));
           o.q.emplace_back(float(q[0] / q[2]), float(q[1] / q[2]));
         }
