@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "mosaic_local.h"
 #include "mosaic_parallax.h"
@@ -194,6 +195,54 @@ TEST(ScopeMotion, TooFewMatchesAreRefusedByName) {
                                            ScopeMotionOptions{});
   EXPECT_FALSE(m.ok);
   EXPECT_NE(m.why.find("too few"), std::string::npos) << m.why;
+}
+
+// Dense matches on a pair with a known motion: frame 1 is frame 0 shifted by the 2D layout's
+// (40, 6) px plus a smooth 6 px bump the layout does not know (a near organ's parallax). The flow
+// must find the bump where both frames see the texture, inside the (eroded) masks.
+TEST(DenseMatches, FindWhatTheLayoutMisses) {
+  cv::Mat1f noise(kSize.height + 200, kSize.width + 200);
+  cv::randu(noise, 0, 1);
+  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 2.0);
+  cv::Mat1b texture;
+  cv::normalize(noise, noise, 0, 255, cv::NORM_MINMAX);
+  noise.convertTo(texture, CV_8U);
+  auto bump = [](double x, double y) { return 6.0 * std::exp(-((x - 380) * (x - 380) + (y - 240) * (y - 240)) / (2 * 90.0 * 90)); };
+  // Frame 0 sees texture(x + 100, y + 100); frame 1's pixel x shows frame 0's x + (40, 6) + bump.
+  cv::Mat1b f0 = texture(cv::Rect(100, 100, kSize.width, kSize.height)).clone(), f1(kSize);
+  for (int y = 0; y < kSize.height; ++y)
+    for (int x = 0; x < kSize.width; ++x) {
+      const double b = bump(x, y), sx = x + 100 + 40 + b, sy = y + 100 + 6;
+      cv::Mat patch;
+      cv::getRectSubPix(texture, cv::Size(1, 1), cv::Point2f(float(sx), float(sy)), patch);
+      f1(y, x) = patch.at<uchar>(0, 0);
+    }
+  cv::Mat1b mask(kSize, 0);
+  cv::circle(mask, {320, 240}, 230, 255, -1);
+  cv::Mat1b eroded;
+  cv::erode(mask, eroded, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(33, 33)));
+  // The layout: both frames on the reference (frame 0), frame 1 shifted by (40, 6).
+  const std::vector<cv::Matx33d> maps = {cv::Matx33d::eye(), cv::Matx33d(1, 0, 40, 0, 1, 6, 0, 0, 1)};
+  PairObservations o;
+  o.i = 0;
+  o.j = 1;
+  o.p = {{100, 100}};
+  o.q = {{60, 94}};
+  const std::vector<PairObservations> d = dense_matches({f0, f1}, {eroded, eroded}, maps, {true, true}, {o});
+  ASSERT_EQ(d.size(), 1u);
+  ASSERT_GT(d[0].p.size(), 500u);
+  std::vector<double> err;
+  for (size_t k = 0; k < d[0].p.size(); ++k) {
+    const cv::Point2d p = d[0].p[k], q = d[0].q[k];
+    // Frame 0's p shows texture(p + 100); frame 1's q shows texture(q + (140, 106) + bump(q)).
+    const double bx = q.x + 140 + bump(q.x, q.y) - (p.x + 100), by = q.y + 106 - (p.y + 100);
+    err.push_back(std::hypot(bx, by));
+    EXPECT_TRUE(eroded(int(p.y), int(p.x))) << p;
+  }
+  std::sort(err.begin(), err.end());
+  std::printf("dense matches: %zu, error median %.3f px, p99 %.3f px\n", err.size(), err[err.size() / 2], err[err.size() * 99 / 100]);
+  EXPECT_LT(err[err.size() / 2], 0.2);
+  EXPECT_LT(err[err.size() * 99 / 100], 1.0);
 }
 
 }  // namespace
