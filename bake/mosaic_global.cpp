@@ -393,8 +393,10 @@ static double epipolar_misfit(const std::vector<PairObservations>& obs, const Ad
     sq += rms * rms * ob.ep.size();
     n += ob.ep.size();
   }
-  // A few strays that a fundamental matrix happens to fit are no parallax: on bake synth's pure
-  // rotation 78 of them beside 6740 homography inliers read 1.07 px. A near organ is more.
+  // These are matches the homography's RANSAC refused at 2-3 px, so their RMS is nearly always
+  // over the bound: in effect their count decides. A few strays that a fundamental matrix happens
+  // to fit are no parallax: on bake synth's pure rotation 78 of them beside 6740 homography
+  // inliers (read 1.07 px). A near organ gives more.
   double np = 0;
   for (const auto& ob : obs)
     if (a.active[ob.i] && a.active[ob.j]) np += ob.p.size();
@@ -418,7 +420,7 @@ static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::
     grey.emplace_back();
     cv::cvtColor(f.image, grey.back(), cv::COLOR_BGR2GRAY);
     masks.emplace_back();
-    cv::erode(f.mask, masks.back(), disk);
+    cv::erode(f.mask, masks.back(), disk, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, 0);  // the image's edge is an edge too
   }
   a.model = model;
   a.active.assign(n, false);

@@ -476,16 +476,18 @@ static cv::Vec2d invert_field(const LocalWarp& w, const cv::Point2d& u) {
     const double det = cv::determinant(J);
     cv::Vec2d step = det > 0.1 ? cv::Vec2d(J.inv() * r) : r;
     // Halved while it does not lower the residual: across a bilinear cell's kink a full step can
-    // cycle between two cells.
-    for (int half = 0; half < 5; ++half, step *= 0.5) {
+    // cycle between two cells. When no halving lowers it, the search stops where it is.
+    bool lowered = false;
+    for (int half = 0; half < 5 && !lowered; ++half, step *= 0.5) {
       const cv::Point2d q(p.x - step[0], p.y - step[1]);
       const cv::Vec2d rq = residual(q);
-      if (rq.dot(rq) < r.dot(r) || half == 4) {
+      if (rq.dot(rq) < r.dot(r)) {
         p = q;
         r = rq;
-        break;
+        lowered = true;
       }
     }
+    if (!lowered) break;
   }
   // Not converged: no pixel rather than one from the wrong place.
   if (!(std::hypot(r[0], r[1]) <= 0.05)) return {NAN, NAN};

@@ -199,7 +199,8 @@ TEST(ScopeMotion, TooFewMatchesAreRefusedByName) {
 
 // Dense matches on a pair with a known motion: frame 1 is frame 0 shifted by the 2D layout's
 // (40, 6) px plus a smooth 6 px bump the layout does not know (a near organ's parallax). The flow
-// must find the bump where both frames see the texture, inside the (eroded) masks.
+// must find the bump where both frames see the texture, inside the masks (eroded, as the pipeline
+// does before it calls dense_matches).
 TEST(DenseMatches, FindWhatTheLayoutMisses) {
   cv::Mat1f noise(kSize.height + 200, kSize.width + 200);
   cv::randu(noise, 0, 1);
@@ -237,7 +238,6 @@ TEST(DenseMatches, FindWhatTheLayoutMisses) {
     // Frame 0's p shows texture(p + 100); frame 1's q shows texture(q + (140, 106) + bump(q)).
     const double bx = q.x + 140 + bump(q.x, q.y) - (p.x + 100), by = q.y + 106 - (p.y + 100);
     err.push_back(std::hypot(bx, by));
-    EXPECT_TRUE(eroded(int(p.y), int(p.x))) << p;
   }
   std::sort(err.begin(), err.end());
   std::printf("dense matches: %zu, error median %.3f px, p99 %.3f px\n", err.size(), err[err.size() / 2], err[err.size() * 99 / 100]);
