@@ -47,7 +47,6 @@ Linearised linearise(const cv::Matx33d& Hi, const LocalWarp& wi, const cv::Point
   return {cv::Vec2d(e.x, e.y) / s, Ji * (1.0 / s), Jj * (-1.0 / s)};
 }
 
-double huber_weight(double r, double k) { return r <= k ? 1.0 : k / r; }
 
 using Triplets = std::vector<Eigen::Triplet<double>>;
 
@@ -98,9 +97,6 @@ double regulariser_cost(const LocalWarp& w, const LocalWarp* prior, double bendi
   return c;
 }
 
-// The Huber loss whose re-weighted least squares the Gauss-Newton rounds solve: r^2 / 2 within k,
-// k r - k^2 / 2 beyond (its gradient is huber_weight(r) times r's).
-double huber_loss(double r, double k) { return r <= k ? 0.5 * r * r : k * r - 0.5 * k * k; }
 
 // Per frame (and over all): the RMS of its matches' misfit under the current fields, over the
 // matches within `outlier_px`, and the fraction beyond it (what moves on its own: instruments,
@@ -308,8 +304,6 @@ static double max_slope(const LocalWarp& w) {
     }
   return slope;
 }
-
-constexpr double kFoldingSlope = 0.5;
 
 // The smallest Jacobian determinant of x -> x + D(x): bilinear within a cell, its determinant is
 // affine in each cell coordinate, so the cells' corners bound it. Below zero the frame folds over

@@ -51,6 +51,11 @@ struct LocalRefinement {
   int rejected_steps = 0, cg_unconverged = 0;
 };
 
+// The Huber loss (r^2 / 2 within k, k r - k^2 / 2 beyond) whose re-weighted least squares the
+// refinement and depth (mosaic_parallax.h) solve, and the weight that re-weights it.
+inline double huber_loss(double r, double k) { return r <= k ? 0.5 * r * r : k * r - 0.5 * k * k; }
+inline double huber_weight(double r, double k) { return r <= k ? 1.0 : k / r; }
+
 // Bilinear footprint of a point on a field's node grid: four node indices and weights (points
 // outside the frame clamp to its border).
 struct Footprint {
@@ -89,7 +94,8 @@ void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, c
 // `max_fraction` of the frame width, a slope at or above fold_slope between nodes, or a fold (the
 // Jacobian determinant of x + D(x) below 0.1 in some cell). A free field is held
 // to 0.5; depth's parallax (mosaic_parallax.h) is steep at a near organ's edge, and is held to 0.9.
-std::string implausible_warp(const LocalWarp& w, double max_fraction, double fold_slope = 0.5);
+constexpr double kFoldingSlope = 0.5;  // a free field's slope bound
+std::string implausible_warp(const LocalWarp& w, double max_fraction, double fold_slope = kFoldingSlope);
 
 // What a refined frame must meet to be placed: a plausible field, at most max_outlier_fraction
 // of its matches beyond outlier_px, and an RMS within max_rms_px over the rest.

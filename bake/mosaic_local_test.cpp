@@ -127,21 +127,27 @@ TEST(LocalRefine, RemapTablesInvertTheFrameMap) {
   EXPECT_GT(checked, 50);
 }
 
+// A 13 x 10 field whose node at frame pixel (u, v) holds f(u, v).
+template <typename F> LocalWarp field_of(F f) {
+  LocalWarp w{kSize, 13, 10, std::vector<cv::Vec2d>(130)};
+  for (int y = 0; y < 10; ++y)
+    for (int x = 0; x < 13; ++x) w.d[y * 13 + x] = f(x * (kSize.width - 1.0) / 12, y * (kSize.height - 1.0) / 9);
+  return w;
+}
+
+// Every (dx, dy)-th canvas pixel of `roi` whose remap-table entry `keep` accepts maps back onto
+// itself within `tol` px; returns how many were checked.
 // A prior (depth's parallax) is where a field starts and what holds it where no match reaches:
 // frame 2 is matched only with frame 1, over part of it; beyond, it keeps the prior.
 TEST(LocalRefine, APriorHoldsTheFieldWhereNoMatchReaches) {
   const Case c = make_case(4.0);
   const std::vector<PairObservations> obs = {c.obs[0], c.obs[1]};  // (0, 1) and (1, 2)
   std::vector<LocalWarp> prior(3);
-  for (int i : {1, 2}) {
-    prior[i] = LocalWarp{kSize, 13, 10, std::vector<cv::Vec2d>(130)};
-    for (int y = 0; y < 10; ++y)
-      for (int x = 0; x < 13; ++x) {
-        const cv::Point2d u(x * (kSize.width - 1.0) / 12, y * (kSize.height - 1.0) / 9);
-        const cv::Point2d d = c.frames[i].field(u);
-        prior[i].d[y * 13 + x] = cv::Vec2d(d.x, d.y) + cv::Vec2d(6, -3);  // the truth, offset by a constant
-      }
-  }
+  for (int i : {1, 2})
+    prior[i] = field_of([&](double u, double v) {
+      const cv::Point2d d = c.frames[i].field({u, v});
+      return cv::Vec2d(d.x, d.y) + cv::Vec2d(6, -3);  // the truth, offset by a constant
+    });
   const LocalRefinement without = refine_locally(c.global, c.active, 0, obs, kSize, LocalRefineOptions{});
   const LocalRefinement with = refine_locally(c.global, c.active, 0, obs, kSize, LocalRefineOptions{}, &prior);
   EXPECT_LT(with.rms, 0.1);  // the matches still decide where they reach
@@ -153,64 +159,52 @@ TEST(LocalRefine, APriorHoldsTheFieldWhereNoMatchReaches) {
   EXPECT_GT(cv::norm(edge_without - edge_prior), 4.0) << edge_without;
 }
 
-// Newton's inverse holds where the plain fixed point (6 steps) would not: a field of slope 0.8.
-TEST(LocalRefine, RemapTablesInvertASteepField) {
-  LocalWarp w{kSize, 13, 10, std::vector<cv::Vec2d>(130)};
-  for (int y = 0; y < 10; ++y)
-    for (int x = 0; x < 13; ++x) w.d[y * 13 + x] = {0.8 * x * (kSize.width - 1.0) / 12 - 200, -0.3 * y * (kSize.height - 1.0) / 9};
-  ASSERT_EQ(implausible_warp(w, 1.0, 0.9), "");
-  const cv::Matx33d H = shift(10, 5);
-  const cv::Rect roi(0, 0, 700, 420);
+template <typename Keep>
+int check_tables_invert(const cv::Matx33d& H, const LocalWarp& w, const cv::Rect& roi, int dx, int dy, double tol, Keep keep) {
   cv::Mat1f mx, my;
   local_warp_maps(H, w, roi, mx, my);
   int checked = 0;
-  for (int y = 0; y < roi.height; y += 29)
-    for (int x = 0; x < roi.width; x += 31) {
-      if (mx(y, x) < 0) continue;
+  for (int y = 0; y < roi.height; y += dy)
+    for (int x = 0; x < roi.width; x += dx) {
+      if (!keep(mx(y, x), my(y, x))) continue;
       const cv::Point2d back = map_to_reference(H, w, {mx(y, x), my(y, x)});
-      EXPECT_NEAR(back.x, x, 0.02);
-      EXPECT_NEAR(back.y, y, 0.02);
+      EXPECT_NEAR(back.x, x + roi.x, tol);
+      EXPECT_NEAR(back.y, y + roi.y, tol);
       ++checked;
     }
+  return checked;
+}
+
+// Newton's inverse holds where the plain fixed point (6 steps) would not: a field of slope 0.8.
+TEST(LocalRefine, RemapTablesInvertASteepField) {
+  const LocalWarp w = field_of([](double u, double v) { return cv::Vec2d(0.8 * u - 200, -0.3 * v); });
+  ASSERT_EQ(implausible_warp(w, 1.0, 0.9), "");
+  const int checked = check_tables_invert(shift(10, 5), w, cv::Rect(0, 0, 700, 420), 31, 29, 0.02,
+                                          [](float mx, float) { return mx >= 0; });
   EXPECT_GT(checked, 50);
 }
 
 // A field along both axes at once: D = A x with A a rotation-like shear (spectral radius 0.58,
 // det(I + A) = 0.74). Newton holds; the plain fixed point would still be 4 % of the way off.
 TEST(LocalRefine, RemapTablesInvertAShearingField) {
-  LocalWarp w{kSize, 13, 10, std::vector<cv::Vec2d>(130)};
-  for (int y = 0; y < 10; ++y)
-    for (int x = 0; x < 13; ++x) {
-      const double u = x * (kSize.width - 1.0) / 12 - 320, v = y * (kSize.height - 1.0) / 9 - 240;
-      w.d[y * 13 + x] = {-0.3 * u + 0.5 * v, -0.5 * u - 0.3 * v};
-    }
+  const LocalWarp w = field_of([](double u, double v) {
+    u -= 320;
+    v -= 240;
+    return cv::Vec2d(-0.3 * u + 0.5 * v, -0.5 * u - 0.3 * v);
+  });
   ASSERT_EQ(implausible_warp(w, 1.0, 0.9), "");
-  const cv::Rect roi(-200, -200, 1000, 900);
-  cv::Mat1f mx, my;
-  local_warp_maps(cv::Matx33d::eye(), w, roi, mx, my);
-  int checked = 0;
-  for (int y = 0; y < roi.height; y += 23)
-    for (int x = 0; x < roi.width; x += 29) {
-      // Within 8 px of the frame's border the field is clamped (constant beyond it), and the
-      // tables, exact on a 4 px lattice, interpolate across that bend.
-      if (mx(y, x) < 8 || my(y, x) < 8 || mx(y, x) > kSize.width - 9 || my(y, x) > kSize.height - 9) continue;
-      const cv::Point2d back = map_to_reference(cv::Matx33d::eye(), w, {mx(y, x), my(y, x)});
-      EXPECT_NEAR(back.x, x + roi.x, 0.02);
-      EXPECT_NEAR(back.y, y + roi.y, 0.02);
-      ++checked;
-    }
+  // Within 8 px of the frame's border the field is clamped (constant beyond it), and the
+  // tables, exact on a 4 px lattice, interpolate across that bend.
+  const int checked = check_tables_invert(cv::Matx33d::eye(), w, cv::Rect(-200, -200, 1000, 900), 29, 23, 0.02, [](float mx, float my) {
+    return !(mx < 8 || my < 8 || mx > kSize.width - 9 || my > kSize.height - 9);
+  });
   EXPECT_GT(checked, 50);
 }
 
 // Each axis' slope under the bound, the frame folded all the same: two columns (-0.6, -0.6) of
 // length 0.85 make det(I + J) = 0.16 - 0.36 < 0.
 TEST(LocalRefine, AFoldWithinTheSlopeBoundIsNamed) {
-  LocalWarp w{kSize, 13, 10, std::vector<cv::Vec2d>(130)};
-  for (int y = 0; y < 10; ++y)
-    for (int x = 0; x < 13; ++x) {
-      const double u = x * (kSize.width - 1.0) / 12, v = y * (kSize.height - 1.0) / 9;
-      w.d[y * 13 + x] = {-0.6 * (u + v), -0.6 * (u + v)};
-    }
+  const LocalWarp w = field_of([](double u, double v) { return cv::Vec2d(-0.6 * (u + v), -0.6 * (u + v)); });
   const std::string why = implausible_warp(w, 10.0, 0.9);
   EXPECT_NE(why.find("fold"), std::string::npos) << why;
   EXPECT_NE(why.find("determinant"), std::string::npos) << why;

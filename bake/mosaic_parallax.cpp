@@ -38,7 +38,6 @@ struct Point {
   int h = 0, t = 0;
   cv::Vec3d ray;
   cv::Point2d q;
-  double rho = 0;
   bool field = true;  // the frame's depth field is fitted to it
 };
 
@@ -65,8 +64,13 @@ double triangulate(const cv::Matx33d& K, const Pose& h, const Pose& t, const Poi
   return den > 1e-12 * (ux * ux + uy * uy + 1e-12) ? -(ux * vx + uy * vy) / den : 0.0;
 }
 
-double huber_weight(double r, double k) { return r <= k ? 1.0 : k / r; }
-double huber_loss(double r, double k) { return r <= k ? 0.5 * r * r : k * r - 0.5 * k * k; }
+// d misfit / d rho (central difference); false where either side is behind frame t.
+bool rho_jacobian(const cv::Matx33d& K, const Pose& h, const Pose& t, const Point& p, double rho, cv::Vec2d& jr) {
+  cv::Vec2d ep, em;
+  if (!misfit(K, h, t, p, rho + 1e-6, ep) || !misfit(K, h, t, p, rho - 1e-6, em)) return false;
+  jr = (ep - em) * (0.5 / 1e-6);
+  return true;
+}
 
 // Two directions across the shaft: its two degrees of freedom.
 std::array<cv::Vec3d, 2> tangents(const cv::Vec3d& s) {
@@ -107,7 +111,7 @@ struct Variants {
   std::vector<std::array<std::array<Pose, 2>, 6>> moved;
 };
 
-Variants variants(const State& s, const Layout& L) {
+Variants variants(const State& s) {
   Variants v;
   const size_t n = s.R.size();
   v.base.resize(n);
@@ -127,7 +131,6 @@ Variants variants(const State& s, const Layout& L) {
       v.moved[f][3][k] = pose_of(s.R[f], s.d[f] * std::exp(h), s.s);
       for (int m = 0; m < 2; ++m) v.moved[f][4 + m][k] = pose_of(s.R[f], s.d[f], cv::normalize(s.s + h * e[m]));
     }
-    (void)L;
   }
   return v;
 }
@@ -176,7 +179,7 @@ template <typename F> void for_each_chunk(size_t count, F f) {
 
 Reduced reduce(const cv::Matx33d& K, const State& s, const Layout& L, const std::vector<Point>& pts,
                const std::vector<double>& rho, double huber) {
-  const Variants v = variants(s, L);
+  const Variants v = variants(s);
   Reduced r;
   r.hrr.assign(pts.size(), 0);
   r.gr.assign(pts.size(), 0);
@@ -188,11 +191,10 @@ Reduced reduce(const cv::Matx33d& K, const State& s, const Layout& L, const std:
   for_each_chunk(pts.size(), [&](int c, size_t begin, size_t end) {
     for (size_t k = begin; k < end; ++k) {
       const Point& p = pts[k];
-      cv::Vec2d e, ep, em;
+      cv::Vec2d e, jr;
       if (!misfit(K, v.base[p.h], v.base[p.t], p, rho[k], e)) continue;
       const double w = huber_weight(cv::norm(e), huber);
-      if (!misfit(K, v.base[p.h], v.base[p.t], p, rho[k] + 1e-6, ep) || !misfit(K, v.base[p.h], v.base[p.t], p, rho[k] - 1e-6, em)) continue;
-      const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
+      if (!rho_jacobian(K, v.base[p.h], v.base[p.t], p, rho[k], jr)) continue;
       std::array<std::pair<int, cv::Vec2d>, 10> cols;
       const int n = pose_columns(L, v, K, p, rho[k], cols);
       r.hrr[k] = w * jr.dot(jr);
@@ -339,8 +341,8 @@ std::vector<Point> make_points(const std::vector<PairObservations>& obs, const s
   auto add = [&](const PairObservations& ob, const std::vector<cv::Point2f>& P, const std::vector<cv::Point2f>& Q, bool field) {
     for (size_t k = 0; k < P.size(); ++k) {
       const cv::Point2d p = P[k], q = Q[k];
-      pts.push_back({ob.i, ob.j, Kinv * cv::Vec3d(p.x, p.y, 1), q, 0, field});
-      pts.push_back({ob.j, ob.i, Kinv * cv::Vec3d(q.x, q.y, 1), p, 0, field});
+      pts.push_back({ob.i, ob.j, Kinv * cv::Vec3d(p.x, p.y, 1), q, field});
+      pts.push_back({ob.j, ob.i, Kinv * cv::Vec3d(q.x, q.y, 1), p, field});
     }
   };
   for (const auto& ob : obs)
@@ -495,18 +497,58 @@ void add_dense_points(const std::vector<PairObservations>& dense, const std::vec
       const Pose H = pose_of(s.R[h], s.d[h], s.s), T = pose_of(s.R[t], s.d[t], s.s);
       for (size_t k = 0; k < ob.p.size(); ++k) {
         const cv::Point2d a = way ? ob.q[k] : ob.p[k], b = way ? ob.p[k] : ob.q[k];
-        Point p{h, t, Kinv * cv::Vec3d(a.x, a.y, 1), b, 0, false};
+        Point p{h, t, Kinv * cv::Vec3d(a.x, a.y, 1), b, false};
         const double rho = triangulate(K, H, T, p);
-        cv::Vec2d e, ep, em;
+        cv::Vec2d e, jr;
         // Negated comparisons and isfinite: a NaN point would poison the frame's whole field.
         if (!(rho >= kMinRho) || !misfit(K, H, T, p, rho, e) || !(cv::norm(e) <= o.huber_px)) continue;
-        if (!misfit(K, H, T, p, rho + 1e-6, ep) || !misfit(K, H, T, p, rho - 1e-6, em)) continue;
-        const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
-        if (!std::isfinite(jr.dot(jr))) continue;
+        if (!rho_jacobian(K, H, T, p, rho, jr) || !std::isfinite(jr.dot(jr))) continue;
         fp[h].add(a, rho, jr.dot(jr), false);
       }
     }
   }
+}
+
+// Each point's frame, position there, inverse depth and information, over the points that
+// reproject within 3 huber_px in front of their host camera; their count, RMS and the share
+// missed into `m`.
+std::vector<FramePoints> frame_points(const cv::Matx33d& K, const State& s, const std::vector<Point>& pts,
+                                      const std::vector<double>& rho, const ScopeMotionOptions& o, ScopeMotion& m) {
+  std::vector<FramePoints> fp(s.R.size());
+  double sq = 0;
+  int used = 0;
+  for (size_t k = 0; k < pts.size(); ++k) {
+    const Point& p = pts[k];
+    const Pose h = pose_of(s.R[p.h], s.d[p.h], s.s), t = pose_of(s.R[p.t], s.d[p.t], s.s);
+    cv::Vec2d e, jr;
+    // Behind the host camera (an outlier along its epipolar line fits there too) counts as a miss.
+    if (rho[k] < kMinRho || !misfit(K, h, t, p, rho[k], e) || !(cv::norm(e) <= 3 * o.huber_px)) continue;
+    sq += e.dot(e);
+    ++used;
+    if (!rho_jacobian(K, h, t, p, rho[k], jr)) continue;
+    const cv::Vec3d px = K * p.ray;
+    fp[p.h].add({px[0] / px[2], px[1] / px[2]}, rho[k], jr.dot(jr), p.field);
+  }
+  m.points = used;
+  m.outlier_fraction = pts.empty() ? 0.0 : 1.0 - double(used) / pts.size();
+  m.rms_px = used ? std::sqrt(sq / used) : 0;
+  return fp;
+}
+
+// A frame's depth field as a warp against its 2D map H. Every point first: the near organs' too,
+// stiffer (x4, x16) where their edge would fold the frame (what hides behind an organ from one
+// view); then the homography's inliers alone (the wall behind); and if that folds too, or the
+// frame has too few points, none (the fields alone).
+LocalWarp frame_warp(const FramePoints& fp, const Pose& P, const cv::Matx33d& H, const cv::Matx33d& K, cv::Size size,
+                     const ScopeMotionOptions& o) {
+  if (fp.at.size() < kMinFramePoints) return {};
+  const LocalWarp grid{size, o.nodes_x, o.nodes_y, std::vector<cv::Vec2d>(o.nodes_x * o.nodes_y)};
+  for (double bend : {o.bending, 4 * o.bending, 16 * o.bending}) {
+    const LocalWarp w = parallax_warp(grid, depth_field(grid, fp, false, bend, o.huber_px), P, H, K);
+    if (implausible_warp(w, 1.0, kDepthFoldSlope).empty()) return w;
+  }
+  const LocalWarp w = parallax_warp(grid, depth_field(grid, fp, true, o.bending, o.huber_px), P, H, K);
+  return implausible_warp(w, 1.0, kDepthFoldSlope).empty() ? w : LocalWarp{};
 }
 
 }  // namespace
@@ -545,28 +587,9 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
   }
   m.iterations = held + free;
 
-
   // Per frame: its points' inverse depths and weights, then the field, then the warp.
-  std::vector<FramePoints> fp(n);
-  double sq = 0;
-  int used = 0;
-  for (size_t k = 0; k < pts.size(); ++k) {
-    const Point& p = pts[k];
-    const Pose h = pose_of(s.R[p.h], s.d[p.h], s.s), t = pose_of(s.R[p.t], s.d[p.t], s.s);
-    cv::Vec2d e, ep, em;
-    // Behind the host camera (an outlier along its epipolar line fits there too) counts as a miss.
-    if (rho[k] < kMinRho || !misfit(K, h, t, p, rho[k], e) || !(cv::norm(e) <= 3 * o.huber_px)) continue;
-    sq += e.dot(e);
-    ++used;
-    if (!misfit(K, h, t, p, rho[k] + 1e-6, ep) || !misfit(K, h, t, p, rho[k] - 1e-6, em)) continue;
-    const cv::Vec2d jr = (ep - em) * (0.5 / 1e-6);
-    const cv::Vec3d px = K * p.ray;
-    fp[p.h].add({px[0] / px[2], px[1] / px[2]}, rho[k], jr.dot(jr), p.field);
-  }
+  std::vector<FramePoints> fp = frame_points(K, s, pts, rho, o, m);
   if (dense) add_dense_points(*dense, active, s, K, o, fp);
-  m.points = used;
-  m.outlier_fraction = pts.empty() ? 0.0 : 1.0 - double(used) / pts.size();
-  m.rms_px = used ? std::sqrt(sq / used) : 0;
   m.R = s.R;
   m.insertion = s.d;
   m.shaft = s.s;
@@ -577,21 +600,7 @@ ScopeMotion solve_scope_motion(const std::vector<cv::Matx33d>& to_ref, const std
     if (!active[f]) continue;
     const Pose P = pose_of(s.R[f], s.d[f], s.s);
     m.centre[f] = P.c;
-    if (f == reference) continue;
-    // Every point first: the near organs' too, stiffer (x4, x16) where their edge would fold the
-    // frame (what hides behind an organ from one view); then the homography's inliers alone (the
-    // wall behind); and if that folds too, no depth for this frame.
-    m.warps[f] = LocalWarp{};
-    if (fp[f].at.size() < kMinFramePoints) continue;  // no depth to go by: the fields alone
-    const LocalWarp grid{size, o.nodes_x, o.nodes_y, std::vector<cv::Vec2d>(o.nodes_x * o.nodes_y)};
-    for (double bend : {o.bending, 4 * o.bending, 16 * o.bending}) {
-      const LocalWarp w = parallax_warp(grid, depth_field(grid, fp[f], false, bend, o.huber_px), P, to_ref[f], K);
-      if (implausible_warp(w, 1.0, kDepthFoldSlope).empty()) { m.warps[f] = w; break; }
-    }
-    if (m.warps[f].empty()) {
-      const LocalWarp w = parallax_warp(grid, depth_field(grid, fp[f], true, o.bending, o.huber_px), P, to_ref[f], K);
-      if (implausible_warp(w, 1.0, kDepthFoldSlope).empty()) m.warps[f] = w;  // else none: the fields alone
-    }
+    if (f != reference) m.warps[f] = frame_warp(fp[f], P, to_ref[f], K, size, o);
   }
   m.ok = true;
   return m;
