@@ -73,14 +73,10 @@ static cv::Mat3b gain_corrected(const cv::Mat3b& image, const cv::Vec3d& gain, c
 static FusionFrame warp_frame(const cv::Mat3b& image, const cv::Mat1f& dist, const cv::Matx33d& H, const LocalWarp& w,
                               cv::Rect roi, const cv::Mat1b* exclude) {
   FusionFrame f{roi, {}, {}};
-  // The field's maps in remap's own fixed-point form, converted once for the colours, the weights
-  // and the exclusion (remap converts float maps the same way on every call).
+  // The field's maps in remap's own fixed-point form, made once for the colours, the weights and
+  // the exclusion (remap would convert float maps on every call).
   cv::Mat map_xy, map_frac;
-  if (!w.empty()) {
-    cv::Mat1f map_x, map_y;
-    local_warp_maps(H, w, roi, map_x, map_y);
-    cv::convertMaps(map_x, map_y, map_xy, map_frac, CV_16SC2);
-  }
+  if (!w.empty()) local_warp_tables(H, w, roi, map_xy, map_frac);
   const cv::Matx33d Hroi = translation(-roi.x, -roi.y) * H;
   auto warp = [&](const cv::Mat& src, cv::Mat& dst, int border) {
     if (w.empty()) cv::warpPerspective(src, dst, Hroi, roi.size(), cv::INTER_LINEAR, border, cv::Scalar::all(0));

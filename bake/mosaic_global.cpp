@@ -518,7 +518,11 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   r.reference = 0;
 
   PairGraph g;
-  if (!match_frames(input, o, px_scale, r, g)) return r;
+  // The epipolar matches (PairObservations::ep) serve the depth stage alone, which needs the
+  // camera and the fields: without them the pairs' fundamental matrices are not fitted.
+  MosaicOptions match_options = o;
+  match_options.depth = o.depth && o.local_refine && input.camera_known;
+  if (!match_frames(input, match_options, px_scale, r, g)) return r;
 
   // bake keeps freed memory resident for reuse (main.cpp), and the feature detectors' scratch
   // would sit under the canvas stage's peak: 30 frames at 1080p peaked at 1035 MB with it, about

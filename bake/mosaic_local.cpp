@@ -6,6 +6,7 @@
 
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCore>
+#include <opencv2/imgproc.hpp>
 
 namespace envmap {
 
@@ -488,19 +489,18 @@ static cv::Vec2d invert_field(const LocalWarp& w, const cv::Point2d& u) {
   return {p.x, p.y};
 }
 
-void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat1f& map_x,
-                     cv::Mat1f& map_y) {
-  // The inverse is solved exactly on a lattice every kStep canvas pixels and interpolated
-  // bilinearly between: the map is smooth (a homography after a field of 13 x 10 nodes over the
-  // frame), and the per-pixel fixed point cost most of a 1280 x 720 mosaic's compositing.
-  constexpr int kStep = 4;
+// The inverse solved exactly on a lattice every kStep canvas pixels of `roi`, for
+// for_each_mapped to interpolate: the map is smooth (a homography after a field of 13 x 10 nodes
+// over the frame), and the per-pixel fixed point cost most of a 1280 x 720 mosaic's compositing.
+constexpr int kLatticeStep = 4;
+static cv::Mat2d inverse_lattice(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi) {
   const cv::Matx33d inv = canvas_from_frame.inv();
-  const int gw = (roi.width + kStep - 1) / kStep + 1, gh = (roi.height + kStep - 1) / kStep + 1;
+  const int gw = (roi.width + kLatticeStep - 1) / kLatticeStep + 1, gh = (roi.height + kLatticeStep - 1) / kLatticeStep + 1;
   cv::Mat2d lattice(gh, gw);
   cv::parallel_for_(cv::Range(0, gh), [&](const cv::Range& rows) {
     for (int gy = rows.start; gy < rows.end; ++gy)
       for (int gx = 0; gx < gw; ++gx) {
-        const cv::Vec3d h = inv * cv::Vec3d(roi.x + gx * kStep, roi.y + gy * kStep, 1);
+        const cv::Vec3d h = inv * cv::Vec3d(roi.x + gx * kLatticeStep, roi.y + gy * kLatticeStep, 1);
         if (!(h[2] > 0)) {  // beyond the frame's horizon line: nothing of it lands here
           lattice(gy, gx) = cv::Vec2d(NAN, NAN);
           continue;
@@ -509,23 +509,52 @@ void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, c
         lattice(gy, gx) = invert_field(w, u);
       }
   });
-  map_x.create(roi.size());
-  map_y.create(roi.size());
+  return lattice;
+}
+
+// put(y, x, fx, fy) for every pixel of the roi: its frame position, bilinear between the
+// lattice's nodes, or (-1, -1) outside the frame.
+template <typename Put> static void for_each_mapped(const cv::Mat2d& lattice, const LocalWarp& w, cv::Rect roi, Put put) {
   cv::parallel_for_(cv::Range(0, roi.height), [&](const cv::Range& rows) {
     for (int y = rows.start; y < rows.end; ++y) {
-      const int gy = y / kStep;
-      const double fy = double(y - gy * kStep) / kStep;
+      const int gy = y / kLatticeStep;
+      const double fy = double(y - gy * kLatticeStep) / kLatticeStep;
       for (int x = 0; x < roi.width; ++x) {
-        const int gx = x / kStep;
-        const double fx = double(x - gx * kStep) / kStep;
+        const int gx = x / kLatticeStep;
+        const double fx = double(x - gx * kLatticeStep) / kLatticeStep;
         const cv::Vec2d p = (lattice(gy, gx) * (1 - fx) + lattice(gy, gx + 1) * fx) * (1 - fy) +
                             (lattice(gy + 1, gx) * (1 - fx) + lattice(gy + 1, gx + 1) * fx) * fy;
         const bool inside = std::isfinite(p[0]) && std::isfinite(p[1]) && p[0] >= -0.5 && p[1] >= -0.5 &&
                             p[0] <= w.frame.width - 0.5 && p[1] <= w.frame.height - 0.5;
-        map_x(y, x) = inside ? float(p[0]) : -1.0f;
-        map_y(y, x) = inside ? float(p[1]) : -1.0f;
+        put(y, x, inside ? float(p[0]) : -1.0f, inside ? float(p[1]) : -1.0f);
       }
     }
+  });
+}
+
+void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat1f& map_x,
+                     cv::Mat1f& map_y) {
+  const cv::Mat2d lattice = inverse_lattice(canvas_from_frame, w, roi);
+  map_x.create(roi.size());
+  map_y.create(roi.size());
+  for_each_mapped(lattice, w, roi, [&](int y, int x, float fx, float fy) {
+    map_x(y, x) = fx;
+    map_y(y, x) = fy;
+  });
+}
+
+void local_warp_tables(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat& xy,
+                       cv::Mat& frac) {
+  const cv::Mat2d lattice = inverse_lattice(canvas_from_frame, w, roi);
+  xy.create(roi.size(), CV_16SC2);
+  frac.create(roi.size(), CV_16UC1);
+  // As cv::convertMaps turns float maps into CV_16SC2 + CV_16UC1: the same rounding, so that a
+  // remap through these tables equals one through local_warp_maps' maps.
+  constexpr int kTab = cv::INTER_TAB_SIZE, kMask = kTab - 1;
+  for_each_mapped(lattice, w, roi, [&](int y, int x, float fx, float fy) {
+    const int ix = cvRound(fx * kTab), iy = cvRound(fy * kTab);
+    xy.at<cv::Vec2s>(y, x) = cv::Vec2s(cv::saturate_cast<short>(ix >> cv::INTER_BITS), cv::saturate_cast<short>(iy >> cv::INTER_BITS));
+    frac.at<ushort>(y, x) = ushort((iy & kMask) * kTab + (ix & kMask));
   });
 }
 

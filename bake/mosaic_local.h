@@ -89,6 +89,10 @@ cv::Rect local_canvas_bounds(const cv::Matx33d& canvas_from_frame, const LocalWa
 // a pixel whose inverse does not converge within 0.05 px is also -1.
 void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat1f& map_x,
                      cv::Mat1f& map_y);
+// The same maps in remap's fixed-point form (CV_16SC2 whole pixels, CV_16UC1 interpolation-table
+// index), as cv::convertMaps would make them from those: one pass and a third of the memory.
+void local_warp_tables(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat& xy,
+                       cv::Mat& frac);
 
 // "" if a field is plausible, else why not: a value that is not finite, displacement above
 // `max_fraction` of the frame width, a slope at or above fold_slope between nodes, or a fold (the

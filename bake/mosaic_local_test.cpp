@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include "mosaic_local.h"
 
@@ -182,6 +183,30 @@ TEST(LocalRefine, RemapTablesInvertASteepField) {
   const int checked = check_tables_invert(shift(10, 5), w, cv::Rect(0, 0, 700, 420), 31, 29, 0.02,
                                           [](float mx, float) { return mx >= 0; });
   EXPECT_GT(checked, 50);
+}
+
+// The fixed-point tables the compositing remaps through are convertMaps' conversion of the float
+// maps, entry for entry (outside the frame included), and remap gives the same image through both.
+TEST(LocalRefine, FixedPointTablesEqualTheConvertedMaps) {
+  const LocalWarp w = field_of([](double u, double v) { return cv::Vec2d(0.02 * u + 3 * std::sin(v / 50), -0.01 * v + 2); });
+  const cv::Matx33d H = shift(40.3, -12.7, 0.05);
+  const cv::Rect roi(-20, -30, 720, 560);  // reaches past the frame: -1 entries too
+  cv::Mat1f mx, my;
+  local_warp_maps(H, w, roi, mx, my);
+  cv::Mat xy_ref, frac_ref, xy, frac;
+  cv::convertMaps(mx, my, xy_ref, frac_ref, CV_16SC2);
+  local_warp_tables(H, w, roi, xy, frac);
+  ASSERT_EQ(xy.type(), xy_ref.type());
+  ASSERT_EQ(frac.type(), frac_ref.type());
+  EXPECT_EQ(cv::norm(xy, xy_ref, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(frac, frac_ref, cv::NORM_INF), 0);
+  EXPECT_GT(cv::countNonZero(mx < 0), 1000);  // the outside was exercised
+  cv::Mat1b src(kSize);
+  cv::randu(src, 0, 256);
+  cv::Mat a, b;
+  cv::remap(src, a, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  cv::remap(src, b, xy, frac, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0);
 }
 
 // A field along both axes at once: D = A x with A a rotation-like shear (spectral radius 0.58,
