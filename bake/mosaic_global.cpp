@@ -163,8 +163,8 @@ static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx3
     }
     d.note += "; not used: with it " + (v.frame >= 0 ? v.why : folds);
   }
-  local = refine_locally(est, active, reference, obs, size, lo);
-  const FieldVerdict v = worst_field(local, active, reference, fb);
+  FieldVerdict v;
+  local = refine_to_bounds(est, active, reference, obs, size, lo, fb, v);
   return {v.frame, v.why};
 }
 
@@ -458,6 +458,13 @@ static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::
   return true;
 }
 
+// " (N x M nodes)": the grid of the fields (refine_to_bounds may take its finer one), or "".
+static std::string field_grid(const LocalRefinement& local) {
+  for (const LocalWarp& w : local.warps)
+    if (!w.empty()) return " (" + std::to_string(w.nx) + " x " + std::to_string(w.ny) + " nodes)";
+  return "";
+}
+
 // The adjusted layout into the result: maps, model, each pair's residual, the fields. False, with
 // the failure named, when the residual misses the bound.
 static bool take_adjustment(const Adjustment& a, const std::vector<PairObservations>& obs, double bound,
@@ -473,7 +480,7 @@ static bool take_adjustment(const Adjustment& a, const std::vector<PairObservati
     r.local = local.warps;
     r.residual_px = local.rms;
     r.notes.push_back("local refinement: RMS " + std::to_string(local.rms_before) + " px under the global maps, " +
-                      std::to_string(local.rms) + " px with the per-frame fields; " +
+                      std::to_string(local.rms) + " px with the per-frame fields" + field_grid(local) + "; " +
                       std::to_string(local.costs.size() - 1) + " Gauss-Newton rounds taken, " +
                       std::to_string(local.rejected_steps) + " steps rejected for not lowering the cost, " +
                       std::to_string(local.cg_unconverged) + " conjugate-gradient solves stopped short of their tolerance");

@@ -377,7 +377,23 @@ FieldVerdict worst_field(const LocalRefinement& local, const std::vector<bool>& 
   if (worst < 0) return {};
   std::snprintf(buf, sizeof buf, "residual_too_high: %.2f px RMS after local refinement (bound %.2f px; %.2f px under the global map)",
                 worst_rms, b.max_rms_px, local.frame_rms_before[worst]);
-  return {worst, buf};
+  return {worst, buf, true};
+}
+
+LocalRefinement refine_to_bounds(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
+                                 const std::vector<PairObservations>& obs, cv::Size size, const LocalRefineOptions& o,
+                                 const FieldBounds& b, FieldVerdict& verdict) {
+  LocalRefinement coarse = refine_locally(to_ref, active, reference, obs, size, o);
+  verdict = worst_field(coarse, active, reference, b);
+  if (!verdict.rms_only || (o.fine_nodes_x <= o.nodes_x && o.fine_nodes_y <= o.nodes_y)) return coarse;
+  LocalRefineOptions fine = o;
+  fine.nodes_x = o.fine_nodes_x;
+  fine.nodes_y = o.fine_nodes_y;
+  LocalRefinement finer = refine_locally(to_ref, active, reference, obs, size, fine);
+  const FieldVerdict v = worst_field(finer, active, reference, b);
+  if (v.frame >= 0) return coarse;
+  verdict = v;
+  return finer;
 }
 
 LocalRefinement refine_locally(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,

@@ -25,6 +25,11 @@ struct LocalRefineOptions {
   // On endo.mp4's 8 frames, 9 x 7 nodes left three frames at 2.1-2.2 px (bound 2 at 1280 px
   // wide); 13 x 10 placed all 8 at 1.6 px.
   int nodes_x = 13, nodes_y = 10;
+  // The grid refine_to_bounds tries before a frame is dropped for its RMS alone: on endo.mp4 the
+  // 13 x 10 grid left one frame at 2.02-2.04 px (bound 2) at 14, 16 and 20 frames; 17 x 13 keeps
+  // every frame at every count from 6 to 30, but costs the 20 lapchole stills 0.27 s more, so it
+  // is not the first try.
+  int fine_nodes_x = 17, fine_nodes_y = 13;
   // Bending weight per node, relative to the frame's mean observations per node. On a smooth 4 px
   // parallax field (the unit test) 2.0 leaves 0.35 px, 0.5 leaves 0.17, 0.1 leaves 0.065 and 0.01
   // 0.03: 0.1 follows parallax while a node still needs several matches to bend on its own.
@@ -109,9 +114,18 @@ struct FieldBounds {
 struct FieldVerdict {
   int frame = -1;   // the frame to drop; -1 when every frame meets the bounds
   std::string why;  // its named reason
+  bool rms_only = false;  // every field plausible and every outlier fraction within its bound: only an RMS is over
 };
 // The worst frame after refinement: the one whose field exceeds its bounds most, else the one with
 // the largest fraction of outliers over the bound, else the one with the largest RMS over it.
 FieldVerdict worst_field(const LocalRefinement& local, const std::vector<bool>& active, int reference, const FieldBounds& b);
+
+// refine_locally on o's grid, then, where the only bound missed is a frame's RMS, once more on
+// o's finer grid (fine_nodes_x x fine_nodes_y), kept only if every frame then meets every bound.
+// A field that is implausible or a frame whose matches disagree is not given more freedom to hide
+// it. `verdict`: worst_field's for the refinement returned.
+LocalRefinement refine_to_bounds(const std::vector<cv::Matx33d>& to_ref, const std::vector<bool>& active, int reference,
+                                 const std::vector<PairObservations>& obs, cv::Size size, const LocalRefineOptions& o,
+                                 const FieldBounds& b, FieldVerdict& verdict);
 
 }  // namespace envmap

@@ -17,8 +17,9 @@ const cv::Size kSize(640, 480);
 struct TrueFrame {
   cv::Matx33d H;
   double amp = 0, phase = 0;
+  double waves = 1;  // half periods across the frame
   cv::Point2d field(const cv::Point2d& x) const {
-    return {amp * std::sin(CV_PI * x.x / kSize.width + phase), 0.6 * amp * std::cos(CV_PI * x.y / kSize.height + phase)};
+    return {amp * std::sin(waves * CV_PI * x.x / kSize.width + phase), 0.6 * amp * std::cos(waves * CV_PI * x.y / kSize.height + phase)};
   }
   cv::Point2d to_ref(const cv::Point2d& x) const {
     const cv::Point2d d = field(x);
@@ -62,9 +63,9 @@ struct Case {
   std::vector<bool> active;
 };
 
-Case make_case(double amp) {
+Case make_case(double amp, double waves = 1) {
   Case c;
-  c.frames = {{cv::Matx33d::eye(), 0, 0}, {shift(150, 20, 0.03), amp, 0.4}, {shift(300, -10, -0.02), amp, 1.1}};
+  c.frames = {{cv::Matx33d::eye(), 0, 0}, {shift(150, 20, 0.03), amp, 0.4, waves}, {shift(300, -10, -0.02), amp, 1.1, waves}};
   for (auto [i, j] : {std::pair{0, 1}, {1, 2}, {0, 2}}) c.obs.push_back(observe(i, j, c.frames));
   for (const auto& f : c.frames) c.global.push_back(f.H);
   c.active.assign(3, true);
@@ -291,6 +292,54 @@ TEST(LocalRefine, UnconvergedConjugateGradientsAreCountedAndStillDescend) {
   const LocalRefinement full = refine_locally(c.global, c.active, 0, c.obs, kSize, LocalRefineOptions{});
   EXPECT_EQ(full.cg_unconverged, 0);
   EXPECT_EQ(full.rejected_steps, 0);
+}
+
+// Parallax with finer structure than the default grid follows (five half periods across the
+// frame): the finer grid fits it closer, and refine_to_bounds takes it where only an RMS bound
+// is missed, and only there.
+TEST(LocalRefine, AFinerGridIsTriedBeforeAFrameIsDroppedForItsRms) {
+  const Case c = make_case(3.0, 5.0);
+  const LocalRefineOptions o;
+  LocalRefineOptions fine_grid = o;
+  fine_grid.nodes_x = o.fine_nodes_x;
+  fine_grid.nodes_y = o.fine_nodes_y;
+  const LocalRefinement coarse = refine_locally(c.global, c.active, 0, c.obs, kSize, o);
+  const LocalRefinement fine = refine_locally(c.global, c.active, 0, c.obs, kSize, fine_grid);
+  const double coarse_worst = std::max(coarse.frame_rms[1], coarse.frame_rms[2]);
+  const double fine_worst = std::max(fine.frame_rms[1], fine.frame_rms[2]);
+  std::printf("worst frame RMS: %.3f px on %d x %d nodes, %.3f px on %d x %d\n", coarse_worst, o.nodes_x, o.nodes_y, fine_worst,
+              o.fine_nodes_x, o.fine_nodes_y);
+  ASSERT_LT(fine_worst, 0.8 * coarse_worst);
+  // A bound between the two: the finer grid is taken, and its verdict is clean.
+  const double between = 0.5 * (coarse_worst + fine_worst);
+  FieldVerdict v;
+  LocalRefinement r = refine_to_bounds(c.global, c.active, 0, c.obs, kSize, o, FieldBounds{0.05, 0.3, 1e9, between}, v);
+  EXPECT_EQ(v.frame, -1) << v.why;
+  EXPECT_EQ(r.warps[1].nx, o.fine_nodes_x);
+  EXPECT_NEAR(r.rms, fine.rms, 1e-12);
+  // A bound neither grid meets: the coarse refinement and its verdict stay.
+  r = refine_to_bounds(c.global, c.active, 0, c.obs, kSize, o, FieldBounds{0.05, 0.3, 1e9, 0.5 * fine_worst}, v);
+  EXPECT_GE(v.frame, 1);
+  EXPECT_TRUE(v.rms_only);
+  EXPECT_EQ(r.warps[1].nx, o.nodes_x);
+  // Too many matches past the outlier distance on the coarse grid: the frame is not given the
+  // finer grid, though that one alone would meet every bound.
+  LocalRefineOptions strict = o;
+  strict.outlier_px = between;
+  LocalRefineOptions strict_fine = fine_grid;
+  strict_fine.outlier_px = between;
+  const LocalRefinement cs = refine_locally(c.global, c.active, 0, c.obs, kSize, strict);
+  const LocalRefinement fs = refine_locally(c.global, c.active, 0, c.obs, kSize, strict_fine);
+  const double coarse_out = std::max(cs.frame_outliers[1], cs.frame_outliers[2]);
+  const double fine_out = std::max(fs.frame_outliers[1], fs.frame_outliers[2]);
+  ASSERT_GT(coarse_out, fine_out);
+  const FieldBounds ob{0.05, 0.5 * (coarse_out + fine_out), between, 1e9};
+  ASSERT_EQ(worst_field(fs, c.active, 0, ob).frame, -1);
+  r = refine_to_bounds(c.global, c.active, 0, c.obs, kSize, strict, ob, v);
+  EXPECT_GE(v.frame, 1);
+  EXPECT_FALSE(v.rms_only);
+  EXPECT_NE(v.why.find("inconsistent"), std::string::npos) << v.why;
+  EXPECT_EQ(r.warps[1].nx, o.nodes_x);
 }
 
 // A refinement's figures for three frames besides the reference (frame 0), as refine_locally

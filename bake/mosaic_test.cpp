@@ -474,6 +474,24 @@ TEST(MosaicReal, VideoThroughBakeFramesGivesAPlausibleMosaic) {
   fs::remove_all(d);
 }
 
+// A denser sample of the same video keeps every frame: on the 13 x 10 field grid alone one of 16
+// (source frame 138) stayed at 2.02 px RMS against the 2 px bound and was dropped; the finer grid
+// refine_to_bounds then tries places it.
+TEST(MosaicReal, SixteenFramesOfTheVideoAreAllKept) {
+  const fs::path video = kShared / "endo" / "lapchole" / "endo.mp4";
+  if (!fs::exists(video)) GTEST_SKIP() << "no " << video << " (shared data absent)";
+  const fs::path d = fresh_dir("video16");
+  const Cli f = bake("frames '" + video.string() + "' --count 16 --out '" + (d / "frames").string() + "'", d);
+  ASSERT_EQ(f.code, 0) << f.err;
+  const MosaicInput in = load_mosaic_input({(d / "frames").string()}, nullptr, 10);
+  MosaicOptions o;
+  o.method = MosaicMethod::kGlobal;
+  const MosaicResult r = build_mosaic(in, o);
+  std::cout << "[ figures ] endo.mp4, 16 frames, global: " << r.used_count() << " kept, residual " << r.residual_px << " px\n";
+  expect_plausible(r, in.frames[0].image.size(), int(in.frames.size()), int(in.frames.size()));
+  fs::remove_all(d);
+}
+
 }  // namespace
 }  // namespace envmap
 
