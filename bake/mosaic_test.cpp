@@ -458,39 +458,30 @@ TEST(MosaicReal, LapcholeFramesGiveAPlausibleMosaic) {
   }
 }
 
-TEST(MosaicReal, VideoThroughBakeFramesGivesAPlausibleMosaic) {
+// endo.mp4 through `bake frames --count N`, then the global method: a skipped test without the data.
+void check_video_mosaic(int count, int min_kept) {
   const fs::path video = kShared / "endo" / "lapchole" / "endo.mp4";
   if (!fs::exists(video)) GTEST_SKIP() << "no " << video << " (shared data absent)";
-  const fs::path d = fresh_dir("video");
-  const Cli f = bake("frames '" + video.string() + "' --count 8 --out '" + (d / "frames").string() + "'", d);
+  const fs::path d = fresh_dir("video" + std::to_string(count));
+  const Cli f = bake("frames '" + video.string() + "' --count " + std::to_string(count) + " --out '" + (d / "frames").string() + "'", d);
   ASSERT_EQ(f.code, 0) << f.err;
   const MosaicInput in = load_mosaic_input({(d / "frames").string()}, nullptr, 10);
   MosaicOptions o;
   o.method = MosaicMethod::kGlobal;
   const MosaicResult r = build_mosaic(in, o);
-  std::cout << "[ figures ] endo.mp4 global: " << r.used_count() << " of " << in.frames.size() << " frames\n";
-  // Issue 15's goal: at least 7 of 8 (the global method without tracks and fields kept 4).
-  expect_plausible(r, in.frames[0].image.size(), int(in.frames.size()), int(in.frames.size()) - 1);
+  std::cout << "[ figures ] endo.mp4, " << count << " frames, global: " << r.used_count() << " kept, residual " << r.residual_px
+            << " px\n";
+  expect_plausible(r, in.frames[0].image.size(), int(in.frames.size()), min_kept);
   fs::remove_all(d);
 }
+
+// Issue 15's goal: at least 7 of 8 (the global method without tracks and fields kept 4).
+TEST(MosaicReal, VideoThroughBakeFramesGivesAPlausibleMosaic) { check_video_mosaic(8, 7); }
 
 // A denser sample of the same video keeps every frame: on the 13 x 10 field grid alone one of 16
 // (source frame 138) stayed at 2.02 px RMS against the 2 px bound and was dropped; the finer grid
 // refine_to_bounds then tries places it.
-TEST(MosaicReal, SixteenFramesOfTheVideoAreAllKept) {
-  const fs::path video = kShared / "endo" / "lapchole" / "endo.mp4";
-  if (!fs::exists(video)) GTEST_SKIP() << "no " << video << " (shared data absent)";
-  const fs::path d = fresh_dir("video16");
-  const Cli f = bake("frames '" + video.string() + "' --count 16 --out '" + (d / "frames").string() + "'", d);
-  ASSERT_EQ(f.code, 0) << f.err;
-  const MosaicInput in = load_mosaic_input({(d / "frames").string()}, nullptr, 10);
-  MosaicOptions o;
-  o.method = MosaicMethod::kGlobal;
-  const MosaicResult r = build_mosaic(in, o);
-  std::cout << "[ figures ] endo.mp4, 16 frames, global: " << r.used_count() << " kept, residual " << r.residual_px << " px\n";
-  expect_plausible(r, in.frames[0].image.size(), int(in.frames.size()), int(in.frames.size()));
-  fs::remove_all(d);
-}
+TEST(MosaicReal, SixteenFramesOfTheVideoAreAllKept) { check_video_mosaic(16, 16); }
 
 }  // namespace
 }  // namespace envmap
