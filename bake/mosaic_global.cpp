@@ -131,7 +131,8 @@ static std::vector<LocalWarp> depth_prior(const std::vector<cv::Matx33d>& est, c
 
 // After the adjustment, the per-frame fields (into `local`) and the worst frame they leave above
 // the bounds, with why; (-1, "") when every frame fits. With depth the fields start from it and
-// are held to it; where that misses any bound, the fields are solved again alone.
+// are held to it; where that misses any bound, the fields are solved again alone (refine_to_bounds:
+// on the finer grid too, where only an RMS is missed).
 static std::pair<int, std::string> worst_after_local(const std::vector<cv::Matx33d>& est, const std::vector<bool>& active,
                                                      int reference, const std::vector<PairObservations>& obs, cv::Size size,
                                                      const MosaicOptions& o, double bound, const LocalPlacement& p,
@@ -403,6 +404,11 @@ static double epipolar_misfit(const std::vector<PairObservations>& obs, const Ad
   return n >= 0.05 * np && n > 0 ? std::sqrt(sq / n) : 0.0;
 }
 
+// Whether the depth stage can run: asked for, with the fields, and a camera (not an estimated focal).
+static bool depth_can_run(const MosaicInput& input, const MosaicOptions& o) {
+  return o.depth && o.local_refine && input.camera_known;
+}
+
 // 4. Bundle adjustment; frames that stay implausible or misfit (with local refinement: after
 // their fields) are dropped and it runs again. False, with the failure named, when fewer than two
 // frames are left.
@@ -412,7 +418,7 @@ static bool adjust_and_drop(const std::vector<PairObservations>& obs, const cv::
   // Depth's dense matches need the frames in grey, and masks eroded by the flow's patch reach:
   // next to the black rim the patches lock onto its edge, both ways alike (22 px off on a
   // synthetic pair, with the forward-backward check passed).
-  const bool depth = o.depth && o.local_refine && input.camera_known;
+  const bool depth = depth_can_run(input, o);
   std::vector<cv::Mat1b> grey, masks;
   const cv::Mat disk = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(33, 33));
   for (const MosaicFrame& f : input.frames) {
@@ -528,7 +534,7 @@ MosaicResult register_global(const MosaicInput& input, const MosaicOptions& o) {
   // The epipolar matches (PairObservations::ep) serve the depth stage alone, which needs the
   // camera and the fields: without them the pairs' fundamental matrices are not fitted.
   MosaicOptions match_options = o;
-  match_options.depth = o.depth && o.local_refine && input.camera_known;
+  match_options.depth = depth_can_run(input, o);
   if (!match_frames(input, match_options, px_scale, r, g)) return r;
 
   // bake keeps freed memory resident for reuse (main.cpp), and the feature detectors' scratch

@@ -385,7 +385,9 @@ LocalRefinement refine_to_bounds(const std::vector<cv::Matx33d>& to_ref, const s
                                  const FieldBounds& b, FieldVerdict& verdict) {
   LocalRefinement coarse = refine_locally(to_ref, active, reference, obs, size, o);
   verdict = worst_field(coarse, active, reference, b);
-  if (!verdict.rms_only || (o.fine_nodes_x <= o.nodes_x && o.fine_nodes_y <= o.nodes_y)) return coarse;
+  const bool finer_grid = o.fine_nodes_x >= o.nodes_x && o.fine_nodes_y >= o.nodes_y &&
+                          o.fine_nodes_x * o.fine_nodes_y > o.nodes_x * o.nodes_y;
+  if (!verdict.rms_only || !finer_grid) return coarse;
   LocalRefineOptions fine = o;
   fine.nodes_x = o.fine_nodes_x;
   fine.nodes_y = o.fine_nodes_y;
@@ -506,8 +508,8 @@ static cv::Vec2d invert_field(const LocalWarp& w, const cv::Point2d& u) {
 }
 
 // The inverse solved exactly on a lattice every kStep canvas pixels of `roi`, for
-// for_each_mapped to interpolate: the map is smooth (a homography after a field of 13 x 10 nodes
-// over the frame), and the per-pixel fixed point cost most of a 1280 x 720 mosaic's compositing.
+// for_each_mapped to interpolate: the map is smooth (a homography after a field of some 13 x 10 to
+// 25 x 19 nodes over the frame), and the per-pixel fixed point cost most of a 1280 x 720 mosaic's compositing.
 constexpr int kLatticeStep = 4;
 static cv::Mat2d inverse_lattice(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi) {
   const cv::Matx33d inv = canvas_from_frame.inv();

@@ -25,10 +25,11 @@ struct LocalRefineOptions {
   // On endo.mp4's 8 frames, 9 x 7 nodes left three frames at 2.1-2.2 px (bound 2 at 1280 px
   // wide); 13 x 10 placed all 8 at 1.6 px.
   int nodes_x = 13, nodes_y = 10;
-  // The grid refine_to_bounds tries before a frame is dropped for its RMS alone: on endo.mp4 the
-  // 13 x 10 grid left one frame at 2.02-2.04 px (bound 2) at 14, 16 and 20 frames; 17 x 13 keeps
-  // every frame at every count from 6 to 30, but costs the 20 lapchole stills 0.27 s more, so it
-  // is not the first try.
+  // The grid refine_to_bounds tries before a frame is dropped for its RMS alone. endo.mp4 through
+  // `bake frames --count N`: the 13 x 10 grid left one frame at 2.02-2.04 px (bound 2) at N = 14, 16
+  // and 20; with this second try every frame is kept at every N from 6 to 30. As the only grid,
+  // 17 x 13 costs `bake mosaic` on the 20 lapchole stills 0.27 s more adjustment (0.38 -> 0.65 s),
+  // so it is not the first try.
   int fine_nodes_x = 17, fine_nodes_y = 13;
   // Bending weight per node, relative to the frame's mean observations per node. On a smooth 4 px
   // parallax field (the unit test) 2.0 leaves 0.35 px, 0.5 leaves 0.17, 0.1 leaves 0.065 and 0.01
@@ -95,7 +96,8 @@ cv::Rect local_canvas_bounds(const cv::Matx33d& canvas_from_frame, const LocalWa
 void local_warp_maps(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat1f& map_x,
                      cv::Mat1f& map_y);
 // The same maps in remap's fixed-point form (CV_16SC2 whole pixels, CV_16UC1 interpolation-table
-// index), as cv::convertMaps would make them from those: one pass and a third of the memory.
+// index), as cv::convertMaps would make them from those: one pass, 6 bytes a pixel against the
+// 8 of the float maps and the 6 of their conversion together.
 void local_warp_tables(const cv::Matx33d& canvas_from_frame, const LocalWarp& w, cv::Rect roi, cv::Mat& xy,
                        cv::Mat& frac);
 

@@ -202,6 +202,8 @@ TEST(LocalRefine, FixedPointTablesEqualTheConvertedMaps) {
   EXPECT_EQ(cv::norm(xy, xy_ref, cv::NORM_INF), 0);
   EXPECT_EQ(cv::norm(frac, frac_ref, cv::NORM_INF), 0);
   EXPECT_GT(cv::countNonZero(mx < 0), 1000);  // the outside was exercised
+  // and the frame's edge half pixel, where rounding toward zero and the table's floor differ
+  EXPECT_GT(cv::countNonZero((mx >= -0.5f) & (mx < 0)), 0);
   cv::Mat1b src(kSize);
   cv::randu(src, 0, 256);
   cv::Mat a, b;
@@ -318,8 +320,11 @@ TEST(LocalRefine, AFinerGridIsTriedBeforeAFrameIsDroppedForItsRms) {
   EXPECT_EQ(r.warps[1].nx, o.fine_nodes_x);
   EXPECT_NEAR(r.rms, fine.rms, 1e-12);
   // A bound neither grid meets: the coarse refinement and its verdict stay.
-  r = refine_to_bounds(c.global, c.active, 0, c.obs, kSize, o, FieldBounds{0.05, 0.3, 1e9, 0.5 * fine_worst}, v);
-  EXPECT_GE(v.frame, 1);
+  const FieldBounds tight{0.05, 0.3, 1e9, 0.5 * fine_worst};
+  r = refine_to_bounds(c.global, c.active, 0, c.obs, kSize, o, tight, v);
+  const FieldVerdict coarse_verdict = worst_field(coarse, c.active, 0, tight);
+  EXPECT_EQ(v.frame, coarse_verdict.frame);
+  EXPECT_EQ(v.why, coarse_verdict.why);
   EXPECT_TRUE(v.rms_only);
   EXPECT_EQ(r.warps[1].nx, o.nodes_x);
   // Too many matches past the outlier distance on the coarse grid: the frame is not given the

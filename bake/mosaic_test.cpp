@@ -480,7 +480,8 @@ TEST(MosaicReal, VideoThroughBakeFramesGivesAPlausibleMosaic) { check_video_mosa
 
 // A denser sample of the same video keeps every frame: on the 13 x 10 field grid alone one of 16
 // (source frame 138) stayed at 2.02 px RMS against the 2 px bound and was dropped; the finer grid
-// refine_to_bounds then tries places it.
+// refine_to_bounds then tries places it. (That grid was chosen on this footage: a regression check
+// of the case that motivated it, not independent evidence.)
 TEST(MosaicReal, SixteenFramesOfTheVideoAreAllKept) { check_video_mosaic(16, 16); }
 
 }  // namespace
