@@ -37,7 +37,7 @@ int max_difference(const cv::Vec3b& a, const cv::Vec3b& b) {
 struct Evidence {
   cv::Mat1b grey;        // 255: frame i's pixel is valid and instrument-like
   cv::Mat1b contra;      // 255: another frame sees tissue colour, far from it, at the same place
-  cv::Mat1b confirmed;   // 255: another frame sees about the same colour there (and is not flagged there)
+  cv::Mat1b confirmed;   // 255: another frame sees about the same colour there (and is not flagged there); only asked where not contra
   cv::Mat1b alone;       // 255: grey, and no other frame's valid pixel lands there
   cv::Mat1b edge;        // 255: within kEdgeWidth of the frame's outer edge (not of holes in its mask)
   int valid = 0;         // frame i's valid pixels
@@ -53,9 +53,79 @@ cv::Mat1b outer_edge(const cv::Mat1b& valid) {
   return edge & valid;
 }
 
+// What every frame says at each canvas pixel, summed once: how many frames see it (a valid pixel
+// there), and the per-channel range of the tissue-coloured pixels among them. A grey pixel of
+// frame i is contradicted exactly when some frame's tissue colour there differs from it by more
+// than kContradict in some channel, that is when the range reaches beyond it by that much in some
+// channel (frame i's own grey pixel is never tissue-coloured, so it is not in the range). Frame
+// against frame this cost 25 frames x 24 others at every grey pixel (endo.mp4, 25 frames: 0.85 of
+// the stage's 1.5 CPU s).
+struct Consensus {
+  cv::Rect box;           // the union of the frames' rois
+  cv::Mat1b seen;         // frames whose valid pixel lands here, counted to 2 (all that gather asks)
+  // Per channel, the tissue-coloured pixels' greatest value and 255 less their least: zero where
+  // there are none, so that both start as zeroed canvases (first touch of fresh pages is the cost
+  // at a few frames: mosaic_fusion.cpp's zeroed_canvas).
+  cv::Mat3b hi, lo_inv;
+};
+
+Consensus consensus(const std::vector<FusionFrame>& frames, float inside) {
+  Consensus c;
+  for (const FusionFrame& f : frames) c.box |= f.roi;
+  c.seen = zeroed_canvas<uchar>(c.box.size());
+  c.hi = zeroed_canvas<cv::Vec3b>(c.box.size());
+  c.lo_inv = zeroed_canvas<cv::Vec3b>(c.box.size());
+  // Row bands of the canvas, each over every frame: no two workers write one pixel.
+  cv::parallel_for_(cv::Range(c.box.y, c.box.br().y), [&](const cv::Range& rows) {
+    for (const FusionFrame& f : frames)
+      for (int cy = std::max(rows.start, f.roi.y); cy < std::min(rows.end, f.roi.br().y); ++cy)
+        for (int cx = f.roi.x; cx < f.roi.br().x; ++cx) {
+          const int y = cy - f.roi.y, x = cx - f.roi.x, by = cy - c.box.y, bx = cx - c.box.x;
+          if (f.w(y, x) <= inside) continue;
+          uchar& seen = c.seen(by, bx);
+          seen = uchar(std::min(2, seen + 1));
+          const cv::Vec3b q = f.img(y, x);
+          if (!tissue_like(q)) continue;
+          cv::Vec3b &lo_inv = c.lo_inv(by, bx), &hi = c.hi(by, bx);
+          for (int k = 0; k < 3; ++k) {
+            lo_inv[k] = std::max(lo_inv[k], uchar(255 - q[k]));
+            hi[k] = std::max(hi[k], q[k]);
+          }
+        }
+  });
+  return c;
+}
+
+// Whether some tissue-coloured pixel in the range [255 - lo_inv, hi] differs from p by more than
+// kContradict in some channel (an empty range, lo > hi, has none).
+bool contradicted(const cv::Vec3b& p, const cv::Vec3b& lo_inv, const cv::Vec3b& hi) {
+  for (int k = 0; k < 3; ++k) {
+    const int lo = 255 - lo_inv[k];
+    if (lo <= hi[k] && (hi[k] - p[k] > kContradict || p[k] - lo > kContradict)) return true;
+  }
+  return false;
+}
+
+// Whether a frame other than i sees about p's colour at canvas pixel c (within kAgree), outside
+// its own `flagged` pixels: the first such frame decides.
+bool confirmed_by_another(const std::vector<FusionFrame>& frames, size_t i, const cv::Point& c, const cv::Vec3b& p, float inside,
+                          const std::vector<cv::Mat1b>* flagged) {
+  for (size_t j = 0; j < frames.size(); ++j) {
+    const FusionFrame& g = frames[j];
+    if (j == i || !g.roi.contains(c)) continue;
+    const int gx = c.x - g.roi.x, gy = c.y - g.roi.y;
+    if (g.w(gy, gx) <= inside || max_difference(p, g.img(gy, gx)) > kAgree) continue;
+    if (!(flagged && !(*flagged)[j].empty() && (*flagged)[j](gy, gx))) return true;
+  }
+  return false;
+}
+
 // `flagged` (optional, per frame, roi-sized or empty for none): a frame's pixels already taken for an instrument do
 // not confirm anything (two frames that both show the instrument at one place do not make it scenery).
-Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, const std::vector<cv::Mat1b>* flagged) {
+// `with_confirmed`: fill e.confirmed too, where a pixel is grey and not contradicted (the only
+// place regions_of reads it, and only when it grows over the unconfirmed pixels alone).
+Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, const Consensus& cs, bool with_confirmed,
+                const std::vector<cv::Mat1b>* flagged) {
   const FusionFrame& f = frames[i];
   const cv::Mat1b none(f.roi.size(), 0);
   Evidence e{none.clone(), none.clone(), none.clone(), none.clone(), outer_edge(f.w > inside), 0};
@@ -68,20 +138,13 @@ Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, 
         const cv::Vec3b p = f.img(y, x);
         if (!instrument_like(p)) continue;
         e.grey(y, x) = 255;
-        const cv::Point c(x + f.roi.x, y + f.roi.y);
-        bool seen = false;
-        for (size_t j = 0; j < frames.size(); ++j) {
-          const FusionFrame& g = frames[j];
-          if (j == i || !g.roi.contains(c)) continue;
-          const int gx = c.x - g.roi.x, gy = c.y - g.roi.y;
-          if (g.w(gy, gx) <= inside) continue;
-          seen = true;
-          const cv::Vec3b q = g.img(gy, gx);
-          const int d = max_difference(p, q);
-          if (d > kContradict && tissue_like(q)) e.contra(y, x) = 255;
-          else if (d <= kAgree && !(flagged && !(*flagged)[j].empty() && (*flagged)[j](gy, gx))) e.confirmed(y, x) = 255;
+        const cv::Point c(x + f.roi.x, y + f.roi.y), b = c - cs.box.tl();
+        if (cs.seen(b) < 2) {  // frame i's own pixel alone
+          e.alone(y, x) = 255;
+          continue;
         }
-        if (!seen) e.alone(y, x) = 255;
+        if (contradicted(p, cs.lo_inv(b), cs.hi(b))) e.contra(y, x) = 255;
+        else if (with_confirmed && confirmed_by_another(frames, i, c, p, inside, flagged)) e.confirmed(y, x) = 255;
       }
   });
   for (int v : valid_rows) e.valid += v;
@@ -146,11 +209,12 @@ InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames
   // pass) alone: the frames are spread over the workers, and the result is the same for any
   // thread count (endo.mp4's 8 frames: 0.18 s one frame after another).
   const int n = int(frames.size());
+  const Consensus cs = consensus(frames, inside);
   std::vector<cv::Mat1b> first(n);
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int i = range.start; i < range.end; ++i) {
       int unused = 0;
-      first[i] = regions_of(gather(frames, i, inside, nullptr), true, unused);
+      first[i] = regions_of(gather(frames, i, inside, cs, false, nullptr), true, unused);
       if (cv::countNonZero(first[i]) == 0) first[i].release();  // most frames: a frame-sized mask less held
     }
   });
@@ -160,7 +224,7 @@ InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames
   std::vector<int> regions(n, 0), pixels(n, 0);
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int i = range.start; i < range.end; ++i) {
-      cv::Mat1b m = regions_of(gather(frames, i, inside, &first), false, regions[i]);
+      cv::Mat1b m = regions_of(gather(frames, i, inside, cs, true, &first), false, regions[i]);
       cv::dilate(m, m, grow);
       m.setTo(0, frames[i].w <= inside);
       pixels[i] = cv::countNonZero(m);
