@@ -53,47 +53,105 @@ cv::Mat1b outer_edge(const cv::Mat1b& valid) {
   return edge & valid;
 }
 
-// What every frame says at each canvas pixel, summed once: how many frames see it (a valid pixel
+// A frame's valid pixels counted, and its grey ones (roi pixels, row by row): all the instrument
+// stages look at, so that a frame without any (a synthetic pan) costs one scan.
+struct FrameGrey {
+  std::vector<cv::Point> at;
+  int valid = 0;
+};
+
+FrameGrey grey_of(const FusionFrame& f, float inside) {
+  FrameGrey g;
+  for (int y = 0; y < f.roi.height; ++y)
+    for (int x = 0; x < f.roi.width; ++x) {
+      if (f.w(y, x) <= inside) continue;
+      ++g.valid;
+      if (instrument_like(f.img(y, x))) g.at.emplace_back(x, y);
+    }
+  return g;
+}
+
+// What every frame says at a canvas pixel, summed once: how many frames see it (a valid pixel
 // there), and the per-channel range of the tissue-coloured pixels among them. A grey pixel of
 // frame i is contradicted exactly when some frame's tissue colour there differs from it by more
 // than kContradict in some channel, that is when the range reaches beyond it by that much in some
 // channel (frame i's own grey pixel is never tissue-coloured, so it is not in the range). Frame
 // against frame this cost 25 frames x 24 others at every grey pixel (endo.mp4, 25 frames: 0.85 of
-// the stage's 1.5 CPU s).
-struct Consensus {
-  cv::Rect box;           // the union of the frames' rois
-  cv::Mat1b seen;         // frames whose valid pixel lands here, counted to 2 (all that gather asks)
-  // Per channel, the tissue-coloured pixels' greatest value and 255 less their least: zero where
-  // there are none, so that both start as zeroed canvases (first touch of fresh pages is the cost
-  // at a few frames: mosaic_fusion.cpp's zeroed_canvas).
-  cv::Mat3b hi, lo_inv;
+// the stage's 1.5 CPU s). Kept only for the canvas tiles where some frame has a grey pixel: a
+// whole-canvas summary cost a 30-frame 1080p pan, which has none, 130 MB and 0.5 s.
+class Consensus {
+ public:
+  static constexpr int kTile = 64;
+
+  Consensus(const std::vector<FusionFrame>& frames, const std::vector<FrameGrey>& greys, float inside);
+  // The summary at canvas pixel c, which must lie in a tile with a grey pixel (as every grey pixel does).
+  uchar seen(cv::Point c) const { return tile_of(c).seen(c - origin(c)); }
+  const cv::Vec3b& hi(cv::Point c) const { return tile_of(c).hi(c - origin(c)); }
+  const cv::Vec3b& lo_inv(cv::Point c) const { return tile_of(c).lo_inv(c - origin(c)); }
+
+ private:
+  struct Tile {
+    cv::Rect area;           // canvas pixels (clipped to the frames' union)
+    cv::Mat1b seen;          // frames whose valid pixel lands here, counted to 2 (all that gather asks)
+    cv::Mat3b hi, lo_inv;    // per channel, the tissue pixels' greatest value and 255 less their least (zero: none)
+  };
+  const Tile& tile_of(cv::Point c) const {
+    const int k = index_[((c.y - box_.y) / kTile) * tiles_x_ + (c.x - box_.x) / kTile];
+    CV_DbgAssert(k >= 0);
+    return tiles_[k];
+  }
+  cv::Point origin(cv::Point c) const { return tile_of(c).area.tl(); }
+  void accumulate(const FusionFrame& f, float inside, Tile& t) const;
+
+  cv::Rect box_;  // the union of the frames' rois
+  int tiles_x_ = 0;
+  std::vector<int> index_;  // per tile of the box, its entry in tiles_, or -1 (no grey pixel)
+  std::vector<Tile> tiles_;
 };
 
-Consensus consensus(const std::vector<FusionFrame>& frames, float inside) {
-  Consensus c;
-  for (const FusionFrame& f : frames) c.box |= f.roi;
-  c.seen = zeroed_canvas<uchar>(c.box.size());
-  c.hi = zeroed_canvas<cv::Vec3b>(c.box.size());
-  c.lo_inv = zeroed_canvas<cv::Vec3b>(c.box.size());
-  // Row bands of the canvas, each over every frame: no two workers write one pixel.
-  cv::parallel_for_(cv::Range(c.box.y, c.box.br().y), [&](const cv::Range& rows) {
-    for (const FusionFrame& f : frames)
-      for (int cy = std::max(rows.start, f.roi.y); cy < std::min(rows.end, f.roi.br().y); ++cy)
-        for (int cx = f.roi.x; cx < f.roi.br().x; ++cx) {
-          const int y = cy - f.roi.y, x = cx - f.roi.x, by = cy - c.box.y, bx = cx - c.box.x;
-          if (f.w(y, x) <= inside) continue;
-          uchar& seen = c.seen(by, bx);
-          seen = uchar(std::min(2, seen + 1));
-          const cv::Vec3b q = f.img(y, x);
-          if (!tissue_like(q)) continue;
-          cv::Vec3b &lo_inv = c.lo_inv(by, bx), &hi = c.hi(by, bx);
-          for (int k = 0; k < 3; ++k) {
-            lo_inv[k] = std::max(lo_inv[k], uchar(255 - q[k]));
-            hi[k] = std::max(hi[k], q[k]);
-          }
-        }
+Consensus::Consensus(const std::vector<FusionFrame>& frames, const std::vector<FrameGrey>& greys, float inside) {
+  for (const FusionFrame& f : frames) box_ |= f.roi;
+  tiles_x_ = (box_.width + kTile - 1) / kTile;
+  const int tiles_y = (box_.height + kTile - 1) / kTile;
+  index_.assign(size_t(tiles_x_) * tiles_y, -1);
+  std::vector<uchar> marked(index_.size(), 0);
+  for (size_t i = 0; i < frames.size(); ++i)
+    for (const cv::Point& p : greys[i].at)
+      marked[((p.y + frames[i].roi.y - box_.y) / kTile) * tiles_x_ + (p.x + frames[i].roi.x - box_.x) / kTile] = 1;
+  for (size_t k = 0; k < index_.size(); ++k) {
+    if (!marked[k]) continue;
+    const cv::Rect area(box_.x + int(k % tiles_x_) * kTile, box_.y + int(k / tiles_x_) * kTile, kTile, kTile);
+    index_[k] = int(tiles_.size());
+    tiles_.push_back({area & box_, {}, {}, {}});
+  }
+  // Each tile over every frame: no two workers write one pixel.
+  cv::parallel_for_(cv::Range(0, int(tiles_.size())), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      Tile& t = tiles_[k];
+      t.seen = cv::Mat1b(t.area.size(), uchar(0));
+      t.hi = cv::Mat3b(t.area.size(), cv::Vec3b(0, 0, 0));
+      t.lo_inv = cv::Mat3b(t.area.size(), cv::Vec3b(0, 0, 0));
+      for (const FusionFrame& f : frames) accumulate(f, inside, t);
+    }
   });
-  return c;
+}
+
+void Consensus::accumulate(const FusionFrame& f, float inside, Tile& t) const {
+  const cv::Rect r = f.roi & t.area;
+  for (int cy = r.y; cy < r.br().y; ++cy)
+    for (int cx = r.x; cx < r.br().x; ++cx) {
+      const int y = cy - f.roi.y, x = cx - f.roi.x, ty = cy - t.area.y, tx = cx - t.area.x;
+      if (f.w(y, x) <= inside) continue;
+      uchar& seen = t.seen(ty, tx);
+      seen = uchar(std::min(2, seen + 1));
+      const cv::Vec3b q = f.img(y, x);
+      if (!tissue_like(q)) continue;
+      cv::Vec3b &lo_inv = t.lo_inv(ty, tx), &hi = t.hi(ty, tx);
+      for (int k = 0; k < 3; ++k) {
+        lo_inv[k] = std::max(lo_inv[k], uchar(255 - q[k]));
+        hi[k] = std::max(hi[k], q[k]);
+      }
+    }
 }
 
 // Whether some tissue-coloured pixel in the range [255 - lo_inv, hi] differs from p by more than
@@ -124,30 +182,24 @@ bool confirmed_by_another(const std::vector<FusionFrame>& frames, size_t i, cons
 // not confirm anything (two frames that both show the instrument at one place do not make it scenery).
 // `with_confirmed`: fill e.confirmed too, where a pixel is grey and not contradicted (the only
 // place regions_of reads it, and only when it grows over the unconfirmed pixels alone).
-Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, const Consensus& cs, bool with_confirmed,
-                const std::vector<cv::Mat1b>* flagged) {
+Evidence gather(const std::vector<FusionFrame>& frames, size_t i, const FrameGrey& grey, float inside, const Consensus& cs,
+                bool with_confirmed, const std::vector<cv::Mat1b>* flagged) {
   const FusionFrame& f = frames[i];
   const cv::Mat1b none(f.roi.size(), 0);
-  Evidence e{none.clone(), none.clone(), none.clone(), none.clone(), outer_edge(f.w > inside), 0};
-  std::vector<int> valid_rows(f.roi.height, 0);
-  cv::parallel_for_(cv::Range(0, f.roi.height), [&](const cv::Range& rows) {
-    for (int y = rows.start; y < rows.end; ++y)
-      for (int x = 0; x < f.roi.width; ++x) {
-        if (f.w(y, x) <= inside) continue;
-        ++valid_rows[y];
-        const cv::Vec3b p = f.img(y, x);
-        if (!instrument_like(p)) continue;
-        e.grey(y, x) = 255;
-        const cv::Point c(x + f.roi.x, y + f.roi.y), b = c - cs.box.tl();
-        if (cs.seen(b) < 2) {  // frame i's own pixel alone
-          e.alone(y, x) = 255;
-          continue;
-        }
-        if (contradicted(p, cs.lo_inv(b), cs.hi(b))) e.contra(y, x) = 255;
-        else if (with_confirmed && confirmed_by_another(frames, i, c, p, inside, flagged)) e.confirmed(y, x) = 255;
+  Evidence e{none.clone(), none.clone(), none.clone(), none.clone(), outer_edge(f.w > inside), grey.valid};
+  cv::parallel_for_(cv::Range(0, int(grey.at.size())), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      const cv::Point at = grey.at[k], c = at + f.roi.tl();
+      const cv::Vec3b p = f.img(at);
+      e.grey(at) = 255;
+      if (cs.seen(c) < 2) {  // frame i's own pixel alone
+        e.alone(at) = 255;
+        continue;
       }
+      if (contradicted(p, cs.lo_inv(c), cs.hi(c))) e.contra(at) = 255;
+      else if (with_confirmed && confirmed_by_another(frames, i, c, p, inside, flagged)) e.confirmed(at) = 255;
+    }
   });
-  for (int v : valid_rows) e.valid += v;
   return e;
 }
 
@@ -209,12 +261,18 @@ InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames
   // pass) alone: the frames are spread over the workers, and the result is the same for any
   // thread count (endo.mp4's 8 frames: 0.18 s one frame after another).
   const int n = int(frames.size());
-  const Consensus cs = consensus(frames, inside);
+  std::vector<FrameGrey> greys(n);
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) greys[i] = grey_of(frames[i], inside);
+  });
+  const Consensus cs(frames, greys, inside);
   std::vector<cv::Mat1b> first(n);
+  // A frame without grey pixels has no regions (they grow over grey pixels alone): skipped.
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int i = range.start; i < range.end; ++i) {
+      if (greys[i].at.empty()) continue;
       int unused = 0;
-      first[i] = regions_of(gather(frames, i, inside, cs, false, nullptr), true, unused);
+      first[i] = regions_of(gather(frames, i, greys[i], inside, cs, false, nullptr), true, unused);
       if (cv::countNonZero(first[i]) == 0) first[i].release();  // most frames: a frame-sized mask less held
     }
   });
@@ -224,7 +282,8 @@ InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames
   std::vector<int> regions(n, 0), pixels(n, 0);
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int i = range.start; i < range.end; ++i) {
-      cv::Mat1b m = regions_of(gather(frames, i, inside, cs, true, &first), false, regions[i]);
+      if (greys[i].at.empty()) continue;
+      cv::Mat1b m = regions_of(gather(frames, i, greys[i], inside, cs, true, &first), false, regions[i]);
       cv::dilate(m, m, grow);
       m.setTo(0, frames[i].w <= inside);
       pixels[i] = cv::countNonZero(m);
