@@ -53,77 +53,83 @@ cv::Mat1b outer_edge(const cv::Mat1b& valid) {
   return edge & valid;
 }
 
-// A frame's valid pixels counted, and its grey ones (roi pixels, row by row): all the instrument
-// stages look at, so that a frame without any (a synthetic pan) costs one scan.
-struct FrameGrey {
-  std::vector<cv::Point> at;
-  int valid = 0;
-};
-
-FrameGrey grey_of(const FusionFrame& f, float inside) {
-  FrameGrey g;
-  for (int y = 0; y < f.roi.height; ++y)
-    for (int x = 0; x < f.roi.width; ++x) {
-      if (f.w(y, x) <= inside) continue;
-      ++g.valid;
-      if (instrument_like(f.img(y, x))) g.at.emplace_back(x, y);
-    }
-  return g;
-}
-
 // What every frame says at a canvas pixel, summed once: how many frames see it (a valid pixel
 // there), and the per-channel range of the tissue-coloured pixels among them. A grey pixel of
 // frame i is contradicted exactly when some frame's tissue colour there differs from it by more
 // than kContradict in some channel, that is when the range reaches beyond it by that much in some
 // channel (frame i's own grey pixel is never tissue-coloured, so it is not in the range). Frame
 // against frame this cost 25 frames x 24 others at every grey pixel (endo.mp4, 25 frames: 0.85 of
-// the stage's 1.5 CPU s). Kept only for the canvas tiles where some frame has a grey pixel: a
-// whole-canvas summary cost a 30-frame 1080p pan, which has none, 130 MB and 0.5 s.
+// the stage's 1.5 CPU s). Summed only over the canvas tiles where some frame has a grey pixel
+// (7 bytes a pixel there): a whole-canvas summary cost a 30-frame 1080p pan, which has none,
+// 130 MB and 0.5 s. Nothing per frame is held beyond its valid count.
 class Consensus {
  public:
   static constexpr int kTile = 64;
+  struct Cell {
+    uchar seen;           // frames whose valid pixel lands here, counted to 2 (all that gather asks)
+    cv::Vec3b hi, lo_inv; // per channel, the tissue pixels' greatest value and 255 less their least (zero: none)
+  };
 
-  Consensus(const std::vector<FusionFrame>& frames, const std::vector<FrameGrey>& greys, float inside);
+  Consensus(const std::vector<FusionFrame>& frames, float inside);
+  int valid(size_t i) const { return valid_[i]; }          // frame i's valid pixels
+  bool has_grey(size_t i) const { return has_grey_[i]; }   // whether frame i has a grey pixel
   // The summary at canvas pixel c, which must lie in a tile with a grey pixel (as every grey pixel does).
-  uchar seen(cv::Point c) const { return tile_of(c).seen(c - origin(c)); }
-  const cv::Vec3b& hi(cv::Point c) const { return tile_of(c).hi(c - origin(c)); }
-  const cv::Vec3b& lo_inv(cv::Point c) const { return tile_of(c).lo_inv(c - origin(c)); }
+  Cell at(cv::Point c) const {
+    const int k = index_[((c.y - box_.y) / kTile) * tiles_x_ + (c.x - box_.x) / kTile];
+    CV_DbgAssert(k >= 0);
+    const Tile& t = tiles_[k];
+    const cv::Point q = c - t.area.tl();
+    return {t.seen(q), t.hi(q), t.lo_inv(q)};
+  }
 
  private:
   struct Tile {
-    cv::Rect area;           // canvas pixels (clipped to the frames' union)
-    cv::Mat1b seen;          // frames whose valid pixel lands here, counted to 2 (all that gather asks)
-    cv::Mat3b hi, lo_inv;    // per channel, the tissue pixels' greatest value and 255 less their least (zero: none)
+    cv::Rect area;  // canvas pixels (clipped to the frames' union)
+    cv::Mat1b seen;
+    cv::Mat3b hi, lo_inv;
   };
-  const Tile& tile_of(cv::Point c) const {
-    const int k = index_[((c.y - box_.y) / kTile) * tiles_x_ + (c.x - box_.x) / kTile];
-    CV_DbgAssert(k >= 0);
-    return tiles_[k];
-  }
-  cv::Point origin(cv::Point c) const { return tile_of(c).area.tl(); }
   void accumulate(const FusionFrame& f, float inside, Tile& t) const;
 
   cv::Rect box_;  // the union of the frames' rois
   int tiles_x_ = 0;
   std::vector<int> index_;  // per tile of the box, its entry in tiles_, or -1 (no grey pixel)
   std::vector<Tile> tiles_;
+  std::vector<int> valid_;
+  std::vector<bool> has_grey_;
 };
 
-Consensus::Consensus(const std::vector<FusionFrame>& frames, const std::vector<FrameGrey>& greys, float inside) {
+Consensus::Consensus(const std::vector<FusionFrame>& frames, float inside) {
+  const int n = int(frames.size());
   for (const FusionFrame& f : frames) box_ |= f.roi;
   tiles_x_ = (box_.width + kTile - 1) / kTile;
   const int tiles_y = (box_.height + kTile - 1) / kTile;
+  // Which tiles hold a grey pixel: per frame apart (no shared writes), then joined.
+  std::vector<std::vector<uchar>> marks(n, std::vector<uchar>(size_t(tiles_x_) * tiles_y, 0));
+  valid_.assign(n, 0);
+  std::vector<uchar> grey(n, 0);
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
+    for (int i = range.start; i < range.end; ++i) {
+      const FusionFrame& f = frames[i];
+      for (int y = 0; y < f.roi.height; ++y)
+        for (int x = 0; x < f.roi.width; ++x) {
+          if (f.w(y, x) <= inside) continue;
+          ++valid_[i];
+          if (!instrument_like(f.img(y, x))) continue;
+          grey[i] = 1;
+          marks[i][((y + f.roi.y - box_.y) / kTile) * tiles_x_ + (x + f.roi.x - box_.x) / kTile] = 1;
+        }
+    }
+  });
+  has_grey_.assign(grey.begin(), grey.end());
   index_.assign(size_t(tiles_x_) * tiles_y, -1);
-  std::vector<uchar> marked(index_.size(), 0);
-  for (size_t i = 0; i < frames.size(); ++i)
-    for (const cv::Point& p : greys[i].at)
-      marked[((p.y + frames[i].roi.y - box_.y) / kTile) * tiles_x_ + (p.x + frames[i].roi.x - box_.x) / kTile] = 1;
-  for (size_t k = 0; k < index_.size(); ++k) {
-    if (!marked[k]) continue;
-    const cv::Rect area(box_.x + int(k % tiles_x_) * kTile, box_.y + int(k / tiles_x_) * kTile, kTile, kTile);
-    index_[k] = int(tiles_.size());
-    tiles_.push_back({area & box_, {}, {}, {}});
-  }
+  for (size_t k = 0; k < index_.size(); ++k)
+    for (const auto& m : marks)
+      if (m[k]) {
+        const cv::Rect area(box_.x + int(k % tiles_x_) * kTile, box_.y + int(k / tiles_x_) * kTile, kTile, kTile);
+        index_[k] = int(tiles_.size());
+        tiles_.push_back({area & box_, {}, {}, {}});
+        break;
+      }
   // Each tile over every frame: no two workers write one pixel.
   cv::parallel_for_(cv::Range(0, int(tiles_.size())), [&](const cv::Range& range) {
     for (int k = range.start; k < range.end; ++k) {
@@ -154,13 +160,11 @@ void Consensus::accumulate(const FusionFrame& f, float inside, Tile& t) const {
     }
 }
 
-// Whether some tissue-coloured pixel in the range [255 - lo_inv, hi] differs from p by more than
-// kContradict in some channel (an empty range, lo > hi, has none).
+// Whether some tissue-coloured pixel, its channels within [255 - lo_inv, hi], differs from p by
+// more than kContradict in some channel. (No tissue pixel, lo = 255 and hi = 0, can never reach.)
 bool contradicted(const cv::Vec3b& p, const cv::Vec3b& lo_inv, const cv::Vec3b& hi) {
-  for (int k = 0; k < 3; ++k) {
-    const int lo = 255 - lo_inv[k];
-    if (lo <= hi[k] && (hi[k] - p[k] > kContradict || p[k] - lo > kContradict)) return true;
-  }
+  for (int k = 0; k < 3; ++k)
+    if (hi[k] - p[k] > kContradict || p[k] - (255 - lo_inv[k]) > kContradict) return true;
   return false;
 }
 
@@ -182,23 +186,26 @@ bool confirmed_by_another(const std::vector<FusionFrame>& frames, size_t i, cons
 // not confirm anything (two frames that both show the instrument at one place do not make it scenery).
 // `with_confirmed`: fill e.confirmed too, where a pixel is grey and not contradicted (the only
 // place regions_of reads it, and only when it grows over the unconfirmed pixels alone).
-Evidence gather(const std::vector<FusionFrame>& frames, size_t i, const FrameGrey& grey, float inside, const Consensus& cs,
-                bool with_confirmed, const std::vector<cv::Mat1b>* flagged) {
+Evidence gather(const std::vector<FusionFrame>& frames, size_t i, float inside, const Consensus& cs, bool with_confirmed,
+                const std::vector<cv::Mat1b>* flagged) {
   const FusionFrame& f = frames[i];
   const cv::Mat1b none(f.roi.size(), 0);
-  Evidence e{none.clone(), none.clone(), none.clone(), none.clone(), outer_edge(f.w > inside), grey.valid};
-  cv::parallel_for_(cv::Range(0, int(grey.at.size())), [&](const cv::Range& range) {
-    for (int k = range.start; k < range.end; ++k) {
-      const cv::Point at = grey.at[k], c = at + f.roi.tl();
-      const cv::Vec3b p = f.img(at);
-      e.grey(at) = 255;
-      if (cs.seen(c) < 2) {  // frame i's own pixel alone
-        e.alone(at) = 255;
-        continue;
+  Evidence e{none.clone(), none.clone(), none.clone(), none.clone(), outer_edge(f.w > inside), cs.valid(i)};
+  cv::parallel_for_(cv::Range(0, f.roi.height), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y)
+      for (int x = 0; x < f.roi.width; ++x) {
+        const cv::Vec3b p = f.img(y, x);
+        if (f.w(y, x) <= inside || !instrument_like(p)) continue;
+        e.grey(y, x) = 255;
+        const cv::Point c(x + f.roi.x, y + f.roi.y);
+        const Consensus::Cell cell = cs.at(c);
+        if (cell.seen < 2) {  // frame i's own pixel alone
+          e.alone(y, x) = 255;
+          continue;
+        }
+        if (contradicted(p, cell.lo_inv, cell.hi)) e.contra(y, x) = 255;
+        else if (with_confirmed && confirmed_by_another(frames, i, c, p, inside, flagged)) e.confirmed(y, x) = 255;
       }
-      if (contradicted(p, cs.lo_inv(c), cs.hi(c))) e.contra(at) = 255;
-      else if (with_confirmed && confirmed_by_another(frames, i, c, p, inside, flagged)) e.confirmed(at) = 255;
-    }
   });
   return e;
 }
@@ -261,18 +268,14 @@ InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames
   // pass) alone: the frames are spread over the workers, and the result is the same for any
   // thread count (endo.mp4's 8 frames: 0.18 s one frame after another).
   const int n = int(frames.size());
-  std::vector<FrameGrey> greys(n);
-  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
-    for (int i = range.start; i < range.end; ++i) greys[i] = grey_of(frames[i], inside);
-  });
-  const Consensus cs(frames, greys, inside);
+  const Consensus cs(frames, inside);
   std::vector<cv::Mat1b> first(n);
   // A frame without grey pixels has no regions (they grow over grey pixels alone): skipped.
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int i = range.start; i < range.end; ++i) {
-      if (greys[i].at.empty()) continue;
+      if (!cs.has_grey(i)) continue;
       int unused = 0;
-      first[i] = regions_of(gather(frames, i, greys[i], inside, cs, false, nullptr), true, unused);
+      first[i] = regions_of(gather(frames, i, inside, cs, false, nullptr), true, unused);
       if (cv::countNonZero(first[i]) == 0) first[i].release();  // most frames: a frame-sized mask less held
     }
   });
@@ -282,8 +285,8 @@ InstrumentRemoval find_moving_instruments(const std::vector<FusionFrame>& frames
   std::vector<int> regions(n, 0), pixels(n, 0);
   cv::parallel_for_(cv::Range(0, n), [&](const cv::Range& range) {
     for (int i = range.start; i < range.end; ++i) {
-      if (greys[i].at.empty()) continue;
-      cv::Mat1b m = regions_of(gather(frames, i, greys[i], inside, cs, true, &first), false, regions[i]);
+      if (!cs.has_grey(i)) continue;
+      cv::Mat1b m = regions_of(gather(frames, i, inside, cs, true, &first), false, regions[i]);
       cv::dilate(m, m, grow);
       m.setTo(0, frames[i].w <= inside);
       pixels[i] = cv::countNonZero(m);

@@ -157,11 +157,11 @@ TEST(MosaicInstruments, RegionsAreFoundAndTheMasksDoNotDependOnTheThreadCount) {
 
 // A grey patch in one of three aligned frames, where the other two see tissue of one colour: it is
 // contradicted when that colour lies more than 24 levels from the grey in some channel, above or
-// below, and not when every channel is within 24.
+// below, and not when every channel is within 24. The frames sit off the canvas origin.
 TEST(MosaicInstruments, TissueContradictsGreyByAnyChannelAboveOrBelow) {
-  const cv::Rect patch(40, 35, 30, 30);
+  const cv::Rect patch(40, 35, 30, 30);  // frame pixels
   const cv::Vec3b grey(100, 100, 100);
-  auto found = [&](const cv::Vec3b& tissue) {
+  auto found = [&](const cv::Vec3b& tissue, cv::Point origin) {
     cv::Mat1b valid(100, 120, uchar(255));
     valid.row(0).setTo(0); valid.row(valid.rows - 1).setTo(0); valid.col(0).setTo(0); valid.col(valid.cols - 1).setTo(0);
     cv::Mat1f w;
@@ -170,15 +170,20 @@ TEST(MosaicInstruments, TissueContradictsGreyByAnyChannelAboveOrBelow) {
     for (int i = 0; i < 3; ++i) {
       cv::Mat3b img(valid.size(), cv::Vec3b(60, 70, 180));
       img(patch).setTo(cv::Scalar(i == 0 ? grey : tissue));
-      fs.push_back({cv::Rect(cv::Point(0, 0), valid.size()), img, w.clone()});
+      fs.push_back({cv::Rect(origin, valid.size()), img, w.clone()});
     }
     const InstrumentRemoval r = find_moving_instruments(fs, kInside);
     return r.masks[0].empty() ? 0 : cv::countNonZero(r.masks[0](patch));
   };
-  for (const cv::Vec3b& t : {cv::Vec3b(55, 60, 100), cv::Vec3b(100, 100, 160), cv::Vec3b(80, 82, 118)}) ASSERT_TRUE(tissue_like(t)) << t;
-  EXPECT_EQ(found(cv::Vec3b(55, 60, 100)), patch.area()) << "darker in two channels";
-  EXPECT_EQ(found(cv::Vec3b(100, 100, 160)), patch.area()) << "brighter in one";
-  EXPECT_EQ(found(cv::Vec3b(80, 82, 118)), 0) << "within 24 levels in every channel";
+  // Tissue colours (BGR) and whether they contradict the grey: 24 levels off is not enough, 25 is.
+  const std::vector<std::pair<cv::Vec3b, bool>> cases = {
+      {{55, 60, 100}, true},   {{100, 100, 160}, true}, {{80, 82, 118}, false},
+      {{76, 82, 118}, false},  {{80, 82, 124}, false},  {{75, 90, 118}, true}, {{80, 82, 125}, true}};
+  for (const auto& [tissue, contradicts] : cases) {
+    ASSERT_TRUE(tissue_like(tissue)) << tissue;
+    for (const cv::Point origin : {cv::Point(0, 0), cv::Point(37, 21)})
+      EXPECT_EQ(found(tissue, origin), contradicts ? patch.area() : 0) << "tissue " << tissue << ", frames at " << origin;
+  }
 }
 
 }  // namespace
