@@ -267,7 +267,7 @@ namespace {
 
 }  // namespace
 
-std::vector<int> parse_frame_counts(const std::string& list, int max) {
+std::vector<int> parse_frame_counts(const std::string& list, int max, const std::string& option) {
   std::vector<int> counts;
   std::stringstream ss(list);
   std::string item;
@@ -275,10 +275,10 @@ std::vector<int> parse_frame_counts(const std::string& list, int max) {
     char* end = nullptr;
     const long v = std::strtol(item.c_str(), &end, 10);
     if (item.empty() || *end || v < 2 || v > max)
-      throw Error("--frames", "expected a comma-separated list of frame counts in [2, " + std::to_string(max) + "]");
+      throw Error(option, "expected a comma-separated list of frame counts in [2, " + std::to_string(max) + "]");
     counts.push_back(int(v));
   }
-  if (counts.empty()) throw Error("--frames", "expected a comma-separated list of frame counts");
+  if (counts.empty()) throw Error(option, "expected a comma-separated list of frame counts");
   return counts;
 }
 
@@ -357,7 +357,7 @@ CommandRegistration reg{{"bench", "mosaic speed, memory and registration error a
     "registration error. The global entries carry speedup_vs_scans and error_ratio_vs_scans (SCANS'\n"
     "seconds and corner error over ours, this run) where both registered every frame. One JSON line.\n"
     "\n"
-    "bake bench --real DIR|VIDEO [--count 8] [--camera FILE] [--methods global,scans,panorama,hugin] [--out DIR]\n"
+    "bake bench --real DIR|VIDEO [--count 8|N,N,...] [--camera FILE] [--methods global,scans,panorama,hugin] [--out DIR]\n"
     "Real footage, no truth: a `bake frames` folder, a folder of images, or a video (sampled into\n"
     "--count frames as `bake frames` does). Per method (ours global, Stitcher SCANS and PANORAMA, each\n"
     "in its own process; Hugin (cpfind, autooptimiser, nona, enblend) only where hugin-tools and\n"
@@ -367,7 +367,10 @@ CommandRegistration reg{{"bench", "mosaic speed, memory and registration error a
     "consistency: NCC of each pair of warped frames in their overlap (from each method's own warps;\n"
     "NCC is gain-invariant), per pair and the median, plus ours and each peer's median over the pairs\n"
     "both measured (shared_pairs); coverage_frames: the union of the warped frames over their mean.\n"
-    "One JSON line; with --out, DIR/summary.json too.\n"
+    "One JSON line; with --out, DIR/summary.json too. --count 6,8,16,... (a video): each count in\n"
+    "turn, and one JSON line with, per count and method, the frames kept and\n"
+    "dropped, seconds and median NCC, and per method counts_dropping_frames: the counts at which it\n"
+    "did not keep every frame.\n"
     "\n"
     "bake bench --cavity [--frames 8,25] [--size 640x480] [--instruments 2] [--seed 1] [--depth on|off] [--out DIR]\n"
     "The global method on `bake synth --cavity` sequences (made in memory, not timed): frames kept,\n"

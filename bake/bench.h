@@ -37,8 +37,9 @@ PanSequence make_pan_sequence(int frames, int width, int height, double step = 0
 using BenchJob = std::function<nlohmann::json()>;
 nlohmann::json run_isolated(const std::function<BenchJob()>& prepare);
 
-// --frames "8,25" (each in [2, max]) and --size "WxH" (64..max per side); Errors name the option.
-std::vector<int> parse_frame_counts(const std::string& list, int max);
+// --frames "8,25" (each in [2, max]; `option`: the flag the Error names) and --size "WxH" (64..max
+// per side); Errors name the option.
+std::vector<int> parse_frame_counts(const std::string& list, int max, const std::string& option = "--frames");
 cv::Size parse_bench_size(const std::string& size, int max);
 
 class Args;

@@ -234,6 +234,41 @@ TEST(BenchReal, MissingInputIsOneLineNamingIt) {
   fs::remove_all(dir);
 }
 
+// Several counts sample the video once each: one JSON line, a run per count with that many
+// frames, and counts_dropping_frames listing exactly the counts at which a method kept fewer.
+TEST(BenchReal, ASweepOverCountsReportsTheCountsThatDropFrames) {
+  const fs::path video = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/endo.mp4";
+  if (!fs::exists(video)) GTEST_SKIP() << "shared data absent: " << video;
+  const fs::path dir = bake_test::fresh_dir("bench_counts");
+  const auto r = bake_test::run_bake("bench --real '" + video.string() + "' --count 3,4 --methods global", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(bake_test::line_count(r.out), 1);
+  const nlohmann::json j = last_json_line(r.out);
+  EXPECT_EQ(j["bench"], "mosaic_real_counts");
+  ASSERT_EQ(j["runs"].size(), 2u);
+  std::vector<int> dropping;
+  for (size_t k = 0; k < 2; ++k) {
+    const auto& run = j["runs"][k];
+    EXPECT_EQ(run["count"], int(k) + 3);
+    EXPECT_EQ(run["frames"], int(k) + 3);
+    const auto& g = run["methods"]["global"];
+    ASSERT_TRUE(g.contains("frames_kept")) << g.dump();
+    if (g["frames_kept"].get<int>() < run["frames"].get<int>()) dropping.push_back(run["count"]);
+  }
+  EXPECT_EQ(j["counts_dropping_frames"]["global"].get<std::vector<int>>(), dropping);
+  fs::remove_all(dir);
+}
+
+// A folder's frames are all used whatever --count says, so a sweep over counts is refused by name.
+TEST(BenchReal, ASweepOverAFolderIsRefused) {
+  const fs::path dir = bake_test::fresh_dir("bench_counts_folder");
+  const auto r = bake_test::run_bake("bench --real '" + dir.string() + "' --count 3,4 --methods global", dir);
+  EXPECT_NE(r.code, 0);
+  EXPECT_EQ(bake_test::line_count(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("--count"), std::string::npos) << r.err;
+  fs::remove_all(dir);
+}
+
 TEST(BenchReal, EndoVideoSampledLikeBakeFrames) {
   const fs::path video = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/endo.mp4";
   if (!fs::exists(video)) GTEST_SKIP() << "shared data absent: " << video;

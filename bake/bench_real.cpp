@@ -436,20 +436,17 @@ void write_summary(const std::string& out_dir, const nlohmann::json& j) {
 
 }  // namespace
 
-int run_real_bench(Args& args) {
-  const std::string source = args.require("--real");
-  const int count = int(args.get_int("--count", 8, 2, 200));
-  const bool has_camera = args.has("--camera");
-  const fs::path camera = args.get("--camera", "");
-  const std::string out_dir = args.get("--out", "");
-  const std::vector<std::string> methods = split_list(args.get("--methods", "global,scans,panorama,hugin"));
-  for (const auto& m : methods)
-    if (m != "global" && m != "scans" && m != "panorama" && m != "hugin")
-      throw Error("--methods", "expected a comma-separated list of global, scans, panorama, hugin; got '" + m + "'");
-  auto wanted = [&](const char* m) { return std::find(methods.begin(), methods.end(), m) != methods.end(); };
-  args.finish();
-  if (!fs::exists(source)) throw Error(source, "no such file or folder");
+namespace {
+struct RealBenchOptions {
+  bool has_camera = false;
+  fs::path camera;
+  std::vector<std::string> methods;
+};
 
+// One count: the frames (a video sampled as `bake frames` samples it, or a folder's first `count`)
+// through every method asked for, each in a child of its own.
+nlohmann::json real_bench(const std::string& source, int count, const RealBenchOptions& o) {
+  auto wanted = [&](const char* m) { return std::find(o.methods.begin(), o.methods.end(), m) != o.methods.end(); };
   nlohmann::json out = {{"bench", "mosaic_real"}, {"input", source}};
   // A video is sampled as `bake frames` samples it (into a scratch folder), in a child of its own:
   // the parent stays free of OpenCV's thread pool (run_isolated).
@@ -470,7 +467,7 @@ int run_real_bench(Args& args) {
     frames_source = dir.string();
   }
   auto load = [&] {
-    MosaicInput in = load_mosaic_input({frames_source}, has_camera ? &camera : nullptr, count);
+    MosaicInput in = load_mosaic_input({frames_source}, o.has_camera ? &o.camera : nullptr, count);
     undistort_input(in);
     return std::make_shared<const MosaicInput>(std::move(in));
   };
@@ -506,6 +503,49 @@ int run_real_bench(Args& args) {
   out["methods"] = runs;
   out["shared_pairs"] = versus_ours(runs);
   out["min_overlap_fraction"] = kMinOverlapFraction;
+  return out;
+}
+
+// Several counts: per count and method what was kept and dropped, the time and the median overlap
+// NCC; and per method the counts at which it dropped a frame (a dropped frame on real footage is a
+// failure: issue 15).
+nlohmann::json count_sweep(const std::string& source, const std::vector<int>& counts, const RealBenchOptions& o) {
+  nlohmann::json runs = nlohmann::json::array(), dropping = nlohmann::json::object();
+  for (int count : counts) {
+    const nlohmann::json one = real_bench(source, count, o);
+    nlohmann::json methods = nlohmann::json::object();
+    for (const auto& [name, m] : one["methods"].items()) {
+      nlohmann::json s = {{"status", m.value("status", "")}};
+      for (const char* k : {"frames_kept", "dropped", "seconds"})
+        if (m.contains(k)) s[k] = m[k];
+      if (m.contains("overlap")) s["median_ncc"] = m["overlap"].value("median_ncc", nlohmann::json());
+      const bool all = m.contains("frames_kept") && m["frames_kept"].get<int>() == int(one["frames"].size());
+      if (m.contains("frames_kept") && !all) dropping[name].push_back(count);
+      else if (!dropping.contains(name)) dropping[name] = nlohmann::json::array();
+      methods[name] = s;
+    }
+    runs.push_back({{"count", count}, {"frames", one["frames"].size()}, {"methods", methods}});
+  }
+  return {{"bench", "mosaic_real_counts"}, {"input", source}, {"runs", runs}, {"counts_dropping_frames", dropping}};
+}
+}  // namespace
+
+int run_real_bench(Args& args) {
+  const std::string source = args.require("--real");
+  const std::vector<int> counts = parse_frame_counts(args.get("--count", "8"), 200, "--count");
+  RealBenchOptions o;
+  o.has_camera = args.has("--camera");
+  o.camera = args.get("--camera", "");
+  const std::string out_dir = args.get("--out", "");
+  o.methods = split_list(args.get("--methods", "global,scans,panorama,hugin"));
+  for (const auto& m : o.methods)
+    if (m != "global" && m != "scans" && m != "panorama" && m != "hugin")
+      throw Error("--methods", "expected a comma-separated list of global, scans, panorama, hugin; got '" + m + "'");
+  args.finish();
+  if (!fs::exists(source)) throw Error(source, "no such file or folder");
+  if (counts.size() > 1 && fs::is_directory(source))
+    throw Error("--count", "several counts need a video: a folder's frames are all used, whatever the count");
+  const nlohmann::json out = counts.size() == 1 ? real_bench(source, counts[0], o) : count_sweep(source, counts, o);
   write_summary(out_dir, out);
   std::cout << out.dump() << "\n";
   return 0;
