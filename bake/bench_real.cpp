@@ -443,8 +443,8 @@ struct RealBenchOptions {
   std::vector<std::string> methods;
 };
 
-// One count: the frames (a video sampled as `bake frames` samples it, or a folder's first `count`)
-// through every method asked for, each in a child of its own.
+// One count: the frames (a video sampled into `count` as `bake frames` samples it; a folder's, all
+// of them) through every method asked for, each in a child of its own.
 nlohmann::json real_bench(const std::string& source, int count, const RealBenchOptions& o) {
   auto wanted = [&](const char* m) { return std::find(o.methods.begin(), o.methods.end(), m) != o.methods.end(); };
   nlohmann::json out = {{"bench", "mosaic_real"}, {"input", source}};
