@@ -275,7 +275,7 @@ std::vector<int> parse_frame_counts(const std::string& list, int max, const std:
     char* end = nullptr;
     const long v = std::strtol(item.c_str(), &end, 10);
     if (item.empty() || *end || v < 2 || v > max)
-      throw Error(option, "expected a comma-separated list of frame counts in [2, " + std::to_string(max) + "]");
+      throw Error(option, "expected a comma-separated list of frame counts in [2, " + std::to_string(max) + "], got '" + item + "'");
     counts.push_back(int(v));
   }
   if (counts.empty()) throw Error(option, "expected a comma-separated list of frame counts");
@@ -369,8 +369,8 @@ CommandRegistration reg{{"bench", "mosaic speed, memory and registration error a
     "both measured (shared_pairs); coverage_frames: the union of the warped frames over their mean.\n"
     "One JSON line; with --out, DIR/summary.json too. --count 6,8,16,... (a video): each count in\n"
     "turn, and one JSON line with, per count and method, the frames kept and\n"
-    "dropped, seconds and median NCC, and per method counts_dropping_frames: the counts at which it\n"
-    "did not keep every frame.\n"
+    "dropped, seconds and median NCC (each method's own, over the pairs it kept), and per method\n"
+    "counts_dropping_frames: the counts at which it failed or did not keep every frame.\n"
     "\n"
     "bake bench --cavity [--frames 8,25] [--size 640x480] [--instruments 2] [--seed 1] [--depth on|off] [--out DIR]\n"
     "The global method on `bake synth --cavity` sequences (made in memory, not timed): frames kept,\n"

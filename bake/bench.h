@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -41,6 +42,12 @@ nlohmann::json run_isolated(const std::function<BenchJob()>& prepare);
 // per side); Errors name the option.
 std::vector<int> parse_frame_counts(const std::string& list, int max, const std::string& option = "--frames");
 cv::Size parse_bench_size(const std::string& size, int max);
+
+// `bake bench --real VIDEO --count N,N,...`'s line from each count's `bake bench --real` JSON: per
+// count and method the status, frames kept and dropped, seconds and median NCC; and per method
+// counts_dropping_frames, the counts at which it failed or kept fewer than every frame (a method
+// skipped there, as Hugin without its packages, is in neither).
+nlohmann::json summarize_count_sweep(const std::vector<std::pair<int, nlohmann::json>>& runs);
 
 class Args;
 // `bake bench --real DIR|VIDEO` and `bake bench --cavity` (bench_real.cpp; usage in bench.cpp).

@@ -234,9 +234,8 @@ TEST(BenchReal, MissingInputIsOneLineNamingIt) {
   fs::remove_all(dir);
 }
 
-// Several counts sample the video once each: one JSON line, a run per count with that many
-// frames, and counts_dropping_frames listing exactly the counts at which a method kept fewer.
-TEST(BenchReal, ASweepOverCountsReportsTheCountsThatDropFrames) {
+// Several counts sample the video once each: one JSON line, a run per count with that many frames.
+TEST(BenchReal, ASweepOverCountsRunsEachCount) {
   const fs::path video = fs::path(ENVMAP_SHARED_DIR) / "data/endo/lapchole/endo.mp4";
   if (!fs::exists(video)) GTEST_SKIP() << "shared data absent: " << video;
   const fs::path dir = bake_test::fresh_dir("bench_counts");
@@ -246,26 +245,54 @@ TEST(BenchReal, ASweepOverCountsReportsTheCountsThatDropFrames) {
   const nlohmann::json j = last_json_line(r.out);
   EXPECT_EQ(j["bench"], "mosaic_real_counts");
   ASSERT_EQ(j["runs"].size(), 2u);
-  std::vector<int> dropping;
   for (size_t k = 0; k < 2; ++k) {
     const auto& run = j["runs"][k];
     EXPECT_EQ(run["count"], int(k) + 3);
     EXPECT_EQ(run["frames"], int(k) + 3);
     const auto& g = run["methods"]["global"];
-    ASSERT_TRUE(g.contains("frames_kept")) << g.dump();
-    if (g["frames_kept"].get<int>() < run["frames"].get<int>()) dropping.push_back(run["count"]);
+    EXPECT_TRUE(g.contains("status") && g.contains("seconds")) << g.dump();
   }
-  EXPECT_EQ(j["counts_dropping_frames"]["global"].get<std::vector<int>>(), dropping);
+  EXPECT_TRUE(j["counts_dropping_frames"].contains("global"));
   fs::remove_all(dir);
 }
 
-// A folder's frames are all used whatever --count says, so a sweep over counts is refused by name.
+// The sweep's summary on made-up runs: a method that keeps fewer, one that fails without saying
+// how many it kept, one that fails though it kept them all, a skipped one, and one missing from a run.
+TEST(BenchReal, TheSweepListsTheCountsThatDropOrFail) {
+  auto run = [](int frames, nlohmann::json methods) {
+    return nlohmann::json{{"frames", nlohmann::json(std::vector<std::string>(size_t(frames), "f.png"))}, {"methods", methods}};
+  };
+  const nlohmann::json ok4 = {{"status", "ok"}, {"frames_kept", 4}, {"seconds", 1.0}, {"overlap", {{"median_ncc", 0.9}}}};
+  const std::vector<std::pair<int, nlohmann::json>> runs = {
+      {4, run(4, {{"global", ok4}, {"scans", {{"status", "ok"}, {"frames_kept", 2}}}, {"hugin", {{"status", "skipped: hugin not installed"}}},
+                  {"panorama", {{"status", "failed: no cameras after stitching"}}}})},
+      {6, run(6, {{"global", {{"status", "ok"}, {"frames_kept", 6}}}, {"scans", {{"status", "ok"}, {"frames_kept", 6}}},
+                  {"hugin", {{"status", "skipped: hugin not installed"}}}, {"panorama", {{"status", "enblend failed"}, {"frames_kept", 6}}}})},
+      {8, run(8, {{"global", {{"status", "child failed (signal 9)"}}}})}};
+  const nlohmann::json j = summarize_count_sweep(runs);
+  const auto& d = j["counts_dropping_frames"];
+  EXPECT_EQ(d["global"].get<std::vector<int>>(), std::vector<int>({8}));
+  EXPECT_EQ(d["scans"].get<std::vector<int>>(), std::vector<int>({4}));
+  EXPECT_EQ(d["panorama"].get<std::vector<int>>(), std::vector<int>({4, 6}));
+  EXPECT_FALSE(d.contains("hugin")) << d.dump();
+  ASSERT_EQ(j["runs"].size(), 3u);
+  EXPECT_EQ(j["runs"][0]["methods"]["global"]["median_ncc"], 0.9);
+  EXPECT_EQ(j["runs"][0]["methods"]["global"]["frames_kept"], 4);
+  EXPECT_EQ(j["runs"][2]["frames"], 8);
+}
+
+// A folder's frames are all used whatever --count says, so a sweep over counts is refused by name
+// (on a folder the bench would otherwise run).
 TEST(BenchReal, ASweepOverAFolderIsRefused) {
   const fs::path dir = bake_test::fresh_dir("bench_counts_folder");
+  const PanSequence s = make_pan_sequence(4, 320, 240, 0.25);
+  for (size_t i = 0; i < s.frames.size(); ++i)
+    cv::imwrite((dir / ("frame_" + std::to_string(i) + ".png")).string(), linear_to_bgr8(s.frames[i]));
   const auto r = bake_test::run_bake("bench --real '" + dir.string() + "' --count 3,4 --methods global", dir);
   EXPECT_NE(r.code, 0);
   EXPECT_EQ(bake_test::line_count(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("--count"), std::string::npos) << r.err;
+  EXPECT_TRUE(r.out.empty()) << r.out;
   fs::remove_all(dir);
 }
 

@@ -506,29 +506,38 @@ nlohmann::json real_bench(const std::string& source, int count, const RealBenchO
   return out;
 }
 
-// Several counts: per count and method what was kept and dropped, the time and the median overlap
-// NCC; and per method the counts at which it dropped a frame (a dropped frame on real footage is a
-// failure: issue 15).
+// Several counts: each count's bench in turn, summarised (summarize_count_sweep).
 nlohmann::json count_sweep(const std::string& source, const std::vector<int>& counts, const RealBenchOptions& o) {
-  nlohmann::json runs = nlohmann::json::array(), dropping = nlohmann::json::object();
-  for (int count : counts) {
-    const nlohmann::json one = real_bench(source, count, o);
+  std::vector<std::pair<int, nlohmann::json>> runs;
+  for (int count : counts) runs.emplace_back(count, real_bench(source, count, o));
+  nlohmann::json out = summarize_count_sweep(runs);
+  out["input"] = source;
+  return out;
+}
+}  // namespace
+
+nlohmann::json summarize_count_sweep(const std::vector<std::pair<int, nlohmann::json>>& runs) {
+  nlohmann::json out_runs = nlohmann::json::array(), dropping = nlohmann::json::object();
+  for (const auto& [count, one] : runs) {
+    const int frames = int(one["frames"].size());
     nlohmann::json methods = nlohmann::json::object();
     for (const auto& [name, m] : one["methods"].items()) {
-      nlohmann::json s = {{"status", m.value("status", "")}};
+      const std::string status = m.value("status", "");
+      nlohmann::json s = {{"status", status}};
       for (const char* k : {"frames_kept", "dropped", "seconds"})
         if (m.contains(k)) s[k] = m[k];
       if (m.contains("overlap")) s["median_ncc"] = m["overlap"].value("median_ncc", nlohmann::json());
-      const bool all = m.contains("frames_kept") && m["frames_kept"].get<int>() == int(one["frames"].size());
-      if (m.contains("frames_kept") && !all) dropping[name].push_back(count);
-      else if (!dropping.contains(name)) dropping[name] = nlohmann::json::array();
       methods[name] = s;
+      if (status.rfind("skipped", 0) == 0) continue;  // not run: neither kept nor dropped
+      // A failed run (whether or not it says how many it kept) dropped the frames too.
+      const bool all = status == "ok" && m.contains("frames_kept") && m["frames_kept"].get<int>() >= frames;
+      if (!dropping.contains(name)) dropping[name] = nlohmann::json::array();
+      if (!all) dropping[name].push_back(count);
     }
-    runs.push_back({{"count", count}, {"frames", one["frames"].size()}, {"methods", methods}});
+    out_runs.push_back({{"count", count}, {"frames", frames}, {"methods", methods}});
   }
-  return {{"bench", "mosaic_real_counts"}, {"input", source}, {"runs", runs}, {"counts_dropping_frames", dropping}};
+  return {{"bench", "mosaic_real_counts"}, {"runs", out_runs}, {"counts_dropping_frames", dropping}};
 }
-}  // namespace
 
 int run_real_bench(Args& args) {
   const std::string source = args.require("--real");
