@@ -59,19 +59,30 @@ inline float ggx_g2(float n_dot_l, float n_dot_v, float alpha) {
   return 1.0f / (1.0f + ggx_lambda(n_dot_l, alpha) + ggx_lambda(n_dot_v, alpha));
 }
 
-// GGX visible normal for a view v in the frame where n = +z (Heitz 2018): pdf G1(v) max(v.h, 0) D(h) / v.z.
-// Stretch the view to the hemisphere configuration, sample the projected disk, unstretch.
+// GGX visible normals for a view v in the frame where n = +z (Heitz 2018): pdf G1(v) max(v.h, 0) D(h) / v.z.
+// Stretch the view to the hemisphere configuration, sample the projected disk, unstretch. What
+// depends on the view alone is worked out once (a path vertex draws several coat samples).
+struct GgxVisibleNormals {
+  GgxVisibleNormals() = default;
+  GgxVisibleNormals(const glm::vec3& v, float alpha) : alpha(alpha) {
+    vh = glm::normalize(glm::vec3(alpha * v.x, alpha * v.y, v.z));
+    float lensq = vh.x * vh.x + vh.y * vh.y;
+    t1 = lensq > 0.0f ? glm::vec3(-vh.y, vh.x, 0.0f) / std::sqrt(lensq) : glm::vec3(1.0f, 0.0f, 0.0f);
+    t2 = glm::cross(vh, t1);
+    s = 0.5f * (1.0f + vh.z);
+  }
+  glm::vec3 sample(float u1, float u2) const {
+    float r = std::sqrt(u1), phi = 2.0f * kPi * u2;
+    float p1 = r * std::cos(phi), p2 = r * std::sin(phi);
+    p2 = (1.0f - s) * std::sqrt(std::max(0.0f, 1.0f - p1 * p1)) + s * p2;
+    glm::vec3 nh = p1 * t1 + p2 * t2 + std::sqrt(std::max(0.0f, 1.0f - p1 * p1 - p2 * p2)) * vh;
+    return glm::normalize(glm::vec3(alpha * nh.x, alpha * nh.y, std::max(1e-7f, nh.z)));
+  }
+  glm::vec3 vh{0.0f, 0.0f, 1.0f}, t1{1.0f, 0.0f, 0.0f}, t2{0.0f, 1.0f, 0.0f};
+  float s = 1.0f, alpha = 1.0f;
+};
 inline glm::vec3 sample_ggx_vndf(const glm::vec3& v, float alpha, float u1, float u2) {
-  glm::vec3 vh = glm::normalize(glm::vec3(alpha * v.x, alpha * v.y, v.z));
-  float lensq = vh.x * vh.x + vh.y * vh.y;
-  glm::vec3 t1 = lensq > 0.0f ? glm::vec3(-vh.y, vh.x, 0.0f) / std::sqrt(lensq) : glm::vec3(1.0f, 0.0f, 0.0f);
-  glm::vec3 t2 = glm::cross(vh, t1);
-  float r = std::sqrt(u1), phi = 2.0f * kPi * u2;
-  float p1 = r * std::cos(phi), p2 = r * std::sin(phi);
-  float s = 0.5f * (1.0f + vh.z);
-  p2 = (1.0f - s) * std::sqrt(std::max(0.0f, 1.0f - p1 * p1)) + s * p2;
-  glm::vec3 nh = p1 * t1 + p2 * t2 + std::sqrt(std::max(0.0f, 1.0f - p1 * p1 - p2 * p2)) * vh;
-  return glm::normalize(glm::vec3(alpha * nh.x, alpha * nh.y, std::max(1e-7f, nh.z)));
+  return GgxVisibleNormals(v, alpha).sample(u1, u2);
 }
 
 // Hemispherical average of the coat's transmission for diffuse light: 1 - 2 * int F(mu) mu dmu.

@@ -33,7 +33,7 @@ namespace envmap {
 const char* const kPeerBenchUsage =
     "rt-reference bench --peer cycles SCENE.json [--scenes s1,s2,s1c,s2c,scene] [--spp 16,64,256]\n"
     "                   [--ref-spp N] [--rounds R] [--resolution WxH] [--threads T] [--max-depth D]\n"
-    "                   [--sampler sobol|independent] [--mis balance|power] [--coat principled|layered] [--target E]\n"
+    "                   [--sampler sobol|independent] [--mis balance|power] [--coat-samples N] [--coat principled|layered] [--target E]\n"
     "                   [--throughput-rounds R] [--blender PATH] [--work DIR]\n"
     "Renders matched scenes with this path tracer (in process) and with Blender Cycles (CPU, T\n"
     "threads, --max-depth D = Cycles' D - 1 bounces, box filter of one pixel, no denoising, adaptive\n"
@@ -85,6 +85,7 @@ struct PeerOptions {
   double target = 0.01;
   SamplerKind sampler = SamplerKind::kSobol;
   MisHeuristic mis = MisHeuristic::kBalance;
+  int coat_samples = RenderSettings().coat_samples;
   std::string coat = "principled";
   fs::path blender, work;
 };
@@ -137,6 +138,7 @@ PeerOptions parse_options(Args& args) {
   o.target = args.get_double("--target", 0.01, 1e-6, 1.0);
   o.sampler = parse_sampler(args.get("--sampler", "sobol"));
   o.mis = parse_mis(args.get("--mis", "balance"));
+  o.coat_samples = int(args.get_int("--coat-samples", o.coat_samples, 0, 64));
   o.coat = args.get("--coat", "principled");
   if (o.coat != "principled" && o.coat != "layered") throw Error("--coat", "expected principled or layered, got '" + o.coat + "'");
   const std::string res = args.get("--resolution", "");
@@ -444,6 +446,7 @@ json bench_scene(const Scene& scene, const PeerOptions& o, const fs::path& dir) 
   RenderSettings settings;
   settings.sampler = o.sampler;
   settings.mis = o.mis;
+  settings.coat_samples = o.coat_samples;
   settings.max_depth = o.max_depth;
   const auto t0 = Clock::now();
   const auto rs = load_render_scene(scene, settings);
@@ -509,7 +512,7 @@ int run_peer_bench(Args& args) {
   fs::create_directories(work.path);
   json j = {{"peer", "cycles"}, {"blender", o.blender.string()}, {"scene", base.file.string()}, {"spp", o.spp},
             {"ref_spp", o.ref_spp}, {"rounds", o.rounds}, {"threads", o.threads}, {"max_depth", o.max_depth},
-            {"cycles_bounces", o.max_depth - 1}, {"sampler", to_string(o.sampler)}, {"mis", to_string(o.mis)}, {"coat", o.coat}, {"target_rel_rmse", o.target},
+            {"cycles_bounces", o.max_depth - 1}, {"sampler", to_string(o.sampler)}, {"mis", to_string(o.mis)}, {"coat_samples", o.coat_samples}, {"coat", o.coat}, {"target_rel_rmse", o.target},
             {"load_average_1min", bench::load_average()}};
   for (const std::string& name : o.scenes) {
     const Scene s = derive_scene(base, name, o);

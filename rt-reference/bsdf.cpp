@@ -20,6 +20,7 @@ TissueBsdf::TissueBsdf(const glm::vec3& albedo, float alpha, float eta, const gl
     cached_t = coat_diffuse_transmission(eta);
   }
   if (v.z <= 0.0f) return;  // every eval, pdf and sample is then zero or lost
+  vndf_ = GgxVisibleNormals(v, alpha);
   lambda_v_ = ggx_lambda(v.z, alpha);
   g1_v_ = 1.0f / (1.0f + lambda_v_);
   const float f = fresnel_dielectric(v.z, eta);
@@ -47,12 +48,45 @@ float TissueBsdf::pdf(const glm::vec3& l) const {
   if (v.z <= 0.0f || l.z <= 0.0f) return 0.0f;
   const float p = p_coat_;
   float pdf = (1.0f - p) * cosine_hemisphere_pdf(l.z);
-  if (p > 0.0f) {  // ggx_reflection_pdf with G1(v) from the constructor
-    glm::vec3 h = v + l;
-    float len = glm::length(h);
-    if (len > 0.0f) pdf += p * (g1_v_ * ggx_d(h.z / len, alpha_) / (4.0f * v.z));
-  }
+  if (p > 0.0f) pdf += p * coat_pdf(l);
   return pdf;
+}
+
+// ggx_reflection_pdf with G1(v) from the constructor.
+float TissueBsdf::coat_pdf(const glm::vec3& l) const {
+  const glm::vec3& v = v_;
+  if (v.z <= 0.0f || l.z <= 0.0f) return 0.0f;
+  glm::vec3 h = v + l;
+  float len = glm::length(h);
+  return len > 0.0f ? g1_v_ * ggx_d(h.z / len, alpha_) / (4.0f * v.z) : 0.0f;
+}
+
+bool TissueBsdf::sample_coat(float u1, float u2, glm::vec3& l) const {
+  if (v_.z <= 0.0f || !(p_coat_ > 0.0f)) return false;
+  glm::vec3 h = vndf_.sample(u1, u2);
+  l = 2.0f * glm::dot(v_, h) * h - v_;
+  return l.z > 0.0f;
+}
+
+void TissueBsdf::eval_pdfs(const glm::vec3& l, glm::vec3& f, float& pdf, float& coat) const {
+  const glm::vec3& v = v_;
+  if (v.z <= 0.0f || l.z <= 0.0f) {
+    f = glm::vec3(0.0f);
+    pdf = coat = 0.0f;
+    return;
+  }
+  // The half vector as eval and as coat_pdf each round it, so that every value equals theirs.
+  const glm::vec3 sum = v + l;
+  glm::vec3 h = glm::normalize(sum);
+  float g2 = 1.0f / (1.0f + ggx_lambda(l.z, alpha_) + lambda_v_);
+  float spec = ggx_d(h.z, alpha_) * g2 * fresnel_dielectric(glm::dot(v, h), eta_) / (4.0f * l.z * v.z);
+  float diffuse = (1.0f - fresnel_dielectric(l.z, eta_)) * base_v_ / kPi;
+  f = glm::vec3(spec) + diffuse * albedo_;
+  const float len = glm::length(sum);
+  coat = len > 0.0f ? g1_v_ * ggx_d(sum.z / len, alpha_) / (4.0f * v.z) : 0.0f;
+  const float p = p_coat_;
+  pdf = (1.0f - p) * cosine_hemisphere_pdf(l.z);
+  if (p > 0.0f) pdf += p * coat;
 }
 
 bool TissueBsdf::sample(double u1, float u2, BsdfSample& s) const {
@@ -62,7 +96,7 @@ bool TissueBsdf::sample(double u1, float u2, BsdfSample& s) const {
   // The lobe from u1, which is then stretched back over [0, 1) for the lobe's own sampling: one 2D
   // point per sample keeps the stratification of a scrambled Sobol pair within each lobe.
   if (u1 < p) {
-    glm::vec3 h = sample_ggx_vndf(v, alpha_, std::min(float(u1 / p), kOneMinusEpsilon), u2);
+    glm::vec3 h = vndf_.sample(std::min(float(u1 / p), kOneMinusEpsilon), u2);
     s.l = 2.0f * glm::dot(v, h) * h - v;
   } else {
     s.l = sample_cosine_hemisphere(std::min(float((u1 - p) / (1.0 - p)), kOneMinusEpsilon), u2);

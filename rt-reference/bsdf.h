@@ -4,6 +4,8 @@
 // one of the two is chosen with a probability that follows their expected reflectance.
 #include <glm/vec3.hpp>
 
+#include "brdf.h"
+
 namespace envmap {
 
 struct BsdfSample {
@@ -27,6 +29,13 @@ class TissueBsdf {
   // The cosine lobe alone (pdf cos / pi) for the whole BSDF, coat included: unbiased, but blind to
   // the coat's highlight. A baseline, not what renders use.
   bool sample_cosine(float u1, float u2, BsdfSample& s) const;
+  // The coat lobe alone (GGX visible normals): a direction drawn with density coat_pdf. False when
+  // lost below the surface, or when the view sees no coat.
+  bool sample_coat(float u1, float u2, glm::vec3& l) const;
+  float coat_pdf(const glm::vec3& l) const;  // the coat lobe's own solid-angle pdf (0 below the horizon)
+  // eval, pdf and coat_pdf of one direction in one call (the half vector's sum and the Fresnel
+  // and masking terms once), each bit for bit what the separate call gives.
+  void eval_pdfs(const glm::vec3& l, glm::vec3& f, float& pdf, float& coat_pdf) const;
 
   // Probability of sampling the coat lobe (the rest goes to the cosine lobe); 0 for a view at or
   // below the horizon, which samples nothing.
@@ -39,6 +48,7 @@ class TissueBsdf {
   float g1_v_ = 0.0f;           // G1(v) = 1 / (1 + Lambda(v))
   float base_v_ = 0.0f;         // 1 - F(n.v): the base's share of the coat's transmission towards v
   float p_coat_ = 0.0f;
+  GgxVisibleNormals vndf_;      // the coat's sampler for v
 };
 
 }  // namespace envmap

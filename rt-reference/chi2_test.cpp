@@ -167,22 +167,47 @@ TEST(Chi2, GgxCoatVisibleNormals) {
     }
 }
 
-TEST(Chi2, TissueBsdfMixture) {
+// The mixture's sampler against its pdf, and the coat lobe alone (as the first hit's extra coat
+// samples draw it) against coat_pdf, for a view near the normal and a grazing one.
+TEST(Chi2, TissueBsdfMixtureAndCoatLobe) {
   int k = 0;
-  for (float theta : {20.0f, 70.0f}) {
-    glm::vec3 v = view_at(theta);
-    TissueBsdf bsdf(glm::vec3(0.3f, 0.2f, 0.1f), 0.15f, 1.38f, v);
-    Chi2 r = run_sphere_test(
-        [&](Rng& g, glm::vec3& d) {
-          BsdfSample s;
-          float a = g.uniform(), b = g.uniform();
-          if (!bsdf.sample(a, b, s)) return false;
-          d = s.l;
-          return true;
-        },
-        [&](const glm::vec3& d) { return double(bsdf.pdf(d)); }, 40 + k++);
-    std::printf("tissue bsdf view %2.0f deg: chi2 %.1f dof %d p %.4f\n", theta, r.statistic, r.dof, r.p_value);
-    EXPECT_GT(r.p_value, kAlpha) << "theta " << theta;
+  for (bool coat_only : {false, true})
+    for (float theta : {20.0f, 70.0f}) {
+      glm::vec3 v = view_at(theta);
+      TissueBsdf bsdf(glm::vec3(0.3f, 0.2f, 0.1f), 0.15f, 1.38f, v);
+      Chi2 r = run_sphere_test(
+          [&](Rng& g, glm::vec3& d) {
+            float a = g.uniform(), b = g.uniform();
+            if (coat_only) return bsdf.sample_coat(a, b, d);
+            BsdfSample s;
+            if (!bsdf.sample(a, b, s)) return false;
+            d = s.l;
+            return true;
+          },
+          [&](const glm::vec3& d) { return double(coat_only ? bsdf.coat_pdf(d) : bsdf.pdf(d)); }, 40 + k++);
+      std::printf("tissue bsdf %s view %2.0f deg: chi2 %.1f dof %d p %.4f\n", coat_only ? "coat lobe" : "mixture", theta,
+                  r.statistic, r.dof, r.p_value);
+      EXPECT_GT(r.p_value, kAlpha) << (coat_only ? "coat lobe" : "mixture") << " theta " << theta;
+    }
+}
+
+// The coat lobe's pdf is its share of the mixture's, and eval_pdfs gives what the three separate
+// calls give, bit for bit (so --coat-samples 0 renders what the two-technique estimator did).
+TEST(TissueBsdf, EvalPdfsEqualsTheSeparateCalls) {
+  Rng g(8, 8);
+  for (float theta : {0.0f, 20.0f, 70.0f, 89.0f}) {
+    TissueBsdf bsdf(glm::vec3(0.3f, 0.2f, 0.1f), 0.15f, 1.38f, view_at(theta));
+    const float p = bsdf.coat_probability();
+    for (int k = 0; k < 1000; ++k) {
+      const glm::vec3 l = glm::normalize(glm::vec3(g.uniform() - 0.5f, g.uniform() - 0.5f, g.uniform() - 0.2f));
+      glm::vec3 f;
+      float pdf, coat;
+      bsdf.eval_pdfs(l, f, pdf, coat);
+      ASSERT_EQ(f, bsdf.eval(l));
+      ASSERT_EQ(pdf, bsdf.pdf(l));
+      ASSERT_EQ(coat, bsdf.coat_pdf(l));
+      ASSERT_NEAR(pdf, (1.0f - p) * cosine_hemisphere_pdf(l.z) + p * coat, 1e-5f * pdf);
+    }
   }
 }
 
@@ -455,6 +480,30 @@ TEST(Mis, HeuristicWeightsSumToOne) {
   EXPECT_FLOAT_EQ(mis_weight(MisHeuristic::kBalance, 1.0f, 1.0f), 0.5f);
   EXPECT_EQ(parse_mis(to_string(MisHeuristic::kPower)), MisHeuristic::kPower);
   EXPECT_EQ(parse_mis(to_string(MisHeuristic::kBalance)), MisHeuristic::kBalance);
+}
+
+// The first hit's three techniques (environment, BSDF, n coat samples): their weights sum to 1 for
+// every direction, and with no coat samples the weights are the two-technique ones bit for bit
+// (so renders with --coat-samples 0 are those of the earlier estimator).
+TEST(Mis, ThreeTechniqueWeightsSumToOne) {
+  EnvironmentLight env(random_cube(8, 31), EnvironmentDesc{});
+  Rng g(6, 6);
+  for (MisHeuristic h : {MisHeuristic::kBalance, MisHeuristic::kPower})
+    for (float theta : {10.0f, 60.0f, 85.0f}) {
+      TissueBsdf bsdf(glm::vec3(0.6f, 0.3f, 0.2f), 0.15f, 1.38f, view_at(theta));
+      const glm::vec3 n(0.0f, 0.0f, 1.0f);
+      for (int k = 0; k < 5000; ++k) {
+        glm::vec3 l = glm::normalize(glm::vec3(g.uniform() - 0.5f, g.uniform() - 0.5f, g.uniform()));
+        const float pe = env.pdf(n, l), pb = bsdf.pdf(l), pc = 8.0f * bsdf.coat_pdf(l);
+        if (pe == 0 && pb == 0 && pc == 0) continue;
+        ASSERT_NEAR(mis_weight(h, pe, pb, pc) + mis_weight(h, pb, pe, pc) + mis_weight(h, pc, pe, pb), 1.0f, 1e-5f)
+            << int(h) << " " << theta;
+        ASSERT_EQ(mis_weight(h, pe, pb, 0.0f), mis_weight(h, pe, pb));
+        ASSERT_EQ(mis_weight(h, pb, pe, 0.0f), mis_weight(h, pb, pe));
+      }
+    }
+  EXPECT_FLOAT_EQ(mis_weight(MisHeuristic::kBalance, 2.0f, 1.0f, 1.0f), 0.5f);
+  EXPECT_FLOAT_EQ(mis_weight(MisHeuristic::kPower, 2.0f, 1.0f, 1.0f), 4.0f / 6.0f);
 }
 
 }  // namespace

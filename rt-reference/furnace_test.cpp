@@ -278,6 +278,55 @@ TEST_F(Furnace, SobolSamplerIsUnbiased) {
   EXPECT_EQ(qmc.film.rejected, 0u);
 }
 
+// The first hit's extra coat samples (RenderSettings::coat_samples, multi-sample MIS with the
+// environment and BSDF samples) are unbiased with either heuristic: on the coated sphere in the
+// high-contrast map, the default count agrees pixel by pixel with none (the two-technique
+// estimator, other seed). And they lower the pixel variance (independent samples, so variance.RGB
+// is the true variance of the mean) by more than half.
+TEST_F(Furnace, CoatSamplesAreUnbiasedAndLowerTheVariance) {
+  auto f = high_contrast_scene();
+  RenderSettings none;
+  none.coat_samples = 0;
+  const Rendered base = render_scene(f, 1024, 8, 2, none, 11);
+  double var_base = 0.0, var_coat = 0.0;
+  for (MisHeuristic h : {MisHeuristic::kBalance, MisHeuristic::kPower}) {
+    RenderSettings coat;
+    ASSERT_GT(coat.coat_samples, 0);
+    coat.mis = h;
+    const Rendered r = render_scene(f, 1024, 8, 2, coat);
+    const Agreement a = agreement(r.image, base.image);
+    std::printf("coat samples (%s) vs none: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n", to_string(h),
+                a.mean_a, a.mean_b, a.z_mean, a.worst);
+    EXPECT_LT(a.worst, 6.0) << to_string(h);
+    EXPECT_LT(a.z_mean, 5.0) << to_string(h);
+    EXPECT_EQ(r.film.rejected, 0u);
+    if (h != MisHeuristic::kBalance) continue;
+    for (size_t i = 0; i < r.image.pixels.size(); i += r.image.channels)
+      for (int c = 0; c < 3; ++c) {
+        var_coat += r.image.pixels[i + 10 + c];
+        var_base += base.image.pixels[i + 10 + c];
+      }
+  }
+  std::printf("pixel variance, coat samples / none: %.3f\n", var_coat / var_base);
+  EXPECT_LT(var_coat, 0.5 * var_base);
+  // A checkpoint of one is never resumed as the other.
+  const Scene sc = load_scene(f);
+  EXPECT_NE(render_hash(sc, RenderSettings{}), render_hash(sc, none));
+}
+
+// A material without a coat (ior 1) takes no coat samples: the same shadow rays and the same image,
+// bit for bit, whatever coat_samples says.
+TEST_F(Furnace, NoCoatNoCoatSamples) {
+  high_contrast_scene();
+  auto f = scene("lambert.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16, kGreyLambert, "[]",
+                                            "{\"cube\": \"cube\", \"rotation_deg\": 40}"));
+  RenderSettings none, many;
+  none.coat_samples = 0;
+  many.coat_samples = 16;
+  const Rendered a = render_scene(f, 64, 8, 2, none), b = render_scene(f, 64, 8, 2, many);
+  EXPECT_EQ(a.image.pixels, b.image.pixels);
+}
+
 // An equirect map is looked up at its own resolution while its sampling tables come from a cube
 // resampled from it, so the two disagree texel by texel (a lit equirect pixel can fall in a block
 // of no power). The estimator must stay unbiased: on a coated sphere in a rotated high-contrast

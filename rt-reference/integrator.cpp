@@ -55,13 +55,29 @@ bool surface_at(const RenderScene& rs, const Hit& hit, const glm::vec3& dir, Sur
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
+// How many extra coat-lobe samples vertex `depth` (1: the camera ray's hit) takes for the
+// environment. The liver under the cavity map, coated: the environment's direct light at the first
+// hit is all of the noise (the same with --max-depth 1), most of it on the outline, where the coat
+// reflects the map at grazing angles. So the first hit takes them, in proportion to the coat's
+// share of the BSDF's reflectance at this view (its lobe probability): all of coat_samples at a
+// grazing view, 4-5 of 16 facing the camera, at least one. In proportion, the same error came
+// 1.5x sooner than with a fixed count (RenderSettings::coat_samples; rt-reference/README.md).
+int first_hit_coat_samples(const RenderScene& rs, const Surface& s, const TissueBsdf& bsdf, int depth) {
+  const float p = bsdf.coat_probability();
+  if (depth != 1 || !rs.settings.env_sampling || rs.settings.coat_samples <= 0 || s.material->eta == 1.0f || !(p > 0.0f))
+    return 0;
+  return std::max(1, int(std::lround(rs.settings.coat_samples * p)));
+}
+
 struct ShadowRay {
   glm::vec3 dir{0.0f};
   float t_far = 0.0f;
   glm::vec3 value{0.0f};  // what it adds when unoccluded (for the environment, times radiance and MIS)
   bool environment = false;
-  glm::vec3 local{0.0f};  // environment: the direction in the shading frame, and its pdf
-  float pdf = 0.0f;
+  glm::vec3 local{0.0f};  // environment: the direction in the shading frame
+  bool coat = false;      // environment: drawn from the coat lobe (else from the environment)
+  float pdf = 0.0f;       // an environment sample: its pdf, and its BSDF's pdf and coat-lobe pdf there
+  float pdf_bsdf = 0.0f, pdf_coat = 0.0f;
   bool visible = false;
 };
 
@@ -236,6 +252,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
   glm::vec3 L(0.0f), beta(1.0f), o = origin, d = direction;
   float prev_pdf = 0.0f;  // solid-angle pdf of the BSDF sample that made the current ray
   glm::vec3 prev_normal(0.0f);  // and the shading normal it left: the environment pdf depends on it
+  float prev_coat = 0.0f;       // and n p of the extra coat samples taken there, for that ray
   for (int depth = 0;;) {
     Hit hit;
     bool found;
@@ -248,7 +265,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
       found = rs.tracer->intersect(o, d, 0.0f, kInf, hit);
     }
     if (!found) {
-      float w = (depth == 0 || !env_nee) ? 1.0f : mis_weight(rs.settings.mis, prev_pdf, env.pdf(prev_normal, d));
+      float w = (depth == 0 || !env_nee) ? 1.0f : mis_weight(rs.settings.mis, prev_pdf, env.pdf(prev_normal, d), prev_coat);
       L += beta * env.radiance(o, d) * w;
       break;
     }
@@ -260,6 +277,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     glm::vec3 wo = frame.to_local(-d);
     TissueBsdf bsdf(s.albedo, s.material->alpha, s.material->eta, wo);
     glm::vec3 po = s.p + s.ng * rs.epsilon;
+    const int coat_n = first_hit_coat_samples(rs, s, bsdf, depth);
 
     // The shadow rays of this vertex (every delta light, the environment sample) start at one point:
     // they go to Embree together, four to a packet, and are added in light order, then the
@@ -274,8 +292,20 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
         if (!r.environment) {
           L += r.value;
         } else {
-          float w = mis_weight(rs.settings.mis, r.pdf, bsdf.pdf(r.local));
-          L += r.value * env.radiance(po, r.dir) * (r.local.z * w / r.pdf);
+          // n p of each technique at this direction: the environment sample, the BSDF sample, the
+          // coat samples. A coat sample's BSDF is evaluated only once it is known to be unoccluded.
+          glm::vec3 value = r.value;
+          float pl = r.pdf, pb = r.pdf_bsdf, pc = r.pdf_coat;
+          if (r.coat) {
+            glm::vec3 f;
+            bsdf.eval_pdfs(r.local, f, pb, pc);
+            value = beta * f;
+            pl = env.pdf(s.ns, r.dir);
+          }
+          pc *= float(coat_n);
+          const float own = r.coat ? pc : pl;
+          float w = mis_weight(rs.settings.mis, own, pb, r.coat ? pl : pc);
+          L += value * env.radiance(po, r.dir) * (r.local.z * w / own);
         }
       }
       pending = 0;
@@ -302,8 +332,9 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     glm::vec3 wi;
     float pe;
     if (env_nee && env.sample(s.ns, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {
-      glm::vec3 wl = frame.to_local(wi);
-      glm::vec3 f = bsdf.eval(wl);
+      glm::vec3 wl = frame.to_local(wi), f;
+      float pb, pc;
+      bsdf.eval_pdfs(wl, f, pb, pc);
       if (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) {
         if (pending == 4) flush();
         ShadowRay& r = shadow[pending++];
@@ -312,8 +343,26 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
         r.value = beta * f;
         r.environment = true;
         r.local = wl;
+        r.coat = false;
         r.pdf = pe;
+        r.pdf_bsdf = pb;
+        r.pdf_coat = pc;
       }
+    }
+    for (int k = 0; k < coat_n; ++k) {
+      uint32_t c1, c2;
+      sampler.next2d_bits(c1, c2);
+      glm::vec3 wl;
+      if (!bsdf.sample_coat(unit_float(c1), unit_float(c2), wl)) continue;
+      glm::vec3 wi = glm::normalize(frame.to_world(wl));
+      if (glm::dot(s.ng, wi) <= 0.0f) continue;
+      if (pending == 4) flush();
+      ShadowRay& r = shadow[pending++];
+      r.dir = wi;
+      r.t_far = kInf;
+      r.environment = true;
+      r.local = wl;
+      r.coat = true;
     }
     flush();
 
@@ -329,6 +378,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     beta *= bs.weight;
     prev_pdf = bs.pdf;
     prev_normal = s.ns;
+    prev_coat = coat_n > 0 ? float(coat_n) * bsdf.coat_pdf(bs.l) : 0.0f;
     o = po;
     d = next;
     if (depth >= 3) {

@@ -29,6 +29,12 @@ struct RenderSettings {
   // How the environment sample and the BSDF sample share a direction. Balance: 1.2-1.5x lower
   // RMSE at equal time than power on the real maps (demo cube, liver cavity; README).
   MisHeuristic mis = MisHeuristic::kBalance;
+  // Extra samples of the coat lobe for the environment's direct light at the first hit (each a
+  // shadow ray; the path still goes on by its one BSDF sample), weighted with the environment
+  // sample and the BSDF sample by multi-sample MIS: this many at a grazing view, fewer where the
+  // coat's share of the reflectance is smaller (first_hit_coat_samples). 0: the estimator of
+  // before, bit for bit.
+  int coat_samples = 16;
 };
 
 // "sobol" or "independent"; anything else throws naming the option. to_string gives the name back.

@@ -18,7 +18,7 @@ namespace {
 const char* kUsage =
     "rt-reference render SCENE.json --out IMAGE.exr [--spp N] [--seed S] [--threads T] [--json F]\n"
     "                    [--shard i/n] [--checkpoint SECONDS] [--resume] [--max-depth D]\n"
-    "                    [--sampler sobol|independent] [--mis balance|power]\n"
+    "                    [--sampler sobol|independent] [--mis balance|power] [--coat-samples N]\n"
     "  --spp N          samples per pixel of the whole render (default 64)\n"
     "  --seed S         random seed; the image is bit-identical for any --threads (default 1)\n"
     "  --shard i/n      render only shard i (0-based) of n: a disjoint range of sample indices;\n"
@@ -35,6 +35,12 @@ const char* kUsage =
     "                   (default; at equal time 1.2-1.5x lower RMSE than power on the real maps,\n"
     "                   and no worse on a synthetic bright opening) or power (beta 2, the earlier\n"
     "                   estimator: --resume of its checkpoints needs --mis power)\n"
+    "  --coat-samples N extra samples of the coat lobe for the environment's light at the first\n"
+    "                   hit, N at a grazing view and fewer where the coat's share is smaller,\n"
+    "                   weighted with the environment and BSDF samples by multi-sample MIS\n"
+    "                   (default 16: the coated liver under its cavity map reaches a given error\n"
+    "                   about 4x sooner than with 0, the earlier estimator; --resume of its\n"
+    "                   checkpoints needs 0)\n"
     "  --json F         timing and variance summary\n"
     "Channels: R G B, albedo.RGB, normal.XYZ, depth.Z (0 = escaped), variance.RGB (of the pixel mean).";
 
@@ -60,6 +66,7 @@ int run_render(Args& args) {
   settings.max_depth = int(args.get_int("--max-depth", 8, 1, 1000));
   settings.sampler = parse_sampler(args.get("--sampler", "sobol"));
   settings.mis = parse_mis(args.get("--mis", "balance"));
+  settings.coat_samples = int(args.get_int("--coat-samples", settings.coat_samples, 0, 64));
   const std::string json_out = args.get("--json", "");
   uint64_t shard_i = 0, shard_n = 1;
   const bool sharded = args.has("--shard");
@@ -125,6 +132,7 @@ int run_render(Args& args) {
                         {"max_depth", settings.max_depth},
                         {"sampler", to_string(settings.sampler)},
                         {"mis", to_string(settings.mis)},
+                        {"coat_samples", settings.coat_samples},
                         {"env_sampling", rs->settings.env_sampling},
                         {"samples_first", film.first},
                         {"samples_end", film.end},

@@ -173,6 +173,7 @@ uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
                      (settings.cosine_only ? "+cos" : "") +
                      (settings.sampler == SamplerKind::kSobol ? "+sobol" : "") +
                      (settings.mis == MisHeuristic::kBalance ? "+balance" : "") +  // power: as before
+                     (settings.coat_samples > 0 ? "+coat" + std::to_string(settings.coat_samples) : "") +
                      "+stream2", h);  // stream2: the numbers a path draws (session 5); older checkpoints are another render
   return h;
 }

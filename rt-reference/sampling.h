@@ -210,5 +210,15 @@ enum class MisHeuristic { kBalance, kPower };
 inline float mis_weight(MisHeuristic h, float a, float b) {
   return h == MisHeuristic::kPower ? power_heuristic(a, b) : balance_heuristic(a, b);
 }
+// Veach's multi-sample form: the weight of a sample whose technique has n p = a (its sample count
+// times its pdf there) beside two others with n p = b and c (0 for one not taken). With c = 0 it is
+// mis_weight(h, a, b) bit for bit.
+inline float mis_weight(MisHeuristic h, float a, float b, float c) {
+  if (!(a > 0.0f)) return 0.0f;
+  if (std::isinf(a)) return 1.0f;
+  if (h == MisHeuristic::kBalance) return 1.0f / (1.0f + (b + c) / a);
+  const float rb = b / a, rc = c / a;
+  return 1.0f / (1.0f + rb * rb + rc * rc);
+}
 
 }  // namespace envmap
