@@ -28,7 +28,7 @@ namespace {
 const char* kUsage =
     "rt-reference bench SCENE.json [--spp N] [--crop N] [--environment CUBE_DIR|EQUIRECT] [--memory-triangles N]\n"
     "                   [--threads T] [--rounds R] [--env-seconds S] [--env-only] [--env-max-depth D]\n"
-    "                   [--sampler independent|sobol] [--mis balance|power]\n"
+    "                   [--sampler independent|sobol] [--mis balance|power] [--coat-samples N]\n"
     "       rt-reference bench --peer cycles SCENE.json ... (against Blender Cycles: below)\n"
     "Prints one JSON line, all measured in this run on the scene's mesh. Throughput runs R rounds\n"
     "(default 5) of every measurement back to back (raw Embree, 1 thread, 2 threads, two independent\n"
@@ -367,6 +367,8 @@ int run_bench(Args& args) {
   const int env_depth = int(args.get_int("--env-max-depth", RenderSettings{}.max_depth, 1, 1000));
   const SamplerKind sampler = parse_sampler(args.get("--sampler", "independent"));
   const MisHeuristic mis = parse_mis(args.get("--mis", "balance"));
+  RenderSettings bench_settings;  // the scene's own renders (throughput) and the importance-sampled estimator
+  bench_settings.coat_samples = int(args.get_int("--coat-samples", bench_settings.coat_samples, 0, 64));
   args.finish();
   const Scene scene = load_scene(args.positional()[0]);
   nlohmann::json j;
@@ -374,9 +376,10 @@ int run_bench(Args& args) {
     j["memory_triangles"] = mem_tris;
     j["peak_rss_mib"] = peak_rss_mib(scene, mem_tris, threads);
   }
-  const auto rs = load_render_scene(scene);
+  const auto rs = load_render_scene(scene, bench_settings);
   const Camera& cam = scene.camera;
   j["scene"] = scene.file.string();
+  j["coat_samples"] = bench_settings.coat_samples;
   j["triangles"] = rs->mesh.triangle_count();
   j["width"] = cam.width;
   j["height"] = cam.height;
@@ -416,6 +419,7 @@ int run_bench(Args& args) {
   reference.sampler = SamplerKind::kIndependent;
   with_is.sampler = bsdf_only.sampler = cosine_only.sampler = sampler;
   with_is.mis = mis;
+  with_is.coat_samples = bench_settings.coat_samples;
   reference.mis = MisHeuristic::kBalance;  // whatever --mis says: one yardstick for both
   bsdf_only.env_sampling = false;
   cosine_only.env_sampling = false;

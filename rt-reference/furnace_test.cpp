@@ -280,35 +280,42 @@ TEST_F(Furnace, SobolSamplerIsUnbiased) {
 
 // The first hit's extra coat samples (RenderSettings::coat_samples, multi-sample MIS with the
 // environment and BSDF samples) are unbiased with either heuristic: on the coated sphere in the
-// high-contrast map, the default count agrees pixel by pixel with none (the two-technique
-// estimator, other seed). And they lower the pixel variance (independent samples, so variance.RGB
-// is the true variance of the mean) by more than half.
+// high-contrast map, the default count and 16 agree pixel by pixel with none (the two-technique
+// estimator, other seed). And the pixel variance (independent samples, so variance.RGB is the true
+// variance of the mean) falls as the count grows: 16 at least halve it.
 TEST_F(Furnace, CoatSamplesAreUnbiasedAndLowerTheVariance) {
   auto f = high_contrast_scene();
   RenderSettings none;
   none.coat_samples = 0;
   const Rendered base = render_scene(f, 1024, 8, 2, none, 11);
-  double var_base = 0.0, var_coat = 0.0;
-  for (MisHeuristic h : {MisHeuristic::kBalance, MisHeuristic::kPower}) {
-    RenderSettings coat;
-    ASSERT_GT(coat.coat_samples, 0);
-    coat.mis = h;
-    const Rendered r = render_scene(f, 1024, 8, 2, coat);
-    const Agreement a = agreement(r.image, base.image);
-    std::printf("coat samples (%s) vs none: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n", to_string(h),
-                a.mean_a, a.mean_b, a.z_mean, a.worst);
-    EXPECT_LT(a.worst, 6.0) << to_string(h);
-    EXPECT_LT(a.z_mean, 5.0) << to_string(h);
-    EXPECT_EQ(r.film.rejected, 0u);
-    if (h != MisHeuristic::kBalance) continue;
-    for (size_t i = 0; i < r.image.pixels.size(); i += r.image.channels)
-      for (int c = 0; c < 3; ++c) {
-        var_coat += r.image.pixels[i + 10 + c];
-        var_base += base.image.pixels[i + 10 + c];
-      }
-  }
-  std::printf("pixel variance, coat samples / none: %.3f\n", var_coat / var_base);
-  EXPECT_LT(var_coat, 0.5 * var_base);
+  auto variance = [](const Image& im) {
+    double v = 0.0;
+    for (size_t i = 0; i < im.pixels.size(); i += im.channels)
+      for (int c = 0; c < 3; ++c) v += im.pixels[i + 10 + c];
+    return v;
+  };
+  const int default_count = RenderSettings{}.coat_samples;
+  ASSERT_GT(default_count, 0);
+  ASSERT_LT(default_count, 16);
+  std::vector<double> ratio;
+  for (int count : {default_count, 16})
+    for (MisHeuristic h : {MisHeuristic::kBalance, MisHeuristic::kPower}) {
+      RenderSettings coat;
+      coat.coat_samples = count;
+      coat.mis = h;
+      const Rendered r = render_scene(f, 1024, 8, 2, coat);
+      const Agreement a = agreement(r.image, base.image);
+      std::printf("%d coat samples (%s) vs none: means %.5f %.5f (%.2f sigma), worst pixel %.2f sigma\n", count, to_string(h),
+                  a.mean_a, a.mean_b, a.z_mean, a.worst);
+      EXPECT_LT(a.worst, 6.0) << count << " " << to_string(h);
+      EXPECT_LT(a.z_mean, 5.0) << count << " " << to_string(h);
+      EXPECT_EQ(r.film.rejected, 0u);
+      if (h == MisHeuristic::kBalance) ratio.push_back(variance(r.image) / variance(base.image));
+    }
+  std::printf("pixel variance against none: %d coat samples %.3f, 16: %.3f\n", default_count, ratio[0], ratio[1]);
+  EXPECT_LT(ratio[0], 1.0);
+  EXPECT_LT(ratio[1], ratio[0]);
+  EXPECT_LT(ratio[1], 0.5);
   // A checkpoint of one is never resumed as the other.
   const Scene sc = load_scene(f);
   EXPECT_NE(render_hash(sc, RenderSettings{}), render_hash(sc, none));

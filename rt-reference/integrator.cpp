@@ -60,8 +60,8 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 // hit is all of the noise (the same with --max-depth 1), most of it on the outline, where the coat
 // reflects the map at grazing angles. So the first hit takes them, in proportion to the coat's
 // share of the BSDF's reflectance at this view (its lobe probability): all of coat_samples at a
-// grazing view, 4-5 of 16 facing the camera, at least one. In proportion, the same error came
-// 1.5x sooner than with a fixed count (RenderSettings::coat_samples; rt-reference/README.md).
+// grazing view, about a quarter facing the camera, at least one. In proportion, the same error
+// came 1.5x sooner than with a fixed count (RenderSettings::coat_samples; rt-reference/README.md).
 int first_hit_coat_samples(const RenderScene& rs, const Surface& s, const TissueBsdf& bsdf, int depth) {
   const float p = bsdf.coat_probability();
   if (depth != 1 || !rs.settings.env_sampling || rs.settings.coat_samples <= 0 || s.material->eta == 1.0f || !(p > 0.0f))

@@ -34,7 +34,7 @@ struct RenderSettings {
   // sample and the BSDF sample by multi-sample MIS: this many at a grazing view, fewer where the
   // coat's share of the reflectance is smaller (first_hit_coat_samples). 0: the estimator of
   // before, bit for bit.
-  int coat_samples = 16;
+  int coat_samples = 8;
 };
 
 // "sobol" or "independent"; anything else throws naming the option. to_string gives the name back.

@@ -38,8 +38,8 @@ const char* kUsage =
     "  --coat-samples N extra samples of the coat lobe for the environment's light at the first\n"
     "                   hit, N at a grazing view and fewer where the coat's share is smaller,\n"
     "                   weighted with the environment and BSDF samples by multi-sample MIS\n"
-    "                   (default 16: the coated liver under its cavity map reaches a given error\n"
-    "                   about 4x sooner than with 0, the earlier estimator; --resume of its\n"
+    "                   (default 8: the coated liver under its cavity map reaches a given error\n"
+    "                   3.5x sooner than with 0, the earlier estimator; --resume of its\n"
     "                   checkpoints needs 0)\n"
     "  --json F         timing and variance summary\n"
     "Channels: R G B, albedo.RGB, normal.XYZ, depth.Z (0 = escaped), variance.RGB (of the pixel mean).";
