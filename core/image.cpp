@@ -21,12 +21,6 @@ namespace fs = std::filesystem;
 
 namespace envmap {
 
-glm::vec3 Image::rgb(int x, int y) const {
-  const float* p = &pixels[index(x, y)];
-  if (channels >= 3) return {p[0], p[1], p[2]};
-  return glm::vec3(p[0]);
-}
-
 void Image::set_rgb(int x, int y, const glm::vec3& v) {
   float* p = &pixels[index(x, y)];
   for (int c = 0; c < std::min(channels, 3); ++c) p[c] = v[c];

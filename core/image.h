@@ -22,7 +22,11 @@ struct Image {
   size_t index(int x, int y, int c = 0) const { return (size_t(y) * width + x) * channels + c; }
   float& at(int x, int y, int c = 0) { return pixels[index(x, y, c)]; }
   float at(int x, int y, int c = 0) const { return pixels[index(x, y, c)]; }
-  glm::vec3 rgb(int x, int y) const;
+  // Inline: the path tracer's map and texture lookups take four of these each.
+  glm::vec3 rgb(int x, int y) const {
+    const float* p = &pixels[index(x, y)];
+    return channels >= 3 ? glm::vec3(p[0], p[1], p[2]) : glm::vec3(p[0]);
+  }
   void set_rgb(int x, int y, const glm::vec3& v);
   // Bilinear lookup at continuous coordinates (pixel centres at +0.5), clamped at the borders.
   glm::vec3 bilinear_rgb(float x, float y) const;

@@ -421,6 +421,7 @@ int run_bench(Args& args) {
   with_is.mis = mis;
   with_is.coat_samples = bench_settings.coat_samples;
   reference.mis = MisHeuristic::kBalance;  // whatever --mis says: one yardstick for both
+  // (and the default coat samples whatever --coat-samples says: unbiased either way)
   bsdf_only.env_sampling = false;
   cosine_only.env_sampling = false;
   cosine_only.cosine_only = true;

@@ -168,11 +168,13 @@ TEST(Chi2, GgxCoatVisibleNormals) {
 }
 
 // The mixture's sampler against its pdf, and the coat lobe alone (as the first hit's extra coat
-// samples draw it) against coat_pdf, for a view near the normal and a grazing one.
+// samples draw it) against coat_pdf, for views at 20 and 70 degrees, and the coat also at 85
+// (the outline, where most coat samples are taken).
 TEST(Chi2, TissueBsdfMixtureAndCoatLobe) {
   int k = 0;
   for (bool coat_only : {false, true})
-    for (float theta : {20.0f, 70.0f}) {
+    for (float theta : {20.0f, 70.0f, 85.0f}) {
+      if (!coat_only && theta > 80.0f) continue;  // the grazing view: the coat samples' case
       glm::vec3 v = view_at(theta);
       TissueBsdf bsdf(glm::vec3(0.3f, 0.2f, 0.1f), 0.15f, 1.38f, v);
       Chi2 r = run_sphere_test(

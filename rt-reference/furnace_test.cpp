@@ -321,8 +321,9 @@ TEST_F(Furnace, CoatSamplesAreUnbiasedAndLowerTheVariance) {
   EXPECT_NE(render_hash(sc, RenderSettings{}), render_hash(sc, none));
 }
 
-// A material without a coat (ior 1) takes no coat samples: the same shadow rays and the same image,
-// bit for bit, whatever coat_samples says.
+// A material without a coat (ior 1) takes no coat samples: the same image, bit for bit, whatever
+// coat_samples says. (Its Fresnel factor is not exactly 0 in float, so the lobe probability alone
+// would let them through: before the ior test, 8 of them changed this image.)
 TEST_F(Furnace, NoCoatNoCoatSamples) {
   high_contrast_scene();
   auto f = scene("lambert.json", scene_json("ball.obj", "[0, 0.5, 3]", "[0, 0, 0]", 16, kGreyLambert, "[]",

@@ -279,9 +279,9 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     glm::vec3 po = s.p + s.ng * rs.epsilon;
     const int coat_n = first_hit_coat_samples(rs, s, bsdf, depth);
 
-    // The shadow rays of this vertex (every delta light, the environment sample) start at one point:
-    // they go to Embree together, four to a packet, and are added in light order, then the
-    // environment, as one at a time would.
+    // The shadow rays of this vertex (every delta light, the environment sample, the first hit's
+    // coat samples) start at one point: they go to Embree together, four to a packet, and are
+    // added in light order, then the environment and the coat samples, as one at a time would.
     ShadowRay shadow[4];
     int pending = 0;
     auto flush = [&] {
@@ -304,6 +304,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
           }
           pc *= float(coat_n);
           const float own = r.coat ? pc : pl;
+          if (!(own > 0.0f)) continue;  // a direction its own technique cannot draw adds nothing
           float w = mis_weight(rs.settings.mis, own, pb, r.coat ? pl : pc);
           L += value * env.radiance(po, r.dir) * (r.local.z * w / own);
         }
@@ -351,7 +352,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     }
     for (int k = 0; k < coat_n; ++k) {
       uint32_t c1, c2;
-      sampler.next2d_bits(c1, c2);
+      sampler.side2d_bits(uint32_t(k), c1, c2);
       glm::vec3 wl;
       if (!bsdf.sample_coat(unit_float(c1), unit_float(c2), wl)) continue;
       glm::vec3 wi = glm::normalize(frame.to_world(wl));

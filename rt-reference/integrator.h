@@ -1,7 +1,8 @@
 #pragma once
 // Unidirectional path tracing with next-event estimation: every delta light and one environment
 // sample per vertex, the environment sample combined with BSDF sampling by MIS (balance or power),
-// Russian roulette after three bounces.
+// and at the first hit of a coated material extra coat-lobe samples for the environment
+// (multi-sample MIS of the three); Russian roulette after three bounces.
 #include <cstdint>
 #include <memory>
 #include <string>

@@ -38,9 +38,9 @@ const char* kUsage =
     "  --coat-samples N extra samples of the coat lobe for the environment's light at the first\n"
     "                   hit, N at a grazing view and fewer where the coat's share is smaller,\n"
     "                   weighted with the environment and BSDF samples by multi-sample MIS\n"
-    "                   (default 8: the coated liver under its cavity map reaches a given error\n"
-    "                   3.5x sooner than with 0, the earlier estimator; --resume of its\n"
-    "                   checkpoints needs 0)\n"
+    "                   (default 8: over the coated liver under its cavity map a given error\n"
+    "                   comes 3.5x sooner than with 0, over the whole image 1.6x; 0 is the\n"
+    "                   earlier estimator: checkpoints made before coat samples resume with 0)\n"
     "  --json F         timing and variance summary\n"
     "Channels: R G B, albedo.RGB, normal.XYZ, depth.Z (0 = escaped), variance.RGB (of the pixel mean).";
 

@@ -159,6 +159,13 @@ class Progress {
 
 }  // namespace
 
+// Whether a render can take coat samples at all (a sampled environment, a coated material): only
+// then do they enter the key, so that a render they cannot change still resumes its checkpoints.
+static bool takes_coat_samples(const Scene& scene, const RenderSettings& settings) {
+  const bool coated = scene.material.ior != 1.0f || (scene.enclosure && scene.enclosure->material.ior != 1.0f);
+  return settings.coat_samples > 0 && settings.env_sampling && coated;
+}
+
 uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
   uint64_t h = 0xcbf29ce484222325ull;
   h = hash_file(scene.file, h);
@@ -173,7 +180,7 @@ uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
                      (settings.cosine_only ? "+cos" : "") +
                      (settings.sampler == SamplerKind::kSobol ? "+sobol" : "") +
                      (settings.mis == MisHeuristic::kBalance ? "+balance" : "") +  // power: as before
-                     (settings.coat_samples > 0 ? "+coat" + std::to_string(settings.coat_samples) : "") +
+                     (takes_coat_samples(scene, settings) ? "+coat" + std::to_string(settings.coat_samples) : "") +
                      "+stream2", h);  // stream2: the numbers a path draws (session 5); older checkpoints are another render
   return h;
 }

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include <glm/geometric.hpp>
@@ -120,6 +121,22 @@ class PathSampler {
     a = owen_scramble(reverse_bits(i), uint32_t(h >> 32));
     b = owen_scramble(sobol_second(i), uint32_t(h2));
   }
+  // The k-th pair of a side stream, apart from the path's own dimensions: numbers a vertex takes a
+  // varying count of (the first hit's coat samples) come from here, so that the dimensions of the
+  // path's later choices do not move with that count (which would break their stratification
+  // across a pixel's samples wherever the count changes). Each k is its own scrambled (0, 2)-sequence.
+  void side2d_bits(uint32_t k, uint32_t& a, uint32_t& b) {
+    if (kind_ == SamplerKind::kIndependent) {
+      if (!side_) side_ = Rng(mix64(key_ ^ mix64(index_ + 0x5D1E57AE5EEDull)), mix64(key_ + index_ * 0x9E3779B97F4A7C15ull));
+      a = side_->next_u32();
+      b = side_->next_u32();
+      return;
+    }
+    const uint64_t h = mix64(key_ + kSideDimension + k), h2 = mix64(h);
+    const uint32_t i = owen_scramble(index_, uint32_t(h));
+    a = owen_scramble(reverse_bits(i), uint32_t(h >> 32));
+    b = owen_scramble(sobol_second(i), uint32_t(h2));
+  }
   float next1d() { return unit_float(next1d_bits()); }
   void next2d(float& a, float& b) {
     uint32_t x, y;
@@ -134,6 +151,8 @@ class PathSampler {
   uint64_t key_ = 0;
   uint64_t dim_ = 0;
   Rng rng_;
+  std::optional<Rng> side_;  // kIndependent: the side stream, seeded on first use
+  static constexpr uint64_t kSideDimension = 1ull << 40;  // far beyond any path's own dimensions
 };
 
 // Orthonormal basis around a unit normal (Duff et al. 2017); local z is the normal.
