@@ -333,6 +333,9 @@ TEST_F(Furnace, NoCoatNoCoatSamples) {
   many.coat_samples = 16;
   const Rendered a = render_scene(f, 64, 8, 2, none), b = render_scene(f, 64, 8, 2, many);
   EXPECT_EQ(a.image.pixels, b.image.pixels);
+  // So its render key ignores the count: its checkpoints resume whatever the count.
+  const Scene sc = load_scene(f);
+  EXPECT_EQ(render_hash(sc, none), render_hash(sc, many));
 }
 
 // An equirect map is looked up at its own resolution while its sampling tables come from a cube

@@ -180,7 +180,9 @@ uint64_t render_hash(const Scene& scene, const RenderSettings& settings) {
                      (settings.cosine_only ? "+cos" : "") +
                      (settings.sampler == SamplerKind::kSobol ? "+sobol" : "") +
                      (settings.mis == MisHeuristic::kBalance ? "+balance" : "") +  // power: as before
-                     (takes_coat_samples(scene, settings) ? "+coat" + std::to_string(settings.coat_samples) : "") +
+                     // "side": the coat samples' numbers come from the sampler's side stream (the
+                     // first builds of coat samples drew them from the path's own dimensions).
+                     (takes_coat_samples(scene, settings) ? "+coat" + std::to_string(settings.coat_samples) + "side" : "") +
                      "+stream2", h);  // stream2: the numbers a path draws (session 5); older checkpoints are another render
   return h;
 }

@@ -127,7 +127,8 @@ class PathSampler {
   // across a pixel's samples wherever the count changes). Each k is its own scrambled (0, 2)-sequence.
   void side2d_bits(uint32_t k, uint32_t& a, uint32_t& b) {
     if (kind_ == SamplerKind::kIndependent) {
-      if (!side_) side_ = Rng(mix64(key_ ^ mix64(index_ + 0x5D1E57AE5EEDull)), mix64(key_ + index_ * 0x9E3779B97F4A7C15ull));
+      // Its own PCG stream (sample_rng's stream argument with a constant mixed in), not the main one's.
+      if (!side_) side_ = Rng(mix64(key_ ^ mix64(index_ + 0x5D1E57AE5EEDull)), mix64(key_ + index_ * 0x9E3779B97F4A7C15ull) ^ 0x51DE51DE51DE51DEull);
       a = side_->next_u32();
       b = side_->next_u32();
       return;

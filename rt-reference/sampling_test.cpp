@@ -29,6 +29,37 @@ TEST(SobolSampler, EachPairOfDimensionsIsANetForEveryPixel) {
     }
 }
 
+// The side stream (the first hit's coat samples): each of its pairs is a (0, m, 2)-net over a
+// pixel's first 2^m samples as well, whatever the path drew before it, and none of its points is
+// one of the path's own dimensions' points.
+TEST(SobolSampler, SideStreamPairsAreNetsApartFromThePathsDimensions) {
+  const int m = 8, n = 1 << m;
+  for (uint32_t k : {0u, 1u, 7u})
+    for (int dims_before : {0, 3}) {
+      std::vector<float> a(n), b(n);
+      std::set<std::pair<uint32_t, uint32_t>> own;
+      for (int s = 0; s < n; ++s) {
+        PathSampler p(SamplerKind::kSobol, 9, 12345, s), q = p;
+        for (int d = 0; d < dims_before; ++d) p.next1d();
+        uint32_t x, y;
+        p.side2d_bits(k, x, y);
+        a[s] = unit_float(x);
+        b[s] = unit_float(y);
+        for (int d = 0; d < 8; ++d) {
+          uint32_t u, v;
+          q.next2d_bits(u, v);
+          own.insert({u, v});
+        }
+        EXPECT_EQ(own.count({x, y}), 0u);
+      }
+      for (int i = 0; i <= m; ++i) {
+        std::set<std::pair<int, int>> boxes;
+        for (int s = 0; s < n; ++s) boxes.insert({int(a[s] * (1 << i)), int(b[s] * (1 << (m - i)))});
+        EXPECT_EQ(int(boxes.size()), n) << "side pair " << k << ", boxes 2^" << i << " x 2^" << (m - i);
+      }
+    }
+}
+
 // A 1D dimension's first 2^m values fall one into each of 2^m equal intervals.
 TEST(SobolSampler, EachDimensionIsStratified) {
   const int n = 1 << 10;
