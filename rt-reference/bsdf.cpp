@@ -32,33 +32,42 @@ TissueBsdf::TissueBsdf(const glm::vec3& albedo, float alpha, float eta, const gl
 }
 
 // core/brdf.h's coat_specular and base_diffuse_weight, with v's factors from the constructor (the
-// same operations in the same order, so the values are bit for bit those of brdf.h).
-glm::vec3 TissueBsdf::eval(const glm::vec3& l) const {
+// same operations in the same order, so the values are bit for bit those of brdf.h); h is
+// normalize(v + l).
+glm::vec3 TissueBsdf::eval_half(const glm::vec3& l, const glm::vec3& h) const {
   const glm::vec3& v = v_;
-  if (v.z <= 0.0f || l.z <= 0.0f) return glm::vec3(0.0f);
-  glm::vec3 h = glm::normalize(v + l);
   float g2 = 1.0f / (1.0f + ggx_lambda(l.z, alpha_) + lambda_v_);
   float spec = ggx_d(h.z, alpha_) * g2 * fresnel_dielectric(glm::dot(v, h), eta_) / (4.0f * l.z * v.z);
   float diffuse = (1.0f - fresnel_dielectric(l.z, eta_)) * base_v_ / kPi;
   return glm::vec3(spec) + diffuse * albedo_;
 }
 
-float TissueBsdf::pdf(const glm::vec3& l) const {
-  const glm::vec3& v = v_;
-  if (v.z <= 0.0f || l.z <= 0.0f) return 0.0f;
+// ggx_reflection_pdf with G1(v) from the constructor, from the unnormalised v + l.
+float TissueBsdf::coat_pdf_of_sum(const glm::vec3& sum) const {
+  float len = glm::length(sum);
+  return len > 0.0f ? g1_v_ * ggx_d(sum.z / len, alpha_) / (4.0f * v_.z) : 0.0f;
+}
+
+float TissueBsdf::mixture_pdf(float cos_l, float coat) const {
   const float p = p_coat_;
-  float pdf = (1.0f - p) * cosine_hemisphere_pdf(l.z);
-  if (p > 0.0f) pdf += p * coat_pdf(l);
+  float pdf = (1.0f - p) * cosine_hemisphere_pdf(cos_l);
+  if (p > 0.0f) pdf += p * coat;
   return pdf;
 }
 
-// ggx_reflection_pdf with G1(v) from the constructor.
+glm::vec3 TissueBsdf::eval(const glm::vec3& l) const {
+  if (v_.z <= 0.0f || l.z <= 0.0f) return glm::vec3(0.0f);
+  return eval_half(l, glm::normalize(v_ + l));
+}
+
+float TissueBsdf::pdf(const glm::vec3& l) const {
+  if (v_.z <= 0.0f || l.z <= 0.0f) return 0.0f;
+  return mixture_pdf(l.z, p_coat_ > 0.0f ? coat_pdf_of_sum(v_ + l) : 0.0f);
+}
+
 float TissueBsdf::coat_pdf(const glm::vec3& l) const {
-  const glm::vec3& v = v_;
-  if (v.z <= 0.0f || l.z <= 0.0f) return 0.0f;
-  glm::vec3 h = v + l;
-  float len = glm::length(h);
-  return len > 0.0f ? g1_v_ * ggx_d(h.z / len, alpha_) / (4.0f * v.z) : 0.0f;
+  if (v_.z <= 0.0f || l.z <= 0.0f) return 0.0f;
+  return coat_pdf_of_sum(v_ + l);
 }
 
 bool TissueBsdf::sample_coat(float u1, float u2, glm::vec3& l) const {
@@ -69,24 +78,15 @@ bool TissueBsdf::sample_coat(float u1, float u2, glm::vec3& l) const {
 }
 
 void TissueBsdf::eval_pdfs(const glm::vec3& l, glm::vec3& f, float& pdf, float& coat) const {
-  const glm::vec3& v = v_;
-  if (v.z <= 0.0f || l.z <= 0.0f) {
+  if (v_.z <= 0.0f || l.z <= 0.0f) {
     f = glm::vec3(0.0f);
     pdf = coat = 0.0f;
     return;
   }
-  // The half vector as eval and as coat_pdf each round it, so that every value equals theirs.
-  const glm::vec3 sum = v + l;
-  glm::vec3 h = glm::normalize(sum);
-  float g2 = 1.0f / (1.0f + ggx_lambda(l.z, alpha_) + lambda_v_);
-  float spec = ggx_d(h.z, alpha_) * g2 * fresnel_dielectric(glm::dot(v, h), eta_) / (4.0f * l.z * v.z);
-  float diffuse = (1.0f - fresnel_dielectric(l.z, eta_)) * base_v_ / kPi;
-  f = glm::vec3(spec) + diffuse * albedo_;
-  const float len = glm::length(sum);
-  coat = len > 0.0f ? g1_v_ * ggx_d(sum.z / len, alpha_) / (4.0f * v.z) : 0.0f;
-  const float p = p_coat_;
-  pdf = (1.0f - p) * cosine_hemisphere_pdf(l.z);
-  if (p > 0.0f) pdf += p * coat;
+  const glm::vec3 sum = v_ + l;
+  f = eval_half(l, glm::normalize(sum));
+  coat = coat_pdf_of_sum(sum);
+  pdf = mixture_pdf(l.z, coat);
 }
 
 bool TissueBsdf::sample(double u1, float u2, BsdfSample& s) const {

@@ -49,6 +49,10 @@ class TissueBsdf {
   float base_v_ = 0.0f;         // 1 - F(n.v): the base's share of the coat's transmission towards v
   float p_coat_ = 0.0f;
   GgxVisibleNormals vndf_;      // the coat's sampler for v
+  // The pieces eval, pdf, coat_pdf and eval_pdfs share, so that each gives the same bits.
+  glm::vec3 eval_half(const glm::vec3& l, const glm::vec3& h) const;
+  float coat_pdf_of_sum(const glm::vec3& sum) const;
+  float mixture_pdf(float cos_l, float coat) const;
 };
 
 }  // namespace envmap

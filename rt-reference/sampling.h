@@ -116,10 +116,7 @@ class PathSampler {
       b = rng_.next_u32();
       return;
     }
-    const uint64_t h = mix64(key_ + dim_++), h2 = mix64(h);
-    const uint32_t i = owen_scramble(index_, uint32_t(h));  // this dimension's own shuffle of the index
-    a = owen_scramble(reverse_bits(i), uint32_t(h >> 32));
-    b = owen_scramble(sobol_second(i), uint32_t(h2));
+    sobol_pair(dim_++, a, b);
   }
   // The k-th pair of a side stream, apart from the path's own dimensions: numbers a vertex takes a
   // varying count of (the first hit's coat samples) come from here, so that the dimensions of the
@@ -133,10 +130,7 @@ class PathSampler {
       b = side_->next_u32();
       return;
     }
-    const uint64_t h = mix64(key_ + kSideDimension + k), h2 = mix64(h);
-    const uint32_t i = owen_scramble(index_, uint32_t(h));
-    a = owen_scramble(reverse_bits(i), uint32_t(h >> 32));
-    b = owen_scramble(sobol_second(i), uint32_t(h2));
+    sobol_pair(kSideDimension + k, a, b);
   }
   float next1d() { return unit_float(next1d_bits()); }
   void next2d(float& a, float& b) {
@@ -149,6 +143,13 @@ class PathSampler {
  private:
   SamplerKind kind_ = SamplerKind::kSobol;
   uint32_t index_ = 0;
+  // Dimension `dim`'s point for this path: its own scramble and its own shuffle of the index.
+  void sobol_pair(uint64_t dim, uint32_t& a, uint32_t& b) const {
+    const uint64_t h = mix64(key_ + dim), h2 = mix64(h);
+    const uint32_t i = owen_scramble(index_, uint32_t(h));
+    a = owen_scramble(reverse_bits(i), uint32_t(h >> 32));
+    b = owen_scramble(sobol_second(i), uint32_t(h2));
+  }
   uint64_t key_ = 0;
   uint64_t dim_ = 0;
   Rng rng_;
