@@ -67,6 +67,11 @@ glm::vec2 equirect_uv(const glm::vec3& dir) {
   return {phi / (2.0f * float(M_PI)) + 0.5f, theta / float(M_PI)};
 }
 
+glm::vec2 equirect_uv_fast(const glm::vec3& d) {
+  const float phi = atan2_fast(d.x, -d.z), theta = atan2_fast(std::sqrt(d.x * d.x + d.z * d.z), d.y);
+  return {phi / (2.0f * float(M_PI)) + 0.5f, theta / float(M_PI)};
+}
+
 double equirect_pixel_solid_angle(int y, int w, int h) {
   double t0 = M_PI * y / h, t1 = M_PI * (y + 1) / h;
   return (2.0 * M_PI / w) * (std::cos(t0) - std::cos(t1));

@@ -7,8 +7,11 @@
 //   px ( 1,-v,-u)  nx (-1,-v, u)  py ( u, 1, v)  ny ( u,-1,-v)  pz ( u,-v, 1)  nz (-u,-v,-1)
 // Equirect: u in [0,1] is the azimuth phi = 2 pi (u - 0.5) measured from -z towards +x, v in [0,1]
 // is the polar angle theta = pi v from +y. So the image centre looks down -z.
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <functional>
+#include <limits>
 #include <filesystem>
 #include <string>
 
@@ -33,6 +36,31 @@ double cube_texel_solid_angle(int x, int y, int n);
 
 glm::vec3 equirect_direction(float u, float v);
 glm::vec2 equirect_uv(const glm::vec3& dir);
+// The same without libm's atan2 and acos (the path tracer's environment lookups, where they took
+// a twentieth of its time): both angles from atan2_fast, for any direction of length > 0 (no
+// normalisation needed), within 1.5e-7 of the exact u and v, poles included (a float u or v holds
+// no more than 6e-8 near 1; equirect_uv's acos is up to 1e-4 off near the poles: it takes the
+// angle from y, which rounding has already moved).
+glm::vec2 equirect_uv_fast(const glm::vec3& dir);
+// atan2(y, x) in [-pi, pi] by an odd polynomial on [0, 1] (a least-squares fit of degree 15,
+// weighted to even out its error: at most 1.2e-7 rad there) and the octant's symmetries; zeros
+// and NaNs go to std::atan2.
+inline float atan2_fast(float y, float x) {
+  const float ax = std::fabs(x), ay = std::fabs(y), hi = std::max(ax, ay), lo = std::min(ax, ay);
+  const float sum = ax + ay;  // NaN for a NaN input (max and min would drop it)
+  if (!(sum > 0.0f) || !(sum < std::numeric_limits<float>::infinity())) return std::atan2(y, x);
+  const float t = lo / hi, s = t * t;
+  float r = -0.00405456405133009f * s + 0.021862953901290894f;
+  r = r * s - 0.05591233819723129f;
+  r = r * s + 0.0964219942688942f;
+  r = r * s - 0.1390863060951233f;
+  r = r * s + 0.19946566224098206f;
+  r = r * s - 0.33329862356185913f;
+  r = (r * s + 0.9999993443489075f) * t;
+  if (ay > ax) r = 1.5707963267948966f - r;
+  if (x < 0.0f) r = 3.14159265358979323846f - r;
+  return std::copysign(r, y);
+}
 // Solid angle of a pixel in row y of a w x h equirect image.
 double equirect_pixel_solid_angle(int y, int w, int h);
 

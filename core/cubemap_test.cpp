@@ -57,6 +57,40 @@ TEST(CubeMap, SolidAngleMatchesNumericalIntegration) {
   EXPECT_NEAR(cube_texel_solid_angle(x, y, n), sum, 1e-7);
 }
 
+// The fast angles against double-precision ones, as u and v: every octant, the axes, directions
+// within a few ulps of the poles and of the azimuth seam, and unnormalised lengths.
+TEST(CubeMap, FastEquirectUvIsWithinOneAndAHalfTenthsOfAMillionth) {
+  std::mt19937 rng(5);
+  std::normal_distribution<float> gauss;
+  std::vector<glm::vec3> dirs = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1},
+                                 {1e-6f, 1, 0}, {0, -1, -1e-7f}, {1e-7f, 0, 1}, {-1e-7f, 0, 1}, {3, 4, 5}};
+  for (int i = 0; i < 200000; ++i) {
+    glm::vec3 d(gauss(rng), gauss(rng), gauss(rng));
+    if (i % 4 == 1) d.y *= 1e-4f;                // near the equator
+    if (i % 4 == 2) d.x *= 1e-5f, d.z *= 1e-5f;  // near a pole
+    if (i % 4 == 3) d.x *= 1e-5f;                // near the seam (or its opposite)
+    dirs.push_back(d * (i % 3 == 0 ? 1.0f : i % 3 == 1 ? 1e-3f : 7e3f));
+  }
+  double worst_u = 0, worst_v = 0;
+  for (const glm::vec3& d : dirs) {
+    const double x = d.x, y = d.y, z = d.z;
+    const double u = std::atan2(x, -z) / (2 * M_PI) + 0.5, v = std::atan2(std::sqrt(x * x + z * z), y) / M_PI;
+    const glm::vec2 e = equirect_uv_fast(d);
+    double du = std::abs(e.x - u);
+    du = std::min(du, 1 - du);  // u = 0 and u = 1 are one azimuth
+    worst_u = std::max(worst_u, du);
+    worst_v = std::max(worst_v, std::abs(e.y - v));
+  }
+  EXPECT_LT(worst_u, 1.5e-7);
+  EXPECT_LT(worst_v, 1.5e-7);
+  EXPECT_TRUE(std::isnan(atan2_fast(std::nanf(""), 1.0f)));
+  EXPECT_TRUE(std::isnan(atan2_fast(1.0f, std::nanf(""))));
+  EXPECT_EQ(atan2_fast(0.0f, 1.0f), 0.0f);
+  EXPECT_FLOAT_EQ(atan2_fast(0.0f, -1.0f), float(M_PI));
+  EXPECT_FLOAT_EQ(atan2_fast(1.0f, 0.0f), float(M_PI / 2));
+  EXPECT_FLOAT_EQ(atan2_fast(-1.0f, -1.0f), float(-3 * M_PI / 4));
+}
+
 TEST(CubeMap, EquirectRoundTripAndSolidAngle) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> uni(0.01f, 0.99f);

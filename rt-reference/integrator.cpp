@@ -251,7 +251,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
   const bool env_nee = rs.settings.env_sampling;
   glm::vec3 L(0.0f), beta(1.0f), o = origin, d = direction;
   float prev_pdf = 0.0f;  // solid-angle pdf of the BSDF sample that made the current ray
-  glm::vec3 prev_normal(0.0f);  // and the shading normal it left: the environment pdf depends on it
+  int prev_bin = 0;  // and the environment's bin for the shading normal it left: its pdf depends on it
   float prev_coat = 0.0f;       // and n p of the extra coat samples taken there, for that ray
   for (int depth = 0;;) {
     Hit hit;
@@ -265,7 +265,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
       found = rs.tracer->intersect(o, d, 0.0f, kInf, hit);
     }
     if (!found) {
-      float w = (depth == 0 || !env_nee) ? 1.0f : mis_weight(rs.settings.mis, prev_pdf, env.pdf(prev_normal, d), prev_coat);
+      float w = (depth == 0 || !env_nee) ? 1.0f : mis_weight(rs.settings.mis, prev_pdf, env.pdf(prev_bin, d), prev_coat);
       L += beta * env.radiance(o, d) * w;
       break;
     }
@@ -278,6 +278,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     TissueBsdf bsdf(s.albedo, s.material->alpha, s.material->eta, wo);
     glm::vec3 po = s.p + s.ng * rs.epsilon;
     const int coat_n = first_hit_coat_samples(rs, s, bsdf, depth);
+    const int env_bin = env_nee ? env.normal_bin(s.ns) : 0;
 
     // The shadow rays of this vertex (every delta light, the environment sample, the first hit's
     // coat samples) start at one point: they go to Embree together, four to a packet, and are
@@ -300,7 +301,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
             glm::vec3 f;
             bsdf.eval_pdfs(r.local, f, pb, pc);
             value = beta * f;
-            pl = env.pdf(s.ns, r.dir);
+            pl = env.pdf(env_bin, r.dir);
           }
           pc *= float(coat_n);
           const float own = r.coat ? pc : pl;
@@ -332,7 +333,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     sampler.next2d_bits(u1, u2);
     glm::vec3 wi;
     float pe;
-    if (env_nee && env.sample(s.ns, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {
+    if (env_nee && env.sample(env_bin, u1, u2, wi, pe) && glm::dot(s.ng, wi) > 0.0f) {
       glm::vec3 wl = frame.to_local(wi), f;
       float pb, pc;
       bsdf.eval_pdfs(wl, f, pb, pc);
@@ -378,7 +379,7 @@ glm::vec3 trace_path(const RenderScene& rs, const glm::vec3& origin, const glm::
     if (glm::dot(s.ng, next) <= 0.0f) break;  // the shading normal let it through the surface
     beta *= bs.weight;
     prev_pdf = bs.pdf;
-    prev_normal = s.ns;
+    prev_bin = env_bin;
     prev_coat = coat_n > 0 ? float(coat_n) * bsdf.coat_pdf(bs.l) : 0.0f;
     o = po;
     d = next;

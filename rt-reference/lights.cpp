@@ -23,14 +23,17 @@ void clamp_negative(Image& img) {
 glm::vec3 EnvironmentMap::lookup(const glm::vec3& d) const {
   if (equirect.empty()) return cube.sample(d);
   // Texel centres at (i + 0.5) / width: x wraps around the azimuth seam, y clamps at the poles.
-  const glm::vec2 e = equirect_uv(d);
+  const glm::vec2 e = equirect_uv_fast(d);
   const int w = equirect.width, h = equirect.height;
   float fx = e.x * w - 0.5f, fy = std::clamp(e.y * h - 0.5f, 0.0f, float(h - 1));
   if (!std::isfinite(fx)) fx = 0.0f;  // a NaN direction: any texel, never out of bounds
   const float x_floor = std::floor(fx);
   const float tx = fx - x_floor;
-  int x0 = int(x_floor) % w;
-  if (x0 < 0) x0 += w;
+  int x0 = int(x_floor);  // -1 .. w - 1 for a unit direction; the wrap without a division
+  if (x0 < 0 || x0 >= w) {
+    x0 %= w;
+    if (x0 < 0) x0 += w;
+  }
   const int x1 = x0 + 1 == w ? 0 : x0 + 1;
   const int y0 = int(fy), y1 = std::min(y0 + 1, h - 1);
   const float ty = fy - float(y0);
@@ -121,7 +124,7 @@ glm::vec3 EnvironmentLight::radiance(const glm::vec3& origin, const glm::vec3& w
   return radiance(proxy_direction(proxy_, origin, world_dir));
 }
 
-int EnvironmentLight::bin_of(const glm::vec3& world_normal) const {
+int EnvironmentLight::normal_bin(const glm::vec3& world_normal) const {
   int f;
   float u, v;
   cube_face_uv(to_map_ * world_normal, f, u, v);
@@ -140,7 +143,11 @@ float EnvironmentLight::texel_pdf(double p, float u, float v) const {
 
 bool EnvironmentLight::sample(const glm::vec3& normal, uint32_t u_cell, uint32_t u_block, glm::vec3& world_dir,
                               float& pdf_out) const {
-  const Distribution& bin = bins_[bin_of(normal)];
+  return sample(normal_bin(normal), u_cell, u_block, world_dir, pdf_out);
+}
+
+bool EnvironmentLight::sample(int normal_bin, uint32_t u_cell, uint32_t u_block, glm::vec3& world_dir, float& pdf_out) const {
+  const Distribution& bin = bins_[normal_bin];
   if (bin.empty()) return false;
   // Each number chooses, and where it fell within its choice's interval places the point within
   // the block: one 2D point per sample, so a scrambled Sobol pair keeps its stratification.
@@ -161,7 +168,11 @@ bool EnvironmentLight::sample(const glm::vec3& normal, uint32_t u_cell, uint32_t
 }
 
 float EnvironmentLight::pdf(const glm::vec3& normal, const glm::vec3& world_dir) const {
-  const Distribution& bin = bins_[bin_of(normal)];
+  return pdf(normal_bin(normal), world_dir);
+}
+
+float EnvironmentLight::pdf(int normal_bin, const glm::vec3& world_dir) const {
+  const Distribution& bin = bins_[normal_bin];
   if (bin.empty()) return 0.0f;
   const int n = grid_, c = cells_per_edge_;
   int f;

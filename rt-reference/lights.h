@@ -64,6 +64,11 @@ class EnvironmentLight {
   // left of each places the point in the block.
   bool sample(const glm::vec3& normal, uint32_t u_cell, uint32_t u_block, glm::vec3& world_dir, float& pdf) const;
   float pdf(const glm::vec3& normal, const glm::vec3& world_dir) const;
+  // The same for the normal's bin (normal_bin): a vertex that asks for several directions finds
+  // its bin once.
+  int normal_bin(const glm::vec3& world_normal) const;
+  bool sample(int normal_bin, uint32_t u_cell, uint32_t u_block, glm::vec3& world_dir, float& pdf) const;
+  float pdf(int normal_bin, const glm::vec3& world_dir) const;
   // The cube the sampling tables were built over: the map's own, or the one resampled from its equirect.
   const CubeMap& cube() const { return map_.equirect.empty() ? map_.cube : sampling_cube_; }
   const EnvironmentMap& map() const { return map_; }
@@ -75,7 +80,6 @@ class EnvironmentLight {
     int face, x0, y0, x1, y1;  // blocks [x0, x1) x [y0, y1) of the sampling grid
     Distribution blocks;       // row-major within the cell
   };
-  int bin_of(const glm::vec3& world_normal) const;
   float texel_pdf(double p, float u, float v) const;
 
   void build_tables(const CubeMap& cube);

@@ -258,6 +258,12 @@ RenderStats render_film(const RenderScene& rs, Film& film, const RenderJob& job)
                 sampler[n].next2d(jx, jy);  // box filter over the pixel
                 dir[n] = ray_dir(x + job.x0 + jx, y + job.y0 + jy);
                 sums[n] = &film.at(x, y);
+                // A pass visits every pixel once, and the film (96 bytes a pixel) is far larger
+                // than the caches: fetch its sums now, while the block's paths are traced, not
+                // when Film::add waits on them (a thirtieth of the time on the liver).
+                const char* at = reinterpret_cast<const char*>(sums[n]);
+                for (size_t b = 0; b < sizeof(PixelSums) + 63; b += 64)  // every line it touches
+                  __builtin_prefetch(at + std::min(b, sizeof(PixelSums) - 1), 1);
               }
             intersect_packet(rs, cam.position, dir, n, first, counters);
             for (int i = 0; i < n; ++i)

@@ -80,11 +80,30 @@ inline uint32_t owen_scramble(uint32_t x, uint32_t seed) {
 }
 // The second Sobol dimension (primitive polynomial x + 1); the first is reverse_bits(i). Together
 // they are a (0, 2)-sequence: every 2^m consecutive aligned points form a (0, m, 2)-net.
-inline uint32_t sobol_second(uint32_t i) {
+// Bit k of i contributes column v_k (v_0 = 2^31, v_k+1 = v_k ^ v_k >> 1), XORed: the reference form.
+inline uint32_t sobol_second_bitwise(uint32_t i) {
   uint32_t x = 0;
   for (uint32_t v = 0x80000000u; i; i >>= 1, v ^= v >> 1)
     if (i & 1u) x ^= v;
   return x;
+}
+// The same map is linear over GF(2), so it is the XOR of its values on the index's four bytes,
+// looked up: the scrambled index has all 32 bits in play, and the loop above ran 32 times per pair.
+struct SobolSecondTables {
+  uint32_t byte[4][256];
+  constexpr SobolSecondTables() : byte{} {
+    uint32_t column[32] = {};
+    for (uint32_t k = 0, v = 0x80000000u; k < 32; ++k, v ^= v >> 1) column[k] = v;
+    for (int j = 0; j < 4; ++j)
+      for (uint32_t b = 0; b < 256; ++b)
+        for (int bit = 0; bit < 8; ++bit)
+          if (b >> bit & 1u) byte[j][b] ^= column[8 * j + bit];
+  }
+};
+inline constexpr SobolSecondTables kSobolSecond{};
+inline uint32_t sobol_second(uint32_t i) {
+  const auto& t = kSobolSecond.byte;
+  return t[0][i & 0xFFu] ^ t[1][i >> 8 & 0xFFu] ^ t[2][i >> 16 & 0xFFu] ^ t[3][i >> 24];
 }
 
 // The random numbers of one path (one sample of one pixel), dimension after dimension. kSobol:

@@ -29,6 +29,20 @@ TEST(SobolSampler, EachPairOfDimensionsIsANetForEveryPixel) {
     }
 }
 
+// The table form of the second dimension is the bit-by-bit one: every single bit, every index
+// below 2^16, and a million random 32-bit indices (the scrambled index has all of its bits set at
+// random).
+TEST(SobolSampler, SecondDimensionTablesEqualTheBitwiseForm) {
+  for (int k = 0; k < 32; ++k) ASSERT_EQ(sobol_second(1u << k), sobol_second_bitwise(1u << k)) << "bit " << k;
+  for (uint32_t i = 0; i < (1u << 16); ++i) ASSERT_EQ(sobol_second(i), sobol_second_bitwise(i)) << i;
+  Rng g(3, 5);
+  for (int n = 0; n < 1000000; ++n) {
+    const uint32_t i = g.next_u32();
+    ASSERT_EQ(sobol_second(i), sobol_second_bitwise(i)) << i;
+  }
+  EXPECT_EQ(sobol_second(0xFFFFFFFFu), sobol_second_bitwise(0xFFFFFFFFu));
+}
+
 // The side stream (the first hit's coat samples): each of its pairs is a (0, m, 2)-net over a
 // pixel's first 2^m samples as well, whatever the path drew before it, and none of its points is
 // one of the path's own dimensions' points.
