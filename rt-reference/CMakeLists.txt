@@ -8,3 +8,13 @@ file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/cycles_script.h
   CONTENT "#pragma once\n// Generated from rt-reference/cycles_scene.py by rt-reference/CMakeLists.txt.\nnamespace envmap {\ninline const char* const kCyclesScript = R\"PYSCRIPT(@ENVMAP_CYCLES_SCRIPT@)PYSCRIPT\";\n}\n"
   @ONLY)
 target_include_directories(rt_reference_stages PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
+# The path tracer's inner loop calls from one stage file into another (integrator -> lights, bsdf)
+# for every ray and every sample: link-time optimisation inlines those calls. Measured on the
+# liver scene's bench, alternated: pt_to_embree_ratio 0.77-0.79 -> 0.82-0.83, the images bit for
+# bit the same. The program and its tests link the stages' (slim) LTO objects, so both take it.
+include(CheckIPOSupported)
+check_ipo_supported(RESULT ENVMAP_RT_IPO LANGUAGES CXX)
+if(ENVMAP_RT_IPO)
+  set_property(TARGET rt_reference_stages rt-reference rt_reference_tests PROPERTY INTERPROCEDURAL_OPTIMIZATION_RELEASE TRUE)
+endif()

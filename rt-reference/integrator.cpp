@@ -93,7 +93,7 @@ void trace_shadow_rays(const RenderScene& rs, const glm::vec3& o, ShadowRay* ray
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRay4 packet;
-  int valid[4];
+  alignas(16) int valid[4];  // Embree reads the mask as one vector: aligned as the packet is
   for (int i = 0; i < 4; ++i) {
     const ShadowRay& r = rays[std::min(i, n - 1)];
     valid[i] = i < n ? -1 : 0;
@@ -216,7 +216,9 @@ void intersect_packet(const RenderScene& rs, const glm::vec3& o, const glm::vec3
   rtcInitIntersectContext(&ctx);
   ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   RTCRayHit16 p;
-  int valid[16];
+  // Embree reads the mask as one 64-byte vector: unaligned, it worked only where the compiler
+  // happened to place it on a 64-byte boundary (a link-time-optimised build crashed in rtcIntersect16).
+  alignas(64) int valid[16];
   for (int i = 0; i < 16; ++i) {
     const glm::vec3& d = dirs[std::min(i, n - 1)];
     valid[i] = i < n ? -1 : 0;

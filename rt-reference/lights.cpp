@@ -135,10 +135,11 @@ int EnvironmentLight::normal_bin(const glm::vec3& world_normal) const {
 
 // Probability p of a block of the sampling grid -> solid-angle density at (u, v) in it; the
 // Jacobian is (1 + u^2 + v^2)^(3/2).
+// Times n^2 / 4 (exact in double for any n) instead of divided by the area 4 / n^2: the same
+// value bit for bit when n is a power of two, where that area is exact, and no division.
 float EnvironmentLight::texel_pdf(double p, float u, float v) const {
-  const int n = grid_;
-  double texel_area = 4.0 / (double(n) * n), r2 = 1.0 + double(u) * u + double(v) * v;
-  return float(p / texel_area * r2 * std::sqrt(r2));
+  const double n = grid_, blocks_per_area = n * n / 4.0, r2 = 1.0 + double(u) * u + double(v) * v;
+  return float(p * blocks_per_area * r2 * std::sqrt(r2));
 }
 
 bool EnvironmentLight::sample(const glm::vec3& normal, uint32_t u_cell, uint32_t u_block, glm::vec3& world_dir,
