@@ -23,23 +23,6 @@ glm::vec3 cube_direction(int face, float u, float v) {
   }
 }
 
-void cube_face_uv(const glm::vec3& d, int& face, float& u, float& v) {
-  float ax = std::abs(d.x), ay = std::abs(d.y), az = std::abs(d.z);
-  if (ax >= ay && ax >= az) {
-    face = d.x > 0 ? kPX : kNX;
-    u = (d.x > 0 ? -d.z : d.z) / ax;
-    v = -d.y / ax;
-  } else if (ay >= az) {
-    face = d.y > 0 ? kPY : kNY;
-    u = d.x / ay;
-    v = (d.y > 0 ? d.z : -d.z) / ay;
-  } else {
-    face = d.z > 0 ? kPZ : kNZ;
-    u = (d.z > 0 ? d.x : -d.x) / az;
-    v = -d.y / az;
-  }
-}
-
 glm::vec3 cube_texel_direction(int face, int x, int y, int n) {
   float u = 2.0f * (x + 0.5f) / n - 1.0f, v = 2.0f * (y + 0.5f) / n - 1.0f;
   return glm::normalize(cube_direction(face, u, v));
@@ -64,11 +47,6 @@ glm::vec2 equirect_uv(const glm::vec3& dir) {
   glm::vec3 d = glm::normalize(dir);
   float phi = std::atan2(d.x, -d.z);
   float theta = std::acos(std::clamp(d.y, -1.0f, 1.0f));
-  return {phi / (2.0f * float(M_PI)) + 0.5f, theta / float(M_PI)};
-}
-
-glm::vec2 equirect_uv_fast(const glm::vec3& d) {
-  const float phi = atan2_fast(d.x, -d.z), theta = atan2_fast(std::sqrt(d.x * d.x + d.z * d.z), d.y);
   return {phi / (2.0f * float(M_PI)) + 0.5f, theta / float(M_PI)};
 }
 

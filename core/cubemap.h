@@ -27,8 +27,24 @@ constexpr std::array<const char*, 6> kFaceNames = {"px", "nx", "py", "ny", "pz",
 
 // u, v in [-1, 1] on `face` -> unnormalised direction.
 glm::vec3 cube_direction(int face, float u, float v);
-// Direction (any length > 0) -> face and u, v in [-1, 1].
-void cube_face_uv(const glm::vec3& dir, int& face, float& u, float& v);
+// Direction (any length > 0) -> face and u, v in [-1, 1]. Inline: the path tracer's environment
+// pdf takes one for every light sample.
+inline void cube_face_uv(const glm::vec3& d, int& face, float& u, float& v) {
+  float ax = std::abs(d.x), ay = std::abs(d.y), az = std::abs(d.z);
+  if (ax >= ay && ax >= az) {
+    face = d.x > 0 ? kPX : kNX;
+    u = (d.x > 0 ? -d.z : d.z) / ax;
+    v = -d.y / ax;
+  } else if (ay >= az) {
+    face = d.y > 0 ? kPY : kNY;
+    u = d.x / ay;
+    v = (d.y > 0 ? d.z : -d.z) / ay;
+  } else {
+    face = d.z > 0 ? kPZ : kNZ;
+    u = (d.z > 0 ? d.x : -d.x) / az;
+    v = -d.y / az;
+  }
+}
 // Direction of the centre of texel (x, y) on a face of size n, normalised.
 glm::vec3 cube_texel_direction(int face, int x, int y, int n);
 // Exact solid angle subtended by texel (x, y) of an n x n face.
@@ -36,12 +52,6 @@ double cube_texel_solid_angle(int x, int y, int n);
 
 glm::vec3 equirect_direction(float u, float v);
 glm::vec2 equirect_uv(const glm::vec3& dir);
-// The same without libm's atan2 and acos (the path tracer's environment lookups, where they took
-// a twentieth of its time): both angles from atan2_fast, for any direction of length > 0 (no
-// normalisation needed), within 1.5e-7 of the exact u and v, poles included (a float u or v holds
-// no more than 6e-8 near 1; equirect_uv's acos is up to 1e-4 off near the poles: it takes the
-// angle from y, which rounding has already moved).
-glm::vec2 equirect_uv_fast(const glm::vec3& dir);
 // atan2(y, x) in [-pi, pi] by an odd polynomial on [0, 1] (a least-squares fit of degree 15,
 // weighted to even out its error: at most 1.2e-7 rad there) and the octant's symmetries; zeros
 // and NaNs go to std::atan2.
@@ -60,6 +70,15 @@ inline float atan2_fast(float y, float x) {
   if (ay > ax) r = 1.5707963267948966f - r;
   if (x < 0.0f) r = 3.14159265358979323846f - r;
   return std::copysign(r, y);
+}
+// equirect_uv without libm's atan2 and acos (the path tracer's environment lookups, where they
+// took a twentieth of its time): both angles from atan2_fast, for any direction of length > 0 (no
+// normalisation needed), within 1.5e-7 of the exact u and v, poles included (a float u or v holds
+// no more than 6e-8 near 1; equirect_uv's acos is up to 1e-4 off near the poles: it takes the
+// angle from y, which rounding has already moved).
+inline glm::vec2 equirect_uv_fast(const glm::vec3& d) {
+  const float phi = atan2_fast(d.x, -d.z), theta = atan2_fast(std::sqrt(d.x * d.x + d.z * d.z), d.y);
+  return {phi / (2.0f * float(M_PI)) + 0.5f, theta / float(M_PI)};
 }
 // Solid angle of a pixel in row y of a w x h equirect image.
 double equirect_pixel_solid_angle(int y, int w, int h);
