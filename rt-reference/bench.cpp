@@ -26,9 +26,9 @@ namespace envmap {
 namespace {
 
 const char* kUsage =
-    "rt-reference bench SCENE.json [--spp N] [--crop N] [--environment CUBE_DIR|EQUIRECT] [--memory-triangles N]\n"
-    "                   [--threads T] [--rounds R] [--env-seconds S] [--env-only] [--env-max-depth D]\n"
-    "                   [--sampler independent|sobol] [--mis balance|power] [--coat-samples N]\n"
+    "SCENE.json [--spp N] [--crop N] [--environment CUBE_DIR|EQUIRECT] [--memory-triangles N]\n"
+    "                          [--threads T] [--rounds R] [--env-seconds S] [--env-only] [--env-max-depth D]\n"
+    "                          [--sampler independent|sobol] [--mis balance|power] [--coat-samples N]\n"
     "       rt-reference bench --peer cycles SCENE.json ... (against Blender Cycles: below)\n"
     "Prints one JSON line, all measured in this run on the scene's mesh. Throughput runs R rounds\n"
     "(default 5) of every measurement back to back (raw Embree, 1 thread, 2 threads, two independent\n"

@@ -8,6 +8,7 @@
 // --checkpoint/--resume.
 #include <cstdint>
 #include <filesystem>
+#include <new>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,23 @@ struct PixelSums {
   Sum square[3] = {0, 0, 0};
 };
 
+// Storage on 64-byte (cache line) boundaries. The film's: a row of an even width and a 16-pixel
+// tile's span in it (16 x 96 bytes) then start on a line, so two workers on neighbouring tiles,
+// which the pool hands out together, never write to one line.
+template <class T>
+struct CacheLineAllocator {
+  using value_type = T;
+  CacheLineAllocator() = default;
+  template <class U>
+  CacheLineAllocator(const CacheLineAllocator<U>&) {}
+  T* allocate(size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t(64))); }
+  void deallocate(T* p, size_t) { ::operator delete(p, std::align_val_t(64)); }
+  template <class U>
+  bool operator==(const CacheLineAllocator<U>&) const { return true; }
+  template <class U>
+  bool operator!=(const CacheLineAllocator<U>&) const { return false; }
+};
+
 // What a render is: two renders with equal keys draw the same samples.
 struct RenderKey {
   int width = 0, height = 0;
@@ -40,7 +58,7 @@ struct Film {
   uint64_t first = 0, end = 0;  // this film's sample indices: [first, end)
   uint64_t done = 0;            // samples taken per pixel, from `first`
   uint64_t rejected = 0;
-  std::vector<PixelSums> sums;
+  std::vector<PixelSums, CacheLineAllocator<PixelSums>> sums;
   // First-hit AOVs through the pixel centres: albedo RGB, normal XYZ, depth.
   std::vector<float> aov;
 

@@ -10,7 +10,7 @@ namespace envmap {
 namespace {
 
 const char* kUsage =
-    "rt-reference merge SHARD.exr... --out IMAGE.exr\n"
+    "SHARD.exr... --out IMAGE.exr\n"
     "  Reads SHARD.exr.accum (the exact sample sums) beside each shard image; the shards must be\n"
     "  of one render and hold disjoint sample indices. All shards of a render give the image a\n"
     "  one-shot render would, bit for bit.";

@@ -16,9 +16,9 @@ namespace envmap {
 namespace {
 
 const char* kUsage =
-    "rt-reference render SCENE.json --out IMAGE.exr [--spp N] [--seed S] [--threads T] [--json F]\n"
-    "                    [--shard i/n] [--checkpoint SECONDS] [--resume] [--max-depth D]\n"
-    "                    [--sampler sobol|independent] [--mis balance|power] [--coat-samples N]\n"
+    "SCENE.json --out IMAGE.exr [--spp N] [--seed S] [--threads T] [--json F]\n"
+    "                           [--shard i/n] [--checkpoint SECONDS] [--resume] [--max-depth D]\n"
+    "                           [--sampler sobol|independent] [--mis balance|power] [--coat-samples N]\n"
     "  --spp N          samples per pixel of the whole render (default 64)\n"
     "  --seed S         random seed; the image is bit-identical for any --threads (default 1)\n"
     "  --shard i/n      render only shard i (0-based) of n: a disjoint range of sample indices;\n"
