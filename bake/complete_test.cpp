@@ -32,7 +32,7 @@ float noise(float x, float y, int salt) {
 struct Scene {
   Image mosaic;
   cv::Mat1b valid;
-  MosaicCamera cam{{60, 0, 80, 0, 60, 60, 0, 0, 1}, cv::Matx33d::eye()};
+  MosaicCamera cam{{60, 0, 80, 0, 60, 60, 0, 0, 1}, cv::Matx33d::eye(), ""};
   static constexpr int kFace = 128;
   CubeMap mirror;  // today's fill: sphere_cubemap
   CubeMask seen;

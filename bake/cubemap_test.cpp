@@ -41,7 +41,7 @@ Image quadrant_mosaic(int w, int h) {
 
 TEST(Cubemap, SphereMappingPutsTheMosaicAtMinusZTheRightWayRound) {
   const int w = 320, h = 240;
-  MosaicCamera cam{{300, 0, 160, 0, 300, 120, 0, 0, 1}, cv::Matx33d::eye()};
+  MosaicCamera cam{{300, 0, 160, 0, 300, 120, 0, 0, 1}, cv::Matx33d::eye(), ""};
   const CubeMap cube = sphere_cubemap(quadrant_mosaic(w, h), cam, 64);
   // 10 degrees right of -z and 10 degrees up: the top right of the mosaic (blue, bright).
   const float a = float(std::tan(10 * CV_PI / 180));
@@ -64,7 +64,7 @@ TEST(Cubemap, SphereMappingHasNoSeamsAndFillsTheUnseenSphere) {
   Image m(w, h, 3);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) m.set_rgb(x, y, {float(x) / w, float(y) / h, 0.5f + 0.5f * std::sin(x * 0.05f)});
-  MosaicCamera cam{{150, 0, 100, 0, 150, 75, 0, 0, 1}, cv::Matx33d::eye()};
+  MosaicCamera cam{{150, 0, 100, 0, 150, 75, 0, 0, 1}, cv::Matx33d::eye(), ""};
   const int n = 32;
   const CubeMap cube = sphere_cubemap(m, cam, n);
   double within = 0, across = 0;

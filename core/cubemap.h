@@ -72,7 +72,8 @@ inline float atan2_fast(float y, float x) {
   return std::copysign(r, y);
 }
 // equirect_uv without libm's atan2 and acos (the path tracer's environment lookups, where they
-// took a twentieth of its time): both angles from atan2_fast, for any direction of length > 0 (no
+// took a twentieth of its time): both angles from atan2_fast, for any direction whose squared
+// components neither underflow nor overflow a float (lengths of about 1e-18 to 1e18; no
 // normalisation needed), within 1.5e-7 of the exact u and v, poles included (a float u or v holds
 // no more than 6e-8 near 1; equirect_uv's acos is up to 1e-4 off near the poles: it takes the
 // angle from y, which rounding has already moved).

@@ -12,9 +12,14 @@ target_include_directories(rt_reference_stages PRIVATE ${CMAKE_CURRENT_BINARY_DI
 # The path tracer's inner loop calls from one stage file into another (integrator -> lights, bsdf)
 # for every ray and every sample: link-time optimisation inlines those calls. Measured on the
 # liver scene's bench, alternated: pt_to_embree_ratio 0.77-0.79 -> 0.82-0.83, the images bit for
-# bit the same. The program and its tests link the stages' (slim) LTO objects, so both take it.
+# bit the same (on the default x86-64 target, which has no FMA to contract across the inlined
+# calls). The program and its tests link the stages' slim LTO objects, so both take it: any other
+# target that links rt_reference_stages must take it too, or its link fails.
 include(CheckIPOSupported)
 check_ipo_supported(RESULT ENVMAP_RT_IPO LANGUAGES CXX)
 if(ENVMAP_RT_IPO)
-  set_property(TARGET rt_reference_stages rt-reference rt_reference_tests PROPERTY INTERPROCEDURAL_OPTIMIZATION_RELEASE TRUE)
+  set_property(TARGET rt_reference_stages rt-reference PROPERTY INTERPROCEDURAL_OPTIMIZATION_RELEASE TRUE)
+  if(TARGET rt_reference_tests)
+    set_property(TARGET rt_reference_tests PROPERTY INTERPROCEDURAL_OPTIMIZATION_RELEASE TRUE)
+  endif()
 endif()

@@ -25,7 +25,7 @@ namespace {
 
 const char* kUsage =
     "SCENE.json --out DIR [--truth-spp N] [--spp-list 1,4,16,64,256] [--modes local,seed,ibl,ibl-noao,ibl-sampled]\n"
-    "                   [--bench-frames N] [--threads T]\n"
+    "                          [--bench-frames N] [--threads T]\n"
     "  --truth-spp N     samples per pixel of the truth (default 512: about 4 minutes for the 512^2\n"
     "                    default scene on 2 idle cores. Measured there against a 1024-spp truth, a\n"
     "                    256-spp render scores mean FLIP 0.008, so the truth's own noise stays\n"

@@ -18,7 +18,7 @@ namespace {
 
 const char* kUsage =
     "REF TEST [--map OUT.png] [--json F] [--mask | --mask-from IMAGE] [--object-only] [--hdr|--ldr]\n"
-    "                    [--ppd P] [--warn-flip X] [--fail-flip X]\n"
+    "                            [--ppd P] [--warn-flip X] [--fail-flip X]\n"
     "  REF, TEST        images of the same size with R, G, B channels (EXR: linear radiance)\n"
     "  --mask           statistics over the object only: REF's depth.Z > 0 (the rt-reference EXR)\n"
     "  --mask-from IMG  the same with IMAGE's depth.Z > 0: for a REF inside an enclosure, whose\n"

@@ -118,5 +118,17 @@ TEST(EnvironmentMap, EquirectWrapsAroundTheSeam) {
   EXPECT_NEAR(map.lookup(equirect_direction(0.5f / 16, 0.5f)).x, 1.0f, 1e-4f);
 }
 
+// A direction with a NaN (a broken shading normal's bounce) reads some texel of the map, never
+// outside it: whichever component is NaN, u, v or both come out NaN.
+TEST(EnvironmentMap, NanDirectionReadsATexelOfTheMap) {
+  EnvironmentMap map;
+  map.equirect = Image(16, 8, 3, 0.5f);
+  const float nan = std::nanf("");
+  for (const glm::vec3& d : {glm::vec3(nan, 0, 1), glm::vec3(0, nan, 1), glm::vec3(1, 0, nan), glm::vec3(nan)}) {
+    const glm::vec3 c = map.lookup(d);
+    EXPECT_EQ(c, glm::vec3(0.5f)) << d.x << " " << d.y << " " << d.z;
+  }
+}
+
 }  // namespace
 }  // namespace envmap

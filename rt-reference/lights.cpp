@@ -26,7 +26,9 @@ glm::vec3 EnvironmentMap::lookup(const glm::vec3& d) const {
   const glm::vec2 e = equirect_uv_fast(d);
   const int w = equirect.width, h = equirect.height;
   float fx = e.x * w - 0.5f, fy = std::clamp(e.y * h - 0.5f, 0.0f, float(h - 1));
-  if (!std::isfinite(fx)) fx = 0.0f;  // a NaN direction: any texel, never out of bounds
+  // A NaN direction: any texel, never out of bounds (std::clamp passes a NaN through).
+  if (!std::isfinite(fx)) fx = 0.0f;
+  if (!std::isfinite(fy)) fy = 0.0f;
   const float x_floor = std::floor(fx);
   const float tx = fx - x_floor;
   int x0 = int(x_floor);  // -1 .. w - 1 for a unit direction; the wrap without a division
@@ -135,11 +137,10 @@ int EnvironmentLight::normal_bin(const glm::vec3& world_normal) const {
 
 // Probability p of a block of the sampling grid -> solid-angle density at (u, v) in it; the
 // Jacobian is (1 + u^2 + v^2)^(3/2).
-// Times n^2 / 4 (exact in double for any n) instead of divided by the area 4 / n^2: the same
-// value bit for bit when n is a power of two, where that area is exact, and no division.
 float EnvironmentLight::texel_pdf(double p, float u, float v) const {
-  const double n = grid_, blocks_per_area = n * n / 4.0, r2 = 1.0 + double(u) * u + double(v) * v;
-  return float(p * blocks_per_area * r2 * std::sqrt(r2));
+  const int n = grid_;
+  double texel_area = 4.0 / (double(n) * n), r2 = 1.0 + double(u) * u + double(v) * v;
+  return float(p / texel_area * r2 * std::sqrt(r2));
 }
 
 bool EnvironmentLight::sample(const glm::vec3& normal, uint32_t u_cell, uint32_t u_block, glm::vec3& world_dir,
