@@ -136,7 +136,7 @@ TEST(BakeSceneCavity, FootageCubeInTheWorldAtADistanceAndRelit) {
   if (!fs::exists(base)) GTEST_SKIP() << "scenes/liver/scene.json not generated yet";
   const fs::path d = bake_test::fresh_dir("scene_footage_cube");
   const std::string cmd = footage_cube_command(base, d);
-  auto r = bake_test::run_bake(cmd + " --proxy liver --relight --out '" + (d / "relit.json").string() + "'", d);
+  auto r = bake_test::run_bake(cmd + " --proxy liver --relight --direct-only --out '" + (d / "relit.json").string() + "'", d);
   ASSERT_EQ(r.code, 0) << r.err;
   const Scene s = load_scene(d / "relit.json");
   const SequenceTruth truth = read_poses(d / "cav" / "poses.json");
@@ -169,12 +169,25 @@ TEST(BakeSceneCavity, FootageCubeInTheWorldAtADistanceAndRelit) {
   const glm::vec3 lit = relit.sample(environment_lookup_direction(e, glm::normalize(q - capture)));
   EXPECT_NEAR(lit.x, gain, 0.05f * gain) << "gain " << gain;
   EXPECT_GT(gain, 0.0f);
-  // Behind the scope, outside its cone, nothing lights the wall.
+  // Behind the scope, outside its cone, nothing lights the wall directly.
   EXPECT_EQ(relit.sample(environment_lookup_direction(e, -axis)).x, 0.0f);
+  // The default adds the cavity's interreflection (relight.h): the same bounced irradiance at
+  // every texel, so each texel gains its albedo times it, none loses, and the wall behind the
+  // scope is lit.
+  r = bake_test::run_bake(cmd + " --proxy liver --relight --out '" + (d / "bounce.json").string() + "'", d);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const CubeMap bounce = load_cubemap(d / "bounce.relit");
+  for (const glm::vec3& w : {glm::normalize(q - capture), -axis}) {
+    const glm::vec3 u = environment_lookup_direction(e, w);
+    EXPECT_GT(bounce.sample(u).x, relit.sample(u).x);
+  }
+  for (int f = 0; f < 6; ++f)
+    for (size_t i = 0; i < bounce.faces[f].pixels.size(); ++i) ASSERT_GE(bounce.faces[f].pixels[i], relit.faces[f].pixels[i]);
 
   // Bad input: one line naming the problem, nothing written.
   for (const auto& [args, expected] : std::vector<std::pair<std::string, std::string>>{
            {" --relight", "--relight"},
+           {" --proxy liver --direct-only", "--direct-only"},
            {" --proxy box", "--proxy"},
            {" --proxy liver --relight --ibl '" + d.string() + "'", "--ibl"},
        }) {

@@ -6,13 +6,26 @@
 // camera's scope gave it (the same scope: intensity cancels) and multiplied by what the scene's
 // lights give it there, each with its cone and inverse-square falloff. No shadowing, and the
 // coat's highlights in the footage are scaled like the rest.
+//
+// The cavity's interreflection is added as an integrating sphere's (the proxy is closed): light
+// bounced between the walls reaches every wall point alike, as irradiance
+// E = (mean over the proxy's area of albedo x direct irradiance) / (1 - mean albedo), per channel,
+// the albedo being each texel's radiance over what filmed it (times pi). Measured on
+// rt-reference/fidelity.sh's cavity (256 px, 8 frames), FLIP over the liver against the in-cavity
+// truth: relit ibl 0.106 -> 0.103, relit-complete ibl 0.109 -> 0.102, path traced in the relit
+// cube 0.114 -> 0.098. The walls the scope lights only at a grazing angle (above and below the
+// liver) are lit mostly by that bounce.
 #include "cubemap.h"
 #include "scene.h"
 
 namespace envmap {
 
+struct RelightOptions {
+  bool interreflection = true;  // false: the scene's lights' direct light alone
+};
+
 // cube: the map in its own frame (radiance as filmed); scene: its environment's orientation and
 // proxy, and its lights. Returns the cube the scene should be lit by, texel for texel.
-CubeMap relight_for_scene(const CubeMap& cube, const Scene& scene);
+CubeMap relight_for_scene(const CubeMap& cube, const Scene& scene, const RelightOptions& options = {});
 
 }  // namespace envmap

@@ -1,4 +1,5 @@
-// bake/relight: the texel gain on a distance-cube proxy against the same surface as a sphere.
+// bake/relight: the texel gain on a distance-cube proxy against the same surface as a sphere, and
+// the interreflection against the integrating sphere's exact answer.
 #include "relight.h"
 
 #include <cmath>
@@ -8,6 +9,7 @@
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
+#include "brdf.h"
 #include "cubemap.h"
 #include "environment.h"
 #include "scene.h"
@@ -57,6 +59,61 @@ TEST(Relight, DistanceCubeOfASphereRelightsAsTheSphere) {
   ASSERT_GT(peak, 0.0);
   EXPECT_LT(worst, 0.01 * peak);
   EXPECT_LT(worst_border, 0.06 * peak);
+}
+
+// A sphere of uniform albedo rho, filmed from a point off its centre by the scope there and relit
+// by two unconed lights elsewhere inside: whatever the lights' positions, all their flux
+// 4 pi (I1 + I2) lands on the wall, so the bounced irradiance is the same everywhere,
+// rho (I1 + I2) / (R^2 (1 - rho)) (an integrating sphere's), and each texel gains rho / pi times
+// that over its direct relighting. The footage is made here from the filming physics, so the
+// albedo relighting reads back is rho: the test checks the area weighting (the capture point is
+// off centre, so texels cover unequal areas) and the geometric series.
+TEST(Relight, InterreflectionIsTheIntegratingSpheres) {
+  const std::filesystem::path base = std::filesystem::path(ENVMAP_SOURCE_DIR) / "scenes/liver/scene.json";
+  if (!std::filesystem::exists(base)) GTEST_SKIP() << "scenes/liver/scene.json not generated yet";
+  Scene s = load_scene(base);
+  EnvironmentDesc& e = s.environment;
+  e.orientation = glm::mat3(1.0f);
+  e.rotation_deg = 0.0f;
+  e.proxy_distance_map = nullptr;
+  e.proxy_center = glm::vec3(0.01f, -0.02f, 0.0f);
+  e.proxy_radius = 0.1f;
+  e.proxy_capture = e.proxy_center + glm::vec3(0.02f, 0.01f, -0.015f);
+  s.camera.position = e.proxy_center + glm::vec3(-0.03f, 0.02f, 0.04f);  // the scene's scope sits here
+  LightDesc scope;
+  scope.type = LightType::kScope;
+  scope.intensity = glm::vec3(0.012f);
+  LightDesc point;
+  point.type = LightType::kPoint;
+  point.intensity = glm::vec3(0.02f, 0.03f, 0.01f);  // grey mean 0.02
+  point.position = e.proxy_center + glm::vec3(0.0f, -0.05f, 0.02f);
+  s.lights = {scope, point};
+  const glm::vec3 rho(0.6f, 0.3f, 0.15f);
+  const float R = e.proxy_radius;
+  auto filmed = [&](const glm::vec3& w) {  // irradiance per unit intensity from the capture point
+    const glm::vec3 o = e.proxy_capture - e.proxy_center;
+    const float b = glm::dot(o, w), t = -b + std::sqrt(b * b - glm::dot(o, o) + R * R);
+    const glm::vec3 n = -glm::normalize(e.proxy_capture + t * w - e.proxy_center);
+    return glm::dot(n, -w) / (t * t);
+  };
+  const int size = 48;
+  const CubeMap footage = cubemap_from_directions(size, [&](const glm::vec3& w) { return rho / kPi * 0.012f * filmed(w); });
+  const CubeMap with = relight_for_scene(footage, s);
+  RelightOptions direct_only;
+  direct_only.interreflection = false;
+  const CubeMap without = relight_for_scene(footage, s, direct_only);
+  const glm::vec3 expect = rho / kPi * (rho * (0.012f + 0.02f) / (R * R)) / (glm::vec3(1.0f) - rho);
+  double worst = 0.0;
+  for (int f = 0; f < 6; ++f)
+    for (int y = 0; y < size; y += 5)
+      for (int x = 0; x < size; x += 5) {
+        const glm::vec3 bounced = with.faces[f].rgb(x, y) - without.faces[f].rgb(x, y);
+        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(double(bounced[c]) / expect[c] - 1.0));
+      }
+  std::printf("bounced radiance against the integrating sphere's: worst relative error %.3g\n", worst);
+  EXPECT_LT(worst, 0.01);
+  // Direct light alone is left as it was: the scope at s.camera.position lights this texel.
+  EXPECT_GT(without.faces[0].rgb(size / 2, size / 2).x, 0.0f);
 }
 
 }  // namespace

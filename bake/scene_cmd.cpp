@@ -141,10 +141,10 @@ void place_footage_cube(nlohmann::json& j, const fs::path& cube, const fs::path&
 
 // The cube relit for the scene's lights (relight.h), written beside the new scene as
 // NEW.relit/, which the scene then names.
-void relight_json(nlohmann::json& j, const fs::path& cube, const fs::path& out, const fs::path& to_dir) {
+void relight_json(nlohmann::json& j, const fs::path& cube, const fs::path& out, const fs::path& to_dir, const RelightOptions& options) {
   const Scene s = parse_scene(j.dump(), to_dir / out.filename());
   const fs::path dir = to_dir / (out.stem().string() + ".relit");
-  write_cube_folder(dir, relight_for_scene(load_cubemap(cube), s), "relit cube");
+  write_cube_folder(dir, relight_for_scene(load_cubemap(cube), s, options), "relit cube");
   j["environment"]["cube"] = relative_to(dir, to_dir);
   std::cerr << "relit the cube for the scene's lights -> " << dir.string() << "\n";
 }
@@ -159,6 +159,9 @@ int run_scene(Args& args) {
   const bool enclosure = args.flag("--enclosure");
   const std::string proxy = args.get("--proxy", "");
   const bool relight = args.flag("--relight");
+  RelightOptions relight_options;
+  relight_options.interreflection = !args.flag("--direct-only");
+  if (!relight_options.interreflection && !relight) throw Error("--direct-only", "is an option of --relight");
   args.finish();
   if (!proxy.empty() && proxy != "camera" && proxy != "liver" && proxy != "depth")
     throw Error("--proxy", "expected camera, liver or depth, got '" + proxy + "'");
@@ -204,7 +207,7 @@ int run_scene(Args& args) {
   if (!cavity.empty()) place_in_cavity_json(j, base_scene, cavity, enclosure, to_dir);
   if (!cavity.empty() && !cube.empty() && fs::exists(fs::path(cube) / "orientation.json")) place_footage_cube(j, cube, cavity, proxy, out, to_dir);
 
-  if (relight) relight_json(j, cube, out, to_dir);
+  if (relight) relight_json(j, cube, out, to_dir, relight_options);
   // Validate what we are about to write, under its final name's folder, before writing it.
   parse_scene(j.dump(), to_dir / out.filename());
   write_json_file(out, j);
@@ -214,7 +217,7 @@ int run_scene(Args& args) {
 
 CommandRegistration reg{{"scene", "derive a scene file with a baked environment, IBL data or AO",
                          "BASE.json --out NEW.json [--cube DIR | --equirect IMAGE] [--ibl DIR] [--ao FILE]\n"
-                         "    [--cavity DIR [--enclosure] [--proxy camera|liver|depth [--relight]]]\n"
+                         "    [--cavity DIR [--enclosure] [--proxy camera|liver|depth [--relight [--direct-only]]]]\n"
                          "  Copies BASE.json, replacing the environment (and dropping its old IBL data)\n"
                          "  and/or adding IBL data and per-vertex AO; every path is rewritten relative to\n"
                          "  NEW.json, and the result is validated before it is written.\n"
@@ -230,8 +233,9 @@ CommandRegistration reg{{"scene", "derive a scene file with a baked environment,
                          "  writes NEW.distance/, the distance from that camera to what the frames saw in each\n"
                          "  direction (environment.proxy.distance), and puts the cube on that surface. --relight writes\n"
                          "  NEW.relit/, the cube relit for the scene's lights instead of the filming scope's\n"
-                         "  (bake/relight.h), and names it.",
-                         {"--enclosure", "--relight"}, run_scene}};
+                         "  (bake/relight.h), and names it: the lights' direct light and the cavity's interreflection\n"
+                         "  (as an integrating sphere's), or the direct light alone with --direct-only.",
+                         {"--enclosure", "--relight", "--direct-only"}, run_scene}};
 
 }  // namespace
 }  // namespace envmap
