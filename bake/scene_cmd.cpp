@@ -192,6 +192,7 @@ int run_scene(Args& args) {
     rebase_key(j["enclosure"], "base_texture");
   }
   for (const char* key : {"cube", "equirect", "ibl"}) rebase_key(j["environment"], key);
+  if (j["environment"].contains("proxy") && j["environment"]["proxy"].is_object()) rebase_key(j["environment"]["proxy"], "distance");
 
   nlohmann::json& env = j["environment"];
   if (!cube.empty() || !equirect.empty()) {

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "cubemap.h"
 #include "scene.h"
 
 namespace fs = std::filesystem;
@@ -38,6 +39,29 @@ TEST(BakeScene, RebasesPathsAndReplacesEnvironment) {
                       (d / "a" / "scene.json").string() + " 2> /dev/null";
   EXPECT_NE(std::system(again.c_str()), 0);
   EXPECT_EQ(load_scene(d / "a" / "scene.json").environment.kind, EnvironmentKind::kConstant);
+  fs::remove_all(d);
+}
+
+// A base whose environment sits on a distance proxy (bake scene --proxy depth): deriving from it
+// elsewhere keeps the distance folder found, as every other path of the base.
+TEST(BakeScene, RebasesTheProxyDistance) {
+  fs::path d = fs::temp_directory_path() / ("envmap_bake_scene_proxy_" + std::to_string(::getpid()));
+  fs::create_directories(d / "a");
+  fs::create_directories(d / "b");
+  std::ofstream(d / "a" / "m.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+  save_cubemap(d / "a" / "cube", constant_cubemap(glm::vec3(1.0f), 4), false);
+  save_cubemap(d / "a" / "dist", constant_cubemap(glm::vec3(0.5f), 4), false);
+  std::ofstream(d / "a" / "scene.json") << R"({
+    "camera": {"position": [0, 0, 1], "target": [0, 0, 0], "fov_y_deg": 40, "resolution": [8, 8]},
+    "mesh": {"obj": "m.obj"}, "material": {"base_color": [0.5, 0.5, 0.5]}, "lights": [],
+    "environment": {"cube": "cube", "proxy": {"center": [0, 0, 0], "radius": 2, "distance": "dist"}}})";
+  ASSERT_NO_THROW(load_scene(d / "a" / "scene.json"));
+  std::string cmd = std::string(ENVMAP_BIN_DIR) + "/bake scene " + (d / "a" / "scene.json").string() + " --out " +
+                    (d / "b" / "derived.json").string() + " > /dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  Scene s = load_scene(d / "b" / "derived.json");
+  EXPECT_EQ(s.environment.proxy_distance, fs::weakly_canonical(d / "a" / "dist"));
+  EXPECT_EQ(s.environment.path, fs::weakly_canonical(d / "a" / "cube"));
   fs::remove_all(d);
 }
 
