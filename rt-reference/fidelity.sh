@@ -23,6 +23,10 @@
 #   relit           the proxy's texels relit for the scene's lights instead of the filming scope
 #                   (bake scene --relight)
 #   relit-complete  the same on the completed sphere
+#   relit-depth     relit on the frames' depth (environment.proxy.distance) instead of a sphere
+#   oracle          not from footage: the cavity's own light (path traced, all bounces, the scene's
+#                   lights, without the liver) seen from the liver's centre, on its true distances.
+#                   No environment map does better; it is left out of the goal's verdict.
 set -euo pipefail
 usage() { echo "usage: rt-reference/fidelity.sh BIN_DIR OUT_DIR [--size N] [--truth-spp N] [--spp N] [--frames N] [--modes \"M ...\"]" >&2; exit 2; }
 [ $# -ge 2 ] || usage
@@ -47,7 +51,7 @@ cd "$OUT"
 mkdir -p logs
 trap 'echo "fidelity.sh: a step failed (line $LINENO); its messages are in $PWD/logs/" >&2' ERR
 # Every result comes from this run: a rerun with fewer frames must not mosaic the last run's.
-rm -rf cavity frames mosaic cube_* ./*.exr ./*.exr.json ./*.bench.json fidelity.csv fidelity.json
+rm -rf cavity frames mosaic cube_* oracle_*.json oracle_faces oracle.cube oracle.distance ./*.exr ./*.exr.json ./*.bench.json fidelity.csv fidelity.json
 log() { printf '== fidelity: %s\n' "$*" >&2; }
 now() { date +%s.%N; }
 field() { python3 -c "import json,sys; j=json.load(open(sys.argv[1])); print(eval(sys.argv[2]))" "$@"; }
@@ -80,10 +84,49 @@ for c in "seed-crop --mapping seed-crop" "sphere --mapping sphere --fill mirror"
   name="$1"; shift
   "$BIN/bake" cubemap mosaic/mosaic_inpainted.png "$@" --out "cube_$name" >/dev/null 2>"logs/cube_$name.log"
 done
-WAYS=(seed-crop sphere sphere-complete distance relit relit-complete)
+WAYS=(seed-crop sphere sphere-complete distance relit relit-complete relit-depth oracle)
 declare -A SCENE_ARGS=([seed-crop]="--cube cube_seed-crop" [sphere]="--cube cube_sphere"
   [sphere-complete]="--cube cube_sphere-complete" [distance]="--cube cube_sphere --proxy liver"
-  [relit]="--cube cube_sphere --proxy liver --relight" [relit-complete]="--cube cube_sphere-complete --proxy liver --relight")
+  [relit]="--cube cube_sphere --proxy liver --relight" [relit-complete]="--cube cube_sphere-complete --proxy liver --relight"
+  [relit-depth]="--cube cube_sphere --proxy depth --relight")
+
+# The oracle: six 90-degree views from the liver's centre of truth.json's scene without the liver,
+# the scope light left where the viewer's camera is (a spot light there);
+# each face flopped into the cube's left-handed layout (core/cubemap.h: +x's u runs along -z).
+oracle_cube() {
+  local size=$(( SIZE / 4 > 16 ? SIZE / 4 : 16 ))
+  mkdir -p oracle_faces oracle.cube oracle.distance
+  python3 - truth.json "$size" <<'PY2'
+import json, sys
+t = json.load(open(sys.argv[1])); n = int(sys.argv[2])
+cam = t['camera']; p, c = cam['position'], cam['target']
+fwd = [c[i] - p[i] for i in range(3)]
+for l in t['lights']:
+    if l['type'] == 'scope': l.update(type='spot', position=p, direction=fwd)
+# The liver shrunk to a speck 2 mm below the centre: no view sees it. (Moved far away instead, it
+# would stretch the scene's bounds, and the ray offsets that scale with them.)
+t['mesh']['translate'] = [c[0], c[1] - 0.002, c[2]]
+t['mesh']['scale'] = 1e-5
+t['environment'] = {'constant': [0, 0, 0]}
+axes = {'px': ([1, 0, 0], [0, 1, 0]), 'nx': ([-1, 0, 0], [0, 1, 0]), 'py': ([0, 1, 0], [0, 0, -1]),
+        'ny': ([0, -1, 0], [0, 0, 1]), 'pz': ([0, 0, 1], [0, 1, 0]), 'nz': ([0, 0, -1], [0, 1, 0])}
+for f, (a, up) in axes.items():
+    t['camera'] = {'fov_y_deg': 90, 'position': c, 'target': [c[i] + a[i] for i in range(3)], 'up': up, 'resolution': [n, n]}
+    json.dump(t, open('oracle_%s.json' % f, 'w'))  # beside truth.json: its relative paths hold
+PY2
+  for f in px nx py ny pz nz; do
+    "$BIN/rt-reference" render "oracle_$f.json" --out "oracle_faces/$f.exr" --spp "$TRUTH_SPP" --seed 1 >/dev/null
+    oiiotool "oracle_faces/$f.exr" --ch R,G,B --flop -o "oracle.cube/$f.exr"
+    oiiotool "oracle_faces/$f.exr" --ch "R=depth.Z,G=depth.Z,B=depth.Z" --flop -o "oracle.distance/$f.exr"
+  done
+  python3 - relit.json cavity/poses.json > oracle.json <<'PY2'
+import json, sys
+j = json.load(open(sys.argv[1])); bound = 2 * max(json.load(open(sys.argv[2]))['scene']['wall_semi_axes'])
+c = j['camera']['target']
+j['environment'] = {'cube': 'oracle.cube', 'proxy': {'center': c, 'capture': c, 'radius': bound, 'distance': 'oracle.distance'}}
+print(json.dumps(j))
+PY2
+}
 
 echo "environment,renderer,mode,flip_mean,rmse,seconds" > fidelity.csv.tmp
 row() {  # row WAY RENDERER MODE IMAGE SECONDS
@@ -92,8 +135,9 @@ row() {  # row WAY RENDERER MODE IMAGE SECONDS
 }
 for way in "${WAYS[@]}"; do
   log "$way"
+  if [ "$way" = oracle ]; then oracle_cube 2>"logs/$way.log"
   # shellcheck disable=SC2086  # the arguments are words
-  "$BIN/bake" scene base.json --cavity cavity ${SCENE_ARGS[$way]} --out "$way.json" >/dev/null 2>"logs/$way.log"
+  else "$BIN/bake" scene base.json --cavity cavity ${SCENE_ARGS[$way]} --out "$way.json" >/dev/null 2>"logs/$way.log"; fi
   s=$(now); "$BIN/rt-reference" render "$way.json" --out "$way.reference.exr" --spp "$SPP" --seed 1 >/dev/null 2>>"logs/$way.log"; e=$(now)
   row "$way" reference path-traced "$way.reference.exr" "$(printf '%.3f' "$(echo "$e - $s" | bc)")"
   for m in $MODES; do
@@ -133,7 +177,8 @@ rows = list(csv.DictReader(open('fidelity.csv')))
 for r in rows:
     for k in ('flip_mean', 'rmse', 'seconds'): r[k] = float(r[k])
 seed = {r['environment']: r for r in rows if r['mode'] == 'seed'}
-realtime = [r for r in rows if r['renderer'] == 'realtime']
+# The oracle is not an environment from footage: no part of the verdict.
+realtime = [r for r in rows if r['renderer'] == 'realtime' and r['environment'] != 'oracle']
 for r in realtime:
     if r['environment'] in seed: r['frame_time_over_seed'] = r['seconds'] / seed[r['environment']]['seconds']
 out = {'rows': rows}

@@ -45,6 +45,7 @@ const char* const kSteps[][3] = {
     {"sphere", "distance", "the map on a proxy sphere about the liver (parallax-corrected lookup)"},
     {"distance", "relit", "the proxy's texels relit for the scene's lights instead of the filming scope"},
     {"relit", "relit-complete", "the completed sphere, relit"},
+    {"relit", "relit-depth", "relit on the frames' depth instead of a sphere"},
 };
 
 void steps_list(Page& p, const std::vector<Row>& rows) {
@@ -60,6 +61,12 @@ void steps_list(Page& p, const std::vector<Row>& rows) {
     p.html << "</li>\n";
   }
   p.html << "</ul>\n";
+  if (flip.count("oracle/path-traced") && flip.count("oracle/ibl"))
+    p.html << "<p>The ceiling: <b>oracle</b>, not from footage (the cavity's own light, all bounces, seen from the liver's centre "
+              "without the liver, on its true distances), reads "
+           << fmt(flip["oracle/path-traced"]) << " / " << fmt(flip["oracle/ibl"])
+           << ". No environment map baked from footage can do better; what is left there is the liver's own shadow and "
+              "interreflection with the wall, and the realtime approximation.</p>\n";
 }
 
 void rows_table(Page& p, const std::vector<Row>& rows) {

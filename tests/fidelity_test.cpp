@@ -1,7 +1,8 @@
 // rt-reference/fidelity.sh end to end (issue 16 §2), small: every environment way gets its rows in
 // fidelity.csv, and the measured claim the report makes holds: relighting the proxy's texels for
 // the scene's lights brings the liver closer to the in-cavity truth than the sphere at infinity
-// with the filmed radiance, in the reference and in the ibl mode.
+// with the filmed radiance, in the reference and in the ibl mode; and the oracle (the cavity's own
+// light, not from footage) is the ceiling: closer than any way baked from footage.
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -48,7 +49,7 @@ TEST(Fidelity, EveryWayIsMeasuredAndRelightingBeatsTheFilmedRadiance) {
                            600);
   ASSERT_EQ(r.code, 0) << r.output;
   const auto rows = read_csv(dir / "f" / "fidelity.csv");
-  for (const char* way : {"seed-crop", "sphere", "sphere-complete", "distance", "relit", "relit-complete"})
+  for (const char* way : {"seed-crop", "sphere", "sphere-complete", "distance", "relit", "relit-complete", "relit-depth", "oracle"})
     for (const char* mode : {"path-traced", "seed", "ibl"}) {
       auto it = rows.find({way, mode});
       ASSERT_NE(it, rows.end()) << way << " " << mode;
@@ -59,6 +60,13 @@ TEST(Fidelity, EveryWayIsMeasuredAndRelightingBeatsTheFilmedRadiance) {
   for (const char* mode : {"path-traced", "ibl"}) {
     const double relit = rows.at({"relit", mode}).flip, sphere = rows.at({"sphere", mode}).flip;
     EXPECT_LT(relit, 0.7 * sphere) << mode << ": relit " << relit << ", sphere " << sphere;
+  }
+  // Measured at 256 px: the oracle 0.042 / 0.060, the best way from footage (relit-depth)
+  // 0.090 / 0.094.
+  for (const char* mode : {"path-traced", "ibl"}) {
+    const double oracle = rows.at({"oracle", mode}).flip;
+    for (const char* way : {"relit", "relit-complete", "relit-depth"})
+      EXPECT_LT(oracle, rows.at({way, mode}).flip) << mode << ": oracle " << oracle << ", " << way;
   }
   EXPECT_TRUE(e2e::fs::exists(dir / "f" / "fidelity.json"));
   e2e::fs::remove_all(dir);

@@ -148,7 +148,7 @@ TEST(Report, RealFootageShowsFramesSeamsAndTheBench) {
 }
 
 // The fidelity section: absent, it says so; present, it shows the chart, each step's before and
-// after, the goal's verdict and a row per environment and mode; a broken csv is named, not fatal.
+// after, the oracle's ceiling, the goal's verdict and a row per environment and mode; a broken csv is named, not fatal.
 TEST(Report, FidelityShowsTheStepsTheGoalAndEveryRow) {
   E2E_REQUIRE("rt-reference", "report");
   fs::path d = scratch(), demo = fake_demo(d);
@@ -163,7 +163,9 @@ TEST(Report, FidelityShowsTheStepsTheGoalAndEveryRow) {
                                        "sphere,realtime,ibl,0.3094,0.024,0.027\n"
                                        "sphere,realtime,seed,0.7339,0.08,0.025\n"
                                        "distance,reference,path-traced,0.3054,0.024,4.1\n"
-                                       "distance,realtime,ibl,0.3064,0.024,0.041\n";
+                                       "distance,realtime,ibl,0.3064,0.024,0.041\n"
+                                       "oracle,reference,path-traced,0.0419,0.002,2.3\n"
+                                       "oracle,realtime,ibl,0.0603,0.003,0.05\n";
   envmap::write_json_file(f / "fidelity.json", {{"best_realtime", {{"environment", "sphere"}, {"mode", "ibl"}, {"flip_mean", 0.3094},
                                                                     {"frame_time_over_seed", 1.08}}},
                                                 {"goal", {{"met", false}}}});
@@ -176,6 +178,8 @@ TEST(Report, FidelityShowsTheStepsTheGoalAndEveryRow) {
   EXPECT_NE(html.find("src=\"fidelity/fidelity.svg\""), std::string::npos);
   EXPECT_NE(html.find("<b>distance</b> from sphere"), std::string::npos);
   EXPECT_NE(html.find("0.3144 &rarr; 0.3054 / 0.3094 &rarr; 0.3064"), std::string::npos);
+  EXPECT_NE(html.find("<b>oracle</b>, not from footage"), std::string::npos);
+  EXPECT_NE(html.find("reads 0.0419 / 0.0603"), std::string::npos);
   EXPECT_NE(html.find("<b>missed</b> &mdash; best: sphere / ibl, FLIP 0.3094, frame time 1.08"), std::string::npos);
   EXPECT_NE(html.find("<td>distance</td><td>realtime</td><td>ibl</td><td>0.3064</td>"), std::string::npos);
   // distance.reference.exr is missing: named, the rest of the page stands.
