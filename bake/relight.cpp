@@ -96,6 +96,8 @@ CubeMap relight_for_scene(const CubeMap& cube, const Scene& scene, const Relight
         // The texel's albedo; a texel the fill copied from brighter tissue could exceed 1, and an
         // albedo of 1 would make the bounce diverge.
         const glm::dvec3 rho = glm::clamp(glm::dvec3(cube.faces[f].rgb(x, y)) * double(kPi / (l.filmed * filmed_intensity)), 0.0, 0.95);
+        // glm::clamp passes NaN: one bad texel would reach every texel through the bounce.
+        if (!std::isfinite(rho.x + rho.y + rho.z)) continue;
         const double da = double(l.area) * cube_texel_solid_angle(x, y, n);
         albedo_area += da * rho;
         bounce_area += da * rho * double(l.lit);

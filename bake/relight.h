@@ -15,6 +15,13 @@
 // truth: relit ibl 0.106 -> 0.103, relit-complete ibl 0.109 -> 0.102, path traced in the relit
 // cube 0.114 -> 0.098. The walls the scope lights only at a grazing angle (above and below the
 // liver) are lit mostly by that bounce.
+//
+// The albedo assumes the footage holds the filming scope's direct light alone, as `bake synth
+// --cavity`'s does. Real footage holds its cavity's bounce too, and then the albedo reads high by
+// (1 + filmed bounce / filmed direct), counting the bounce twice; relighting needs poses and depth,
+// which real footage here lacks. Where the frames saw only part of the sphere (about 10 % of the
+// texels in fidelity.sh's cavity), the means are mostly over the fill's texels, whose radiance was
+// filmed elsewhere.
 #include "cubemap.h"
 #include "scene.h"
 

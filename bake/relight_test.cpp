@@ -111,9 +111,37 @@ TEST(Relight, InterreflectionIsTheIntegratingSpheres) {
         for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(double(bounced[c]) / expect[c] - 1.0));
       }
   std::printf("bounced radiance against the integrating sphere's: worst relative error %.3g\n", worst);
-  EXPECT_LT(worst, 0.01);
+  // The cube's sums against the integral (measured 6e-6). Dropping the 1/cos of the area a texel
+  // covers moves it by 0.2 %, the area weighting altogether by 11 %.
+  EXPECT_LT(worst, 1e-4);
   // Direct light alone is left as it was: the scope at s.camera.position lights this texel.
   EXPECT_GT(without.faces[0].rgb(size / 2, size / 2).x, 0.0f);
+
+  // Two albedos, 0.2 on the wall's upper half (y > centre) and 0.7 on the lower, one light at the
+  // centre (E = I / R^2 everywhere): the mean albedo is the halves' mean by area, 0.45, which the
+  // off-centre capture point sees under unequal solid angles.
+  s.camera.position = e.proxy_center;
+  s.lights = {scope};
+  auto albedo = [&](const glm::vec3& w) {
+    const glm::vec3 o = e.proxy_capture - e.proxy_center;
+    const float b = glm::dot(o, w), t = -b + std::sqrt(b * b - glm::dot(o, o) + R * R);
+    return (e.proxy_capture + t * w).y > e.proxy_center.y ? 0.2f : 0.7f;
+  };
+  const CubeMap halves = cubemap_from_directions(size, [&](const glm::vec3& w) { return glm::vec3(albedo(w) / kPi * 0.012f * filmed(w)); });
+  const CubeMap halves_with = relight_for_scene(halves, s), halves_without = relight_for_scene(halves, s, direct_only);
+  const float bounce = 0.45f * 0.012f / (R * R) / (1.0f - 0.45f);
+  double worst_halves = 0.0;
+  for (int f = 0; f < 6; ++f)
+    for (int y = 0; y < size; y += 5)
+      for (int x = 0; x < size; x += 5) {
+        const glm::vec3 w = cube_texel_direction(f, x, y, size);
+        const double got = halves_with.faces[f].rgb(x, y).x - halves_without.faces[f].rgb(x, y).x;
+        worst_halves = std::max(worst_halves, std::abs(got / (albedo(w) / kPi * bounce) - 1.0));
+      }
+  std::printf("two albedos: worst relative error %.3g\n", worst_halves);
+  // The border's texels count wholly to one half or the other: at 48 px that moves the mean albedo,
+  // and so the bounce, by up to about 2 % (measured 0.3 %; weighted by solid angle, not area, 10 %).
+  EXPECT_LT(worst_halves, 0.02);
 }
 
 }  // namespace

@@ -26,8 +26,9 @@
 #   relit-depth     relit on the frames' depth (environment.proxy.distance) instead of a sphere
 #   oracle          not from footage: the cavity's own light (path traced, all bounces, the scene's
 #                   lights, without the liver) seen from the liver's centre, on its true distances.
-#                   No environment map does better; it is left out of the goal's verdict.
-set -euo pipefail
+#                   A reference ceiling for the physically based modes (its faces are SIZE/4 px and
+#                   carry the path tracer's noise); left out of the goal's verdict.
+set -Eeuo pipefail  # -E: the ERR trap below fires inside functions too
 usage() { echo "usage: rt-reference/fidelity.sh BIN_DIR OUT_DIR [--size N] [--truth-spp N] [--spp N] [--frames N] [--modes \"M ...\"]" >&2; exit 2; }
 [ $# -ge 2 ] || usage
 [ -d "$1" ] || { echo "fidelity.sh: $1: no such folder (the programs' bin/)" >&2; exit 2; }
@@ -49,7 +50,9 @@ mkdir -p "$OUT"
 cd "$OUT"
 # A step that fails stops the script with one line; its own message is in OUT/logs/.
 mkdir -p logs
-trap 'echo "fidelity.sh: a step failed (line $LINENO); its messages are in $PWD/logs/" >&2' ERR
+exec 3>&2  # the trap's line reaches the caller even from a step whose stderr goes to a log
+trap 'echo "fidelity.sh: a step failed (line $LINENO); its messages are in $PWD/logs/" >&3' ERR
+command -v oiiotool >/dev/null || { echo "fidelity.sh: needs oiiotool (Debian openimageio-tools) for the oracle's cube faces" >&2; exit 2; }
 # Every result comes from this run: a rerun with fewer frames must not mosaic the last run's.
 rm -rf cavity frames mosaic cube_* oracle_*.json oracle_faces oracle.cube oracle.distance ./*.exr ./*.exr.json ./*.bench.json fidelity.csv fidelity.json
 log() { printf '== fidelity: %s\n' "$*" >&2; }

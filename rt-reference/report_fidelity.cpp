@@ -65,8 +65,8 @@ void steps_list(Page& p, const std::vector<Row>& rows) {
     p.html << "<p>The ceiling: <b>oracle</b>, not from footage (the cavity's own light, all bounces, seen from the liver's centre "
               "without the liver, on its true distances), reads "
            << fmt(flip["oracle/path-traced"]) << " / " << fmt(flip["oracle/ibl"])
-           << ". No environment map baked from footage can do better; what is left there is the liver's own shadow and "
-              "interreflection with the wall, and the realtime approximation.</p>\n";
+           << " (path traced / ibl): a reference ceiling for the physically based modes. What is left there is the liver's own "
+              "shadow and interreflection with the wall, and the realtime approximation.</p>\n";
 }
 
 void rows_table(Page& p, const std::vector<Row>& rows) {

@@ -56,13 +56,14 @@ TEST(Fidelity, EveryWayIsMeasuredAndRelightingBeatsTheFilmedRadiance) {
       EXPECT_GT(it->second.flip, 0.0) << way << " " << mode;
       EXPECT_GT(it->second.seconds, 0.0) << way << " " << mode;
     }
-  // Measured at 256 px: relit 0.115 / 0.108 against the sphere's 0.314 / 0.309 (reference / ibl).
+  // Measured at this test's 96 px: relit 0.092 / 0.098 against the sphere's 0.313 / 0.313
+  // (reference / ibl); at 256 px 0.098 / 0.103 against 0.311 / 0.311.
   for (const char* mode : {"path-traced", "ibl"}) {
     const double relit = rows.at({"relit", mode}).flip, sphere = rows.at({"sphere", mode}).flip;
     EXPECT_LT(relit, 0.7 * sphere) << mode << ": relit " << relit << ", sphere " << sphere;
   }
-  // Measured at 256 px: the oracle 0.042 / 0.060, the best way from footage (relit-depth)
-  // 0.090 / 0.094.
+  // Measured at 96 px: the oracle 0.046 / 0.063, the best way from footage (relit-depth)
+  // 0.086 / 0.091; at 256 px 0.042 / 0.060 against 0.090 / 0.094.
   for (const char* mode : {"path-traced", "ibl"}) {
     const double oracle = rows.at({"oracle", mode}).flip;
     for (const char* way : {"relit", "relit-complete", "relit-depth"})
