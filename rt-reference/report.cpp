@@ -300,7 +300,7 @@ int run_report(Args& args) {
     section_renders(p, demo / "real",
                     present(demo / "mosaic_video")
                         ? "The liver inside the environment baked from real footage (endo.mp4, completed sphere)"
-                        : "The liver inside the environment baked from the synthetic cavity's footage (no real footage here; relit, completed)",
+                        : "The liver inside the environment baked from the synthetic cavity's footage (no real footage here; relit on the frames' depth)",
                     "real_");
   if (present(demo / "real_stills" / "reference.exr"))
     section_renders(p, demo / "real_stills", "The liver inside the environment baked from real footage (the lapchole stills, completed sphere)",
