@@ -200,6 +200,10 @@ int run_scene(Args& args) {
     env.erase("equirect");
     env.erase("constant");
     env.erase("ibl");  // IBL data belongs to the old environment
+    // So do the frame a baked map sits in and the proxy it was filmed from: kept, they would place
+    // another map by the old footage's pose (--cavity gives a baked cube its own again).
+    env.erase("orientation");
+    env.erase("proxy");
     if (!cube.empty()) env["cube"] = relative_to(cube, to_dir);
     else env["equirect"] = relative_to(equirect, to_dir);
   }
@@ -219,9 +223,9 @@ int run_scene(Args& args) {
 CommandRegistration reg{{"scene", "derive a scene file with a baked environment, IBL data or AO",
                          "BASE.json --out NEW.json [--cube DIR | --equirect IMAGE] [--ibl DIR] [--ao FILE]\n"
                          "    [--cavity DIR [--enclosure] [--proxy camera|liver|depth [--relight [--direct-only]]]]\n"
-                         "  Copies BASE.json, replacing the environment (and dropping its old IBL data)\n"
-                         "  and/or adding IBL data and per-vertex AO; every path is rewritten relative to\n"
-                         "  NEW.json, and the result is validated before it is written.\n"
+                         "  Copies BASE.json, replacing the environment (and dropping its old IBL data,\n"
+                         "  orientation and proxy) and/or adding IBL data and per-vertex AO; every path is\n"
+                         "  rewritten relative to NEW.json, and the result is validated before it is written.\n"
                          "  --cavity DIR (a `bake synth --cavity` output): the liver scaled to fit and centred\n"
                          "  at the cavity's environment point, the camera towards the trocar, the scope light\n"
                          "  alone (the cavity's intensity and cone); --enclosure adds the cavity as the scene's\n"
