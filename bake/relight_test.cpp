@@ -90,9 +90,13 @@ TEST(Relight, InterreflectionIsTheIntegratingSpheres) {
   s.lights = {scope, point};
   const glm::vec3 rho(0.6f, 0.3f, 0.15f);
   const float R = e.proxy_radius;
-  auto filmed = [&](const glm::vec3& w) {  // irradiance per unit intensity from the capture point
+  auto wall_distance = [&](const glm::vec3& w) {  // from the capture point along unit w to the sphere
     const glm::vec3 o = e.proxy_capture - e.proxy_center;
-    const float b = glm::dot(o, w), t = -b + std::sqrt(b * b - glm::dot(o, o) + R * R);
+    const float b = glm::dot(o, w);
+    return -b + std::sqrt(b * b - glm::dot(o, o) + R * R);
+  };
+  auto filmed = [&](const glm::vec3& w) {  // irradiance per unit intensity from the capture point
+    const float t = wall_distance(w);
     const glm::vec3 n = -glm::normalize(e.proxy_capture + t * w - e.proxy_center);
     return glm::dot(n, -w) / (t * t);
   };
@@ -122,11 +126,7 @@ TEST(Relight, InterreflectionIsTheIntegratingSpheres) {
   // off-centre capture point sees under unequal solid angles.
   s.camera.position = e.proxy_center;
   s.lights = {scope};
-  auto albedo = [&](const glm::vec3& w) {
-    const glm::vec3 o = e.proxy_capture - e.proxy_center;
-    const float b = glm::dot(o, w), t = -b + std::sqrt(b * b - glm::dot(o, o) + R * R);
-    return (e.proxy_capture + t * w).y > e.proxy_center.y ? 0.2f : 0.7f;
-  };
+  auto albedo = [&](const glm::vec3& w) { return (e.proxy_capture + wall_distance(w) * w).y > e.proxy_center.y ? 0.2f : 0.7f; };
   const CubeMap halves = cubemap_from_directions(size, [&](const glm::vec3& w) { return glm::vec3(albedo(w) / kPi * 0.012f * filmed(w)); });
   const CubeMap halves_with = relight_for_scene(halves, s), halves_without = relight_for_scene(halves, s, direct_only);
   const float bounce = 0.45f * 0.012f / (R * R) / (1.0f - 0.45f);

@@ -122,6 +122,7 @@ PY2
     oiiotool "oracle_faces/$f.exr" --ch R,G,B --flop -o "oracle.cube/$f.exr"
     oiiotool "oracle_faces/$f.exr" --ch "R=depth.Z,G=depth.Z,B=depth.Z" --flop -o "oracle.distance/$f.exr"
   done
+  # The liver's scene as relit.json has it (an earlier way in WAYS), its environment the oracle's.
   python3 - relit.json cavity/poses.json > oracle.json <<'PY2'
 import json, sys
 j = json.load(open(sys.argv[1])); bound = 2 * max(json.load(open(sys.argv[2]))['scene']['wall_semi_axes'])
